@@ -1,0 +1,82 @@
+"""mitsuba_phong: the classic course lighting model as Mitsuba 3 plugins.
+
+    import mitsuba_phong
+    mi = mitsuba_phong.init()          # variant llvm_ad_rgb, plugins registered
+    scene = mi.load_file("scenes/sphere.xml")
+
+Plugins: BSDF ``course_phong``, emitter ``hemisphere``, integrator ``course``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+
+from . import llvm
+
+__all__ = ["DEFAULT_VARIANT", "PLUGINS", "init", "register"]
+__version__ = "0.1.0"
+
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+#: Plugin name -> (module, class name, Mitsuba registration function).
+PLUGINS = {
+    "course_phong": ("course_phong", "CoursePhong", "register_bsdf"),
+    "hemisphere": ("hemisphere", "Hemisphere", "register_emitter"),
+    "course": ("course", "CourseIntegrator", "register_integrator"),
+}
+
+_registered_variants: set[str] = set()
+
+# drjit loads libLLVM when an llvm variant is first set, possibly by the user
+# right after this import: choose the library now. Errors wait for init().
+try:
+    llvm.configure()
+except llvm.LLVMError:
+    pass
+
+
+def init(variant: str | None = None):
+    """Select a variant and register the plugins for it; returns the ``mitsuba``
+    module. ``variant`` defaults to $MITSUBA_PHONG_VARIANT, then llvm_ad_rgb."""
+    variant = variant or os.environ.get("MITSUBA_PHONG_VARIANT") or DEFAULT_VARIANT
+    if variant.startswith("llvm_"):
+        llvm.configure()  # raises LLVMError with the install command
+    import mitsuba as mi
+
+    if variant not in mi.variants():
+        raise ValueError(f"mitsuba_phong: unknown variant '{variant}'; available: "
+                         f"{', '.join(mi.variants())}")
+    mi.set_variant(variant)
+    register()
+    return mi
+
+
+def register():
+    """Register the plugins for the variant already set (again: harmless)."""
+    import mitsuba as mi
+
+    variant = mi.variant()
+    if variant is None:
+        raise RuntimeError("mitsuba_phong.register(): no Mitsuba variant is set; call "
+                           "mitsuba_phong.init() or mi.set_variant(...) first")
+    if variant.startswith("scalar_") or "spectral" in variant or "polarized" in variant:
+        raise ValueError(f"mitsuba_phong: variant '{variant}' is not supported; use a "
+                         f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb, llvm_rgb, cuda_rgb)")
+    if variant.startswith("llvm_"):
+        broken = [v for v in llvm.loaded_versions() if llvm.is_known_broken(v)]
+        if broken:
+            raise llvm.LLVMError(f"mitsuba_phong: drjit loaded LLVM {broken[0]}, which aborts "
+                                 f"renders; import mitsuba_phong before setting the variant, "
+                                 f"or {llvm.install_hint()}")
+    if variant in _registered_variants:
+        return
+    for name, (module_name, class_name, register_fn) in PLUGINS.items():
+        # The classes derive from variant types: build them anew for each variant
+        module = importlib.import_module(f".{module_name}", __name__)
+        if getattr(module, "VARIANT", variant) != variant:
+            module = importlib.reload(module)
+        module.VARIANT = variant
+        cls = getattr(module, class_name)
+        getattr(mi, register_fn)(name, lambda props, cls=cls: cls(props))
+    _registered_variants.add(variant)

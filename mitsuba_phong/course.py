@@ -1,0 +1,102 @@
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from ._plugin import require_variant
+from .hemisphere import Hemisphere
+
+require_variant(__name__)
+
+FALLOFFS = ("none", "inverse_square")
+
+
+class CourseIntegrator(mi.SamplingIntegrator):
+    r"""
+    .. _integrator-course:
+
+    Course lighting model (:monosp:`course`)
+    ----------------------------------------
+
+    .. pluginparameters::
+
+     * - falloff
+       - |string|
+       - ``"none"``: a point light of intensity c gives the course's
+         tex·c·max(N·L, 0) at any distance, i.e. π·eval·c; ``"inverse_square"``:
+         Mitsuba's point light radiometry eval·c/|l − p|², identical to the
+         ``direct`` integrator. (Default: ``"none"``)
+
+     * - shadows
+       - |bool|
+       - Trace a shadow ray to each light; the course has none. (Default: |false|)
+
+    Reads the scene: the ambient term comes from its ``hemisphere`` emitters
+    (tex·mix(ground, sky, 0.5·(N·up + 1)) with tex the BSDF's diffuse
+    reflectance; none: no ambient), the lights are its ``point`` emitters (they
+    add up) and V points from the shading point to the sensor. Any BSDF works:
+    the light term is π·eval (``falloff="none"``), which for ``course_phong`` is
+    the course formula. Rays that miss see the environment. Other emitter types
+    are refused by name.
+    """
+
+    def __init__(self, props: mi.Properties):
+        mi.SamplingIntegrator.__init__(self, props)
+        self.falloff = props.get("falloff", "none")
+        if self.falloff not in FALLOFFS:
+            raise ValueError(f"course: 'falloff' must be one of \"none\", \"inverse_square\", "
+                             f"got \"{self.falloff}\"")
+        self.shadows = props.get("shadows", False)
+        if not isinstance(self.shadows, bool):
+            raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
+
+    def lights(self, scene: mi.Scene):
+        """(hemisphere emitters, point emitters) of ``scene``; other types are refused."""
+        hemispheres, points = [], []
+        for emitter in scene.emitters():
+            if isinstance(emitter, Hemisphere):
+                hemispheres.append(emitter)
+            elif emitter.class_name() == "PointLight":
+                points.append(emitter)
+            else:
+                raise ValueError(f"course: emitter '{emitter.id()}' of type "
+                                 f"{emitter.class_name()} is not supported; the course "
+                                 f"integrator handles 'point' and 'hemisphere' emitters")
+        return hemispheres, points
+
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        # Which terms exist is decided here, in Python, once per trace: a scene
+        # without ambient or lights has no code for them in the kernel.
+        hemispheres, points = self.lights(scene)
+        ray = mi.Ray3f(ray)
+        si = scene.ray_intersect(ray, active)
+        hit = active & si.is_valid()
+        front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
+        bsdf = si.bsdf(ray)
+        result = dr.zeros(mi.Spectrum)
+
+        # ------------------------------- ambient: tex · mix(ground, sky, ½(N·up + 1))
+        if hemispheres:
+            tex = bsdf.eval_diffuse_reflectance(si, front)
+            N = si.sh_frame.n
+            for emitter in hemispheres:
+                result += dr.select(front, tex * emitter.ambient(N), 0.0)
+                result += emitter.eval(si, active & ~hit)  # background
+
+        # ------------------------------- point lights: π·eval·c (course) or eval·c/d²
+        ctx = mi.BSDFContext()
+        for emitter in points:
+            ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²
+            lit = front & (ds.pdf > 0.0)
+            if self.shadows:
+                lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
+            L = si.to_local(ds.d)
+            f = bsdf.eval(ctx, si, L, lit)
+            if self.falloff == "none":
+                f *= dr.pi * dr.square(ds.dist)
+            result += dr.select(lit, f * radiance, 0.0)
+
+        return result, hit, []
+
+    def to_string(self):
+        return f"CourseIntegrator[falloff=\"{self.falloff}\", shadows={self.shadows}]"

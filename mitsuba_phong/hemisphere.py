@@ -1,0 +1,102 @@
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from . import model
+from ._plugin import check_color, require_variant
+
+require_variant(__name__)
+
+#: Distance at which sampled directions place their point: Mitsuba 3.9 does not
+#: call set_scene() on Python emitters, so the scene's bounding sphere is
+#: unknown. Shadow rays see geometry up to this far from the shading point.
+FAR = 1e6
+
+
+class Hemisphere(mi.Emitter):
+    r"""
+    .. _emitter-hemisphere:
+
+    Two-tone hemisphere environment (:monosp:`hemisphere`)
+    ------------------------------------------------------
+
+    .. pluginparameters::
+
+     * - sky
+       - |rgb|
+       - Radiance of directions d with d·up > 0. (Default: 1.0)
+       - |exposed|, |differentiable|
+
+     * - ground
+       - |rgb|
+       - Radiance of the other directions. (Default: 0.0)
+       - |exposed|, |differentiable|
+
+     * - up
+       - |vector|
+       - Direction separating sky from ground; normalized. (Default: (0, 1, 0))
+       - |exposed|
+
+    An infinitely distant environment usable by Mitsuba's ``path`` and
+    ``direct`` integrators. The ``course`` integrator reads it as the course's
+    ambient term mix(ground, sky, 0.5·(N·up + 1)), which is the exact
+    irradiance/π this environment gives an unoccluded surface.
+    Directions are sampled uniformly on the sphere. Light tracing (``ptracer``)
+    is not supported: Mitsuba does not give a Python emitter the scene bounds.
+    """
+
+    def __init__(self, props: mi.Properties):
+        mi.Emitter.__init__(self, props)
+        self.m_sky = mi.Color3f(check_color("hemisphere", "sky", props.get("sky", 1.0)))
+        self.m_ground = mi.Color3f(check_color("hemisphere", "ground", props.get("ground", 0.0)))
+        up = mi.ScalarVector3f(props.get("up", mi.ScalarVector3f(0, 1, 0)))
+        if not dr.all(dr.isfinite(up)) or dr.norm(up) == 0:
+            raise ValueError(f"hemisphere: 'up' must be a finite non-zero vector, got {list(up)}")
+        self.m_up = mi.Vector3f(up)
+        self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
+        self.parameters_changed()
+
+    def parameters_changed(self, keys=[]):
+        # Derived state: the unit up vector used by every query
+        self.m_up_unit = dr.normalize(self.m_up)
+        dr.make_opaque(self.m_sky, self.m_ground, self.m_up_unit)
+
+    def traverse(self, callback: mi.TraversalCallback):
+        callback.put("sky", self.m_sky, +mi.ParamFlags.Differentiable)
+        callback.put("ground", self.m_ground, +mi.ParamFlags.Differentiable)
+        callback.put("up", self.m_up, +mi.ParamFlags.NonDifferentiable)
+
+    # ---------------------------------------------------------------- radiance
+
+    def radiance(self, d):
+        """Radiance arriving from world direction ``d``."""
+        return dr.select(dr.dot(d, self.m_up_unit) > 0.0, self.m_sky, self.m_ground)
+
+    def ambient(self, N):
+        """The course's ambient for world normals ``N``."""
+        return model.hemisphere_ambient(N, self.m_up_unit, self.m_sky, self.m_ground)
+
+    def eval(self, si, active=True):
+        # si.wi points away from the environment
+        return dr.select(active, self.radiance(-si.wi), 0.0)
+
+    # ---------------------------------------------------------------- sampling
+
+    def sample_direction(self, it, sample, active=True):
+        d = mi.warp.square_to_uniform_sphere(sample)
+        pdf = mi.warp.square_to_uniform_sphere_pdf(d)
+        ds = mi.DirectionSample3f(
+            p=it.p + d * FAR, n=-d, uv=sample, time=it.time, pdf=pdf,
+            delta=mi.Bool(False), d=d, dist=mi.Float(FAR), emitter=mi.EmitterPtr(self))
+        return ds, dr.select(active, self.radiance(d) / pdf, 0.0)
+
+    def pdf_direction(self, it, ds, active=True):
+        return dr.select(active, mi.warp.square_to_uniform_sphere_pdf(ds.d), 0.0)
+
+    def eval_direction(self, it, ds, active=True):
+        return dr.select(active, self.radiance(ds.d), 0.0)
+
+    def to_string(self):
+        return (f"Hemisphere[\n  sky = {self.m_sky},\n  ground = {self.m_ground},\n"
+                f"  up = {self.m_up}\n]")

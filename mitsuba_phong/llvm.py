@@ -1,0 +1,131 @@
+"""Choose a libLLVM that drjit's LLVM backend can use, before drjit loads one.
+
+drjit loads the system's libLLVM when an ``llvm_*`` variant is set. Measured on
+Debian 12 with drjit 1.5: LLVM 14, 15 and 16 abort the process in the middle of
+a render (``LLVM ERROR: Cannot select: ...``), LLVM 19 works, and the LLVM 23 of
+the ``karellen-llvm-core`` wheel is refused ("LLVM API initialization
+failed"). This module picks the newest library from 19 up to 22 (17, 18 and
+20-22 were not available to test) and points ``DRJIT_LIBLLVM_PATH`` at it. A
+path the user set is honoured unless its version is one known to fail.
+
+Run ``python -m mitsuba_phong.llvm`` to print the choice (exit status 1 and the
+install command when there is none).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+import sys
+
+#: Oldest major version that renders (16 and older abort in instruction selection).
+OLDEST_WORKING = 17
+#: Oldest major version picked automatically (the one verified here).
+OLDEST_VERIFIED = 19
+#: Newest major version drjit 1.5 accepts (23 was refused at initialization).
+NEWEST_VERSION = 22
+#: The Debian package that provides a working library (Debian 12 and 13).
+DEBIAN_PACKAGE = "libllvm19"
+
+SEARCH_DIRS = (
+    "/usr/lib/x86_64-linux-gnu",
+    "/usr/lib/aarch64-linux-gnu",
+    "/usr/lib64",
+    "/usr/lib",
+    "/usr/local/lib",
+    *sorted(glob.glob("/usr/lib/llvm-*/lib"), reverse=True),
+)
+
+_NAME = re.compile(r"^libLLVM(?:-(\d+)(?:\.[\d.]*)?\.so(?:\.[\d.]+)?|\.so\.(\d+)(?:\.[\d.]+)?)$")
+
+
+class LLVMError(RuntimeError):
+    """No libLLVM that drjit can use (the message says what to install)."""
+
+
+def major_version(path: str) -> int | None:
+    """The LLVM major version in a library's file name (``libLLVM-19.so``,
+    ``libLLVM.so.19.1``), following symbolic links; None when the name has none."""
+    for name in (os.path.basename(path), os.path.basename(os.path.realpath(path))):
+        match = _NAME.match(name)
+        if match:
+            return int(match.group(1) or match.group(2))
+    return None
+
+
+def is_known_broken(version: int | None) -> bool:
+    return version is not None and not OLDEST_WORKING <= version <= NEWEST_VERSION
+
+
+def candidates(search_dirs=SEARCH_DIRS) -> list[tuple[int, str]]:
+    """Every libLLVM found in ``search_dirs`` as (major version, path)."""
+    found = {}
+    for folder in search_dirs:
+        for path in glob.glob(os.path.join(folder, "libLLVM*.so*")):
+            version = major_version(path)
+            if version is not None and os.path.isfile(path):
+                found.setdefault(version, path)
+    return sorted(found.items())
+
+
+def install_hint() -> str:
+    return (f"install LLVM 19 with 'apt-get install {DEBIAN_PACKAGE}' (Debian 12/13; "
+            f"prefix sudo when not root), or set DRJIT_LIBLLVM_PATH to a libLLVM "
+            f"{OLDEST_WORKING}..{NEWEST_VERSION}")
+
+
+def find_libllvm(search_dirs=SEARCH_DIRS) -> str:
+    """Path of the newest supported libLLVM in ``search_dirs``; raises
+    :class:`LLVMError` naming what was found and what to install."""
+    found = candidates(search_dirs)
+    usable = [path for version, path in found if OLDEST_VERIFIED <= version <= NEWEST_VERSION]
+    if usable:
+        return usable[-1]
+    seen = ", ".join(f"{v} ({p})" for v, p in found) or "none"
+    raise LLVMError(f"mitsuba_phong: no libLLVM that drjit can use was found (found: {seen}; "
+                    f"LLVM <= {OLDEST_WORKING - 1} aborts renders, > {NEWEST_VERSION} is "
+                    f"refused); {install_hint()}")
+
+
+def configure(search_dirs=SEARCH_DIRS) -> str:
+    """Point ``DRJIT_LIBLLVM_PATH`` at a supported libLLVM unless the user set it,
+    and return the path in force. Raises :class:`LLVMError` when the user's
+    library is missing or of a version known to crash, or when none is found."""
+    user_path = os.environ.get("DRJIT_LIBLLVM_PATH")
+    if user_path:
+        if not os.path.isfile(user_path):
+            raise LLVMError(f"mitsuba_phong: DRJIT_LIBLLVM_PATH={user_path} does not exist; "
+                            f"{install_hint()}")
+        version = major_version(user_path)
+        if is_known_broken(version):
+            raise LLVMError(f"mitsuba_phong: DRJIT_LIBLLVM_PATH={user_path} is LLVM {version}, "
+                            f"which drjit cannot use (LLVM <= {OLDEST_WORKING - 1} aborts "
+                            f"renders, > {NEWEST_VERSION} is refused); {install_hint()}")
+        return user_path
+    path = find_libllvm(search_dirs)
+    os.environ["DRJIT_LIBLLVM_PATH"] = path
+    return path
+
+
+def loaded_versions() -> list[int]:
+    """Major versions of the libLLVM libraries mapped into this process (Linux)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "libLLVM" in line}
+    except OSError:
+        return []
+    return sorted({v for v in map(major_version, paths) if v is not None})
+
+
+def main() -> int:
+    try:
+        print(configure())
+    except LLVMError as error:
+        print(error, file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
