@@ -1,0 +1,76 @@
+"""Rendering helpers shared by the command line and by users' scripts: a
+pixel-centre sensor for rasterizer parity and atomic EXR/PNG output."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+
+def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
+    """A copy of a perspective ``sensor`` that takes exactly one sample at each
+    pixel centre into its own pixel (box filter, unjittered 1-spp stratified
+    sampler), as an OpenGL rasterizer shades one fragment per pixel centre."""
+    if sensor.class_name() != "PerspectiveCamera":
+        raise ValueError(f"pixel centres need a 'perspective' sensor, the scene has "
+                         f"{sensor.class_name()}")
+    params = mi.traverse(sensor)
+    width, height = (int(v) for v in sensor.film().size())
+    to_world = np.array(params["to_world"].matrix, dtype=np.float64).reshape(4, 4)
+
+    def scalar(key):
+        return float(dr.ravel(params[key])[0])
+
+    return mi.load_dict({
+        "type": "perspective",
+        "fov": scalar("x_fov"),
+        "fov_axis": "x",
+        "near_clip": scalar("near_clip"),
+        "far_clip": scalar("far_clip"),
+        "principal_point_offset_x": scalar("principal_point_offset_x"),
+        "principal_point_offset_y": scalar("principal_point_offset_y"),
+        "to_world": mi.ScalarTransform4f(to_world),
+        "film": {"type": "hdrfilm", "width": width, "height": height,
+                 "pixel_format": "rgb", "rfilter": {"type": "box"}},
+        "sampler": {"type": "stratified", "sample_count": 1, "jitter": False},
+    })
+
+
+def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False):
+    """Render the scene's first sensor (``spp`` overrides its sampler's count;
+    ``pixel_centers`` takes one sample at each pixel centre instead)."""
+    sensor = scene.sensors()[0]
+    if pixel_centers:
+        return mi.render(scene, sensor=pixel_center_sensor(sensor), spp=1)
+    return mi.render(scene, sensor=sensor, spp=spp or 0)
+
+
+def _atomic_write(path: str, write) -> None:
+    """Call ``write(temporary_path)`` and rename the result onto ``path``: an
+    error or Ctrl-C leaves any earlier file intact and no partial file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    suffix = os.path.splitext(path)[1]
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=suffix, dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_images(image, exr_path: str) -> tuple[str, str]:
+    """Write a rendered RGB(A) tensor as a float EXR and an 8-bit sRGB PNG
+    preview beside it (same name, .png), each atomically. Returns both paths."""
+    bitmap = mi.Bitmap(image)
+    png_path = os.path.splitext(exr_path)[0] + ".png"
+    preview = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
+    _atomic_write(exr_path, lambda tmp: bitmap.write(tmp, mi.Bitmap.FileFormat.OpenEXR))
+    _atomic_write(png_path, lambda tmp: preview.write(tmp, mi.Bitmap.FileFormat.PNG))
+    return exr_path, png_path
