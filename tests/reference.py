@@ -143,17 +143,18 @@ class Material:
     normalization: str = "course"
 
 
+def lobe_cosine(N, V, L, lobe="phong"):
+    """V·R with R = 2(N·L)N − L, or N·H with H = normalize(V + L)."""
+    if lobe == "phong":
+        return dot(V, 2 * dot(N, L)[..., None] * N - L)
+    return dot(N, normalize(V + L))
+
+
 def spec_pct(N, V, L, s, lobe="phong"):
     """max(V·R, 0)^s (or max(N·H, 0)^s), zero where N·L <= 0, with x^0 = 1."""
-    n_dot_l = dot(N, L)
-    if lobe == "phong":
-        R = 2 * n_dot_l[..., None] * N - L
-        x = dot(V, R)
-    else:
-        x = dot(N, normalize(V + L))
-    x = np.clip(x, 0, 1)
+    x = np.clip(lobe_cosine(N, V, L, lobe), 0, 1)
     power = np.ones_like(x) if s == 0 else x ** s
-    return np.where(n_dot_l > 0, power, 0.0)
+    return np.where(dot(N, L) > 0, power, 0.0)
 
 
 def shade(p, N, eye, material, lights, sky=None, ground=None, up=(0, 1, 0), tex=None,

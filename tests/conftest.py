@@ -1,0 +1,27 @@
+import os
+
+import pytest
+
+
+def pytest_configure(config):
+    # Tests must not depend on the state of drjit's kernel cache in ~/.drjit:
+    # assertions about kernels use their hashes and operation counts only.
+    os.environ.setdefault("MITSUBA_PHONG_VARIANT", "llvm_ad_rgb")
+
+
+@pytest.fixture(scope="session")
+def variant():
+    """The variant under test ($MITSUBA_PHONG_VARIANT, default llvm_ad_rgb),
+    set and with the plugins registered."""
+    import mitsuba_phong
+
+    mi = mitsuba_phong.init()
+    return mi.variant()
+
+
+@pytest.fixture
+def mi(variant):
+    import mitsuba
+
+    mitsuba.set_variant(variant)
+    return mitsuba

@@ -1,0 +1,50 @@
+"""Scene dictionaries shared by the tests (pixel-centre cameras, lights)."""
+
+import numpy as np
+
+import reference as ref
+
+WIDTH, HEIGHT, FOV = 64, 48, 40
+EYE = np.array([0.0, 0.5, 5.0])
+TARGET, UP = [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]
+LIGHT = ([2.0, 3.0, 4.0], [1.0, 0.9, 0.8])
+SKY, GROUND = [0.3, 0.4, 0.6], [0.2, 0.1, 0.0]
+
+
+def sensor(mi, eye=EYE, width=WIDTH, height=HEIGHT):
+    """A perspective camera that takes one sample at each pixel centre."""
+    return {
+        "type": "perspective", "fov": FOV,
+        "to_world": mi.ScalarTransform4f().look_at(origin=list(map(float, eye)), target=TARGET, up=UP),
+        "film": {"type": "hdrfilm", "width": width, "height": height,
+                 "pixel_format": "rgb", "rfilter": {"type": "box"}},
+        "sampler": {"type": "stratified", "sample_count": 1, "jitter": False},
+    }
+
+
+def rays(eye=EYE, width=WIDTH, height=HEIGHT):
+    return ref.pixel_centre_rays(eye, TARGET, UP, FOV, width, height)
+
+
+def point_light(position, colour):
+    return {"type": "point", "position": list(position),
+            "intensity": {"type": "rgb", "value": list(colour)}}
+
+
+def scene(mi, shapes, lights=(LIGHT,), ambient=True, integrator=None, **sensor_args):
+    d = {"type": "scene", "integrator": integrator or {"type": "course"},
+         "sensor": sensor(mi, **sensor_args)}
+    d.update({f"shape{i}": s for i, s in enumerate(shapes)})
+    d.update({f"light{i}": point_light(*l) for i, l in enumerate(lights)})
+    if ambient:
+        d["env"] = {"type": "hemisphere", "sky": SKY, "ground": GROUND}
+    return d
+
+
+def render(mi, scene_or_dict, spp=0):
+    scene = mi.load_dict(scene_or_dict) if isinstance(scene_or_dict, dict) else scene_or_dict
+    return np.array(mi.render(scene, spp=spp), dtype=np.float64)
+
+
+def rgb(value):
+    return {"type": "rgb", "value": list(value)}

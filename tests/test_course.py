@@ -1,0 +1,222 @@
+"""The `course` integrator against the float64 closed form (tests/reference.py)."""
+
+import numpy as np
+import pytest
+
+import helpers as h
+import reference as ref
+
+SHININESS = [1.0, 16.0, 64.0, 256.0]
+CHECKER = ([0.8, 0.2, 0.1], [0.1, 0.3, 0.9], 4.0)  # color0, color1, uv scale
+PLANE_TO_WORLD = np.array([[2, 0, 0, 0], [0, 0, 2, -1], [0, -2, 0, 0], [0, 0, 0, 1.0]])
+
+#: float32 angles: positions of magnitude ~5 carry 5·2^-24 ≈ 3e-7 absolute error,
+#: and V, L, N are normalized from differences over distances >= 1, so each is
+#: good to about 1e-6 rad (with margin for the frame transforms).
+ANGLE_ERROR = 1e-6
+#: The issue's absolute bound for interior pixels.
+ABSOLUTE = 5e-5
+
+
+def highlight_tolerance(N, V, L, s, lobe, spec_times_c):
+    """The float32 error that x^s amplifies inside a highlight.
+
+    x = cos α is computed from vectors good to ANGLE_ERROR, so it is off by
+    about ANGLE_ERROR·sin α + 2^-24 (rounding of x itself); the relative error
+    of x^s is s times that of x: |d(x^s)| = s·x^(s-1)·|dx|."""
+    x = np.clip(ref.lobe_cosine(N, V, L, lobe), 0, 1)
+    dx = ANGLE_ERROR * np.sqrt(1 - x * x) + 2.0 ** -24
+    return (s * x ** max(s - 1, 0) * dx)[..., None] * spec_times_c
+
+
+def bsdf_dict(mi, mode, lobe, textured, s=16.0):
+    bsdf = {"type": "course_phong", "shininess": s, "specular_mode": mode, "lobe": lobe,
+            "diffuse_reflectance": h.rgb([0.7, 0.35, 0.2]),
+            "specular_reflectance": h.rgb([0.9, 0.8, 0.7])}
+    if textured:
+        c0, c1, scale = CHECKER
+        bsdf["diffuse_reflectance"] = {
+            "type": "checkerboard", "color0": h.rgb(c0), "color1": h.rgb(c1),
+            "to_uv": mi.ScalarTransform4f().scale([scale, scale, 1])}
+    return bsdf
+
+
+@pytest.mark.parametrize("textured", [False, True], ids=["colour", "texture"])
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+@pytest.mark.parametrize("mode", ["plastic", "metal"])
+@pytest.mark.parametrize("shape", ["sphere", "plane"])
+def test01_pixels_match_closed_form(mi, shape, mode, lobe, textured):
+    """Interior pixels within 5e-5 of the closed form at pixel centres, for s in
+    {1, 16, 64, 256}: one scene, shininess changed through traverse/update."""
+    if shape == "sphere":
+        shape_dict = {"type": "sphere"}
+        eye, light = h.EYE, h.LIGHT
+    else:
+        shape_dict = {"type": "rectangle", "to_world": mi.ScalarTransform4f(PLANE_TO_WORLD)}
+        eye, light = np.array([0.0, 3.0, 4.0]), ([0.5, 1.5, -0.5], [1.0, 0.9, 0.8])
+    shape_dict["bsdf"] = bsdf_dict(mi, mode, lobe, textured)
+    scene = mi.load_dict(h.scene(mi, [shape_dict], lights=[light], eye=eye))
+    params = mi.traverse(scene)
+
+    o, d = h.rays(eye)
+    if shape == "sphere":
+        _, hit, p, N, uv = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
+    else:
+        _, hit, p, N, uv = ref.intersect_rectangle(o, d, PLANE_TO_WORLD)
+    mask = hit & ~ref.silhouette_band(hit)
+    tex = None
+    if textured:
+        tex = ref.checkerboard(uv, *CHECKER)
+        # uv of a float32 hit is good to ~1e-6: leave out pixel centres that close
+        # to a checker edge, where the two renderers may pick different squares
+        mask &= ref.checker_edge_distance(uv, CHECKER[2]) > 1e-4
+    assert mask.sum() > 200
+
+    V, L = ref.normalize(eye - p), ref.normalize(np.asarray(light[0]) - p)
+    spec_c = np.asarray([0.9, 0.8, 0.7]) * np.asarray(light[1])
+    for s in SHININESS:
+        params["shape0.bsdf.shininess"] = s
+        params.update()
+        image = h.render(mi, scene)
+        material = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]),
+                                shininess=s, specular_mode=mode, lobe=lobe)
+        expected = ref.shade(p, N, eye, material, [light], h.SKY, h.GROUND, tex=tex)
+        tolerance = ABSOLUTE + highlight_tolerance(N, V, L, s, lobe, spec_c)
+        error = np.abs(image - expected)
+        assert np.all(error[mask] <= tolerance[mask]), \
+            f"s={s}: max error {error[mask].max():.3g}"
+
+
+def test02_no_highlight_where_light_is_below(mi):
+    """specPct is 0 where N·L <= 0 even where V·R > 0: a plane lit from just
+    below its horizon, seen from the side the light's mirror ray leaves, shows
+    ambient only."""
+    light = ([-6.0, -1.3, 0.0], [1.0, 1.0, 1.0])
+    eye = np.array([4.0, 1.0, 0.0])
+    plane = {"type": "rectangle", "to_world": mi.ScalarTransform4f(PLANE_TO_WORLD),
+             "bsdf": bsdf_dict(mi, "plastic", "phong", False, s=1.0)}
+    image = h.render(mi, h.scene(mi, [plane], lights=[light], eye=eye))
+
+    o, d = h.rays(eye)
+    _, hit, p, N, _ = ref.intersect_rectangle(o, d, PLANE_TO_WORLD)
+    mask = hit & ~ref.silhouette_band(hit)
+    V, L = ref.normalize(eye - p), ref.normalize(np.asarray(light[0]) - p)
+    # The configuration is the hard one: the mirror lobe points at the eye
+    assert np.all(ref.dot(N, L)[mask] < 0)
+    assert np.mean(ref.lobe_cosine(N, V, L)[mask] > 0) > 0.5
+    ambient_only = np.array([0.7, 0.35, 0.2]) * ref.shade(
+        p, N, eye, ref.Material(tex=np.ones(3)), [], h.SKY, h.GROUND)
+    assert np.all(np.abs(image - ambient_only)[mask] <= ABSOLUTE)
+
+
+def test03_ellipsoid_normals_follow_inverse_transpose(mi, tmp_path):
+    """A sphere mesh scaled non-uniformly is shaded with M^-T normals: it
+    matches a float64 ray cast of the same triangles with inverse-transpose
+    normals, and differs clearly from one with normals transformed by M."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    vertices = sphere.vertices.astype(np.float32).astype(np.float64)
+    mesh = trimesh.Trimesh(vertices, sphere.faces, vertex_normals=vertices, process=False)
+    path = tmp_path / "sphere.ply"
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, vertex_normal=True))
+    M = np.diag([1.6, 0.7, 1.0, 1.0])
+    shape = {"type": "ply", "filename": str(path), "to_world": mi.ScalarTransform4f(M),
+             "bsdf": bsdf_dict(mi, "plastic", "phong", False, s=16.0)}
+    image = h.render(mi, h.scene(mi, [shape]))
+
+    o, d = h.rays()
+    world = vertices @ M[:3, :3].T
+    material = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]))
+    errors = {}
+    for name, normal_matrix in [("inverse transpose", np.linalg.inv(M[:3, :3]).T),
+                                ("world matrix", M[:3, :3])]:
+        normals = ref.normalize(vertices @ normal_matrix.T)
+        _, hit, p, N, _ = ref.intersect_mesh(o, d, world, sphere.faces, normals)
+        mask = hit & ~ref.silhouette_band(hit)
+        expected = ref.shade(p, N, h.EYE, material, [h.LIGHT], h.SKY, h.GROUND)
+        errors[name] = np.abs(image - expected)[mask].max()
+    assert errors["inverse transpose"] <= ABSOLUTE
+    assert errors["world matrix"] > 1e-2
+
+
+def test04_inverse_square_shadows_equal_direct(mi):
+    """With falloff "inverse_square" and shadows, `course` equals Mitsuba's
+    `direct` on a scene lit by point lights only (a sphere shadowing a plane)."""
+    shapes = [{"type": "sphere", "center": [0, 0.2, 0], "radius": 0.8,
+               "bsdf": bsdf_dict(mi, "metal", "blinn_phong", False, s=40.0)},
+              {"type": "rectangle", "to_world": mi.ScalarTransform4f(PLANE_TO_WORLD),
+               "bsdf": bsdf_dict(mi, "plastic", "phong", True, s=8.0)}]
+    light = ([1.0, 4.0, 2.0], [20.0, 18.0, 16.0])
+    course = h.render(mi, h.scene(mi, shapes, [light], ambient=False, integrator={
+        "type": "course", "falloff": "inverse_square", "shadows": True}))
+    direct = h.render(mi, h.scene(mi, shapes, [light], ambient=False, integrator={
+        "type": "direct", "emitter_samples": 1, "bsdf_samples": 0}))
+    assert np.count_nonzero(direct) > 1000
+    # Same operations on the same float32 inputs: equal up to a few ulps
+    np.testing.assert_allclose(course, direct, rtol=4 * 2.0 ** -23, atol=1e-7)
+
+
+def test05_falloff_and_lights_add_up(mi):
+    """inverse_square divides the light term by π·d² relative to the course's
+    c·max(N·L, 0) convention (the closed form checks it), and two lights give
+    the sum of the images of each."""
+    sphere = {"type": "sphere", "bsdf": bsdf_dict(mi, "plastic", "phong", False, s=16.0)}
+    lights = [([2.0, 3.0, 4.0], [6.0, 5.0, 4.0]), ([-3.0, 1.0, 2.0], [2.0, 3.0, 4.0])]
+    inverse_square = {"type": "course", "falloff": "inverse_square"}
+    both = h.render(mi, h.scene(mi, [sphere], lights, ambient=False, integrator=inverse_square))
+    each = [h.render(mi, h.scene(mi, [sphere], [l], ambient=False, integrator=inverse_square))
+            for l in lights]
+    np.testing.assert_allclose(both, each[0] + each[1], rtol=4 * 2.0 ** -23, atol=1e-7)
+
+    o, d = h.rays()
+    _, hit, p, N, _ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
+    mask = hit & ~ref.silhouette_band(hit)
+    material = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]))
+    expected = ref.shade(p, N, h.EYE, material, lights, falloff="inverse_square")
+    assert np.abs(both - expected)[mask].max() <= ABSOLUTE
+
+
+def test06_terms_come_from_the_scene(mi):
+    """No hemisphere: no ambient (black where unlit, black background); no
+    light: ambient only; the background shows the environment."""
+    sphere = {"type": "sphere", "bsdf": bsdf_dict(mi, "plastic", "phong", False)}
+    o, d = h.rays()
+    _, hit, p, N, _ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
+    mask = hit & ~ref.silhouette_band(hit)
+    material = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]))
+
+    no_ambient = h.render(mi, h.scene(mi, [sphere], ambient=False))
+    assert np.all(no_ambient[~hit] == 0)
+    expected = ref.shade(p, N, h.EYE, material, [h.LIGHT])
+    assert np.abs(no_ambient - expected)[mask].max() <= ABSOLUTE
+
+    ambient_only = h.render(mi, h.scene(mi, [sphere], lights=[]))
+    expected = ref.shade(p, N, h.EYE, material, [], h.SKY, h.GROUND)
+    assert np.abs(ambient_only - expected)[mask].max() <= ABSOLUTE
+    background = np.where((d[..., 1] > 0)[..., None], h.SKY, h.GROUND)
+    assert np.array_equal(ambient_only[~hit], background[~hit].astype(np.float32))
+
+
+@pytest.mark.parametrize("emitter", [
+    {"type": "spot", "to_world": None},
+    {"type": "directional", "direction": [0, -1, 0]},
+    {"type": "constant"},
+])
+def test07_unsupported_emitters_are_refused_by_name(mi, emitter):
+    if "to_world" in emitter:
+        emitter = dict(emitter, to_world=mi.ScalarTransform4f().look_at(
+            origin=[0, 4, 0], target=[0, 0, 0], up=[0, 0, 1]))
+    d = h.scene(mi, [{"type": "sphere"}], lights=[], ambient=False)
+    d["extra"] = emitter
+    with pytest.raises(Exception) as info:
+        h.render(mi, d)
+    message = str(info.value.__cause__ or info.value)
+    assert "course: emitter 'extra'" in message and "not supported" in message
+
+
+def test08_bad_parameters(mi):
+    for props, fragment in [({"falloff": "quadratic"}, "'falloff' must be one of"),
+                            ({"shadows": 3}, "'shadows'")]:
+        with pytest.raises(Exception, match=fragment):
+            mi.load_dict(dict({"type": "course"}, **props))
