@@ -33,39 +33,44 @@ def hemisphere_ambient(N, up, sky, ground):
 
 # ---------------------------------------------------------------- lobes
 
-def phong_cosine(wi, wo):
-    """V·R with R = reflect(−L, N) = (−L.x, −L.y, L.z) in the local frame.
+def phong_versine(wi, wo):
+    """1 − V·R with R = reflect(−L, N) = (−L.x, −L.y, L.z) in the local frame.
 
-    Formed as 1 − ½‖R − V‖², which equals V·R for unit vectors but has no
-    cancellation near the peak: in float32 a dot product loses the small
-    1 − V·R that a sharp lobe (x^s, s in the hundreds) amplifies."""
+    Formed as ½‖R − V‖², which equals 1 − V·R for unit vectors without the
+    cancellation of 1 − dot(V, R): near the peak that difference is far below
+    float32's spacing at 1 (6e-8), and a sharp lobe x^s amplifies it s times."""
     R = mi.Vector3f(-wo.x, -wo.y, wo.z)
-    return 1.0 - 0.5 * dr.squared_norm(R - wi)
+    return 0.5 * dr.squared_norm(R - wi)
 
 
-def blinn_phong_cosine(wi, wo):
-    """N·H with H = normalize(V + L), formed as 1 − (H.x² + H.y²)/(1 + H.z) for
-    the same reason as :func:`phong_cosine` (valid where V + L ≠ 0)."""
+def blinn_phong_versine(wi, wo):
+    """1 − N·H with H = normalize(V + L), formed as (H.x² + H.y²)/(1 + H.z) for
+    the same reason as :func:`phong_versine` (valid where V + L ≠ 0)."""
     H = dr.normalize(wi + wo)
-    return 1.0 - (dr.square(H.x) + dr.square(H.y)) / (1.0 + H.z)
+    return (dr.square(H.x) + dr.square(H.y)) / (1.0 + H.z)
 
 
-def lobe_power(cos_alpha, s):
-    """max(cos_alpha, 0)^s with the limits the lab documents: x^0 = 1 (also at
-    x = 0, so s = 0 is a uniform lobe), and 0^s = 0 for s > 0 with a finite
-    derivative in s (exp(s·log x) would give log(0) = −inf there)."""
-    positive = cos_alpha > 0.0
-    log_x = dr.log(dr.select(positive, cos_alpha, 1.0))
+def specular_versine(lobe: str, wi, wo):
+    """1 − the lobe's cosine: 1 − V·R for "phong", 1 − N·H for "blinn_phong"."""
+    return phong_versine(wi, wo) if lobe == "phong" else blinn_phong_versine(wi, wo)
+
+
+def lobe_power(versine, s):
+    """max(1 − versine, 0)^s, accurate for sharp lobes and with the lab's limits.
+
+    x^s = exp(s·log1p(−versine)): log1p keeps the versine that rounding x to
+    float32 would lose (Goldberg's log1p(y) = y·log(1+y)/((1+y) − 1)).
+    Limits: x^0 = 1 (also at x = 0, so s = 0 is a uniform lobe), and 0^s = 0
+    for s > 0 with a finite derivative in s (no log(0) in the graph)."""
+    positive = versine < 1.0
+    u = 1.0 - dr.select(positive, versine, 0.0)
+    log_x = dr.select(u == 1.0, -versine, dr.log(u) * (-versine) / (u - 1.0))
+    log_x = dr.select(positive, log_x, 0.0)
     return dr.select(positive, dr.exp(s * log_x), dr.select(s == 0.0, 1.0, 0.0))
 
 
-def specular_cosine(lobe: str, wi, wo):
-    """The lobe's cosine: V·R for "phong", N·H for "blinn_phong"."""
-    return phong_cosine(wi, wo) if lobe == "phong" else blinn_phong_cosine(wi, wo)
-
-
 def specular_normalization(lobe: str, normalization: str, s, cos_theta_o):
-    """Factor k with (specular BSDF)·cos θo = spec · k · cos_alpha^s.
+    """Factor k with (specular BSDF)·cos θo = spec · k · max(cos α, 0)^s.
 
     - "course": k = 1/π, no cos θo, so that π·eval is the course's specPct.
     - "energy", Phong: k = (s+2)/(2π)·cos θo (Lafortune & Willems 1994); the
@@ -100,9 +105,9 @@ def course_phong_eval(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="ph
     if diffuse:
         value += tex * (dr.inv_pi * cos_theta_o)
 
-    # ------------------------------- highlight: spec · k · max(cos_alpha, 0)^s
+    # ------------------------------- highlight: spec · k · max(1 − versine, 0)^s
     if specular:
-        highlight = (lobe_power(specular_cosine(lobe, wi, wo), s)
+        highlight = (lobe_power(specular_versine(lobe, wi, wo), s)
                      * specular_normalization(lobe, normalization, s, cos_theta_o))
         tint = spec * tex if specular_mode == "metal" else spec
         value += tint * highlight

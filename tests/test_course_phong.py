@@ -1,0 +1,218 @@
+"""The `course_phong` BSDF: closed forms at shading points, sampling, traverse."""
+
+import numpy as np
+import pytest
+
+import helpers as h
+
+TEX, SPEC = [0.7, 0.35, 0.2], [0.9, 0.8, 0.7]
+
+
+def make_bsdf(mi, **props):
+    return mi.load_dict(dict({"type": "course_phong", "diffuse_reflectance": h.rgb(TEX),
+                              "specular_reflectance": h.rgb(SPEC)}, **props))
+
+
+def directions(theta, phi):
+    theta, phi = np.broadcast_arrays(np.asarray(theta, float), np.asarray(phi, float))
+    return np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], -1)
+
+
+def interaction(mi, wi):
+    wi = np.asarray(wi, float).reshape(-1, 3)
+    si = mi.SurfaceInteraction3f()
+    si.wi = mi.Vector3f(wi.T.astype(np.float32))
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    return si
+
+
+def evaluate(mi, bsdf, wi, wo):
+    si = interaction(mi, wi)
+    wo = mi.Vector3f(np.asarray(wo, float).reshape(-1, 3).T.astype(np.float32))
+    value = bsdf.eval(mi.BSDFContext(), si, wo)
+    return np.array(value).T.astype(np.float64)
+
+
+def closed_form(wi, wo, s, mode, lobe, normalization):
+    """π·eval from the formulas, float64: tex·cos θo + tint·k·x^s (course: k = 1,
+    no cos θo; energy: Lafortune-Willems or Giesen factors times cos θo)."""
+    tex, spec = np.array(TEX), np.array(SPEC)
+    cos_o = wo[..., 2]
+    if lobe == "phong":
+        R = wo * np.array([-1, -1, 1])
+        x = np.sum(wi * R, -1)
+    else:
+        H = (wi + wo) / np.linalg.norm(wi + wo, axis=-1, keepdims=True)
+        x = H[..., 2]
+    power = np.where(x > 0, np.clip(x, 0, 1), 0) ** s
+    if normalization == "course":
+        k = np.ones_like(cos_o)
+    elif lobe == "phong":
+        k = (s + 2) / 2 * cos_o
+    else:
+        k = (s + 2) * (s + 4) / (8 * (2 ** (-s / 2) + s)) * cos_o
+    tint = spec * tex if mode == "metal" else spec
+    value = tex * cos_o[..., None] + tint * (k * power)[..., None]
+    lit = (wi[..., 2] > 0) & (cos_o > 0)
+    return np.where(lit[..., None], value, 0.0)
+
+
+def test01_create(mi):
+    bsdf = mi.load_dict({"type": "course_phong"})
+    assert bsdf.component_count() == 2
+    assert mi.has_flag(bsdf.flags(), mi.BSDFFlags.DiffuseReflection)
+    assert mi.has_flag(bsdf.flags(), mi.BSDFFlags.GlossyReflection)
+    assert "CoursePhong" in str(bsdf) and 'specular_mode = "plastic"' in str(bsdf)
+    params = mi.traverse(bsdf)
+    assert set(params.keys()) == {"diffuse_reflectance.value", "specular_reflectance.value",
+                                  "shininess"}
+    assert not any(params.flags(k) & mi.ParamFlags.NonDifferentiable for k in params.keys())
+    assert params["shininess"][0] == 16.0
+    assert params["diffuse_reflectance.value"][0] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("normalization", ["course", "energy"])
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+@pytest.mark.parametrize("mode", ["plastic", "metal"])
+def test02_eval_closed_form(mi, mode, lobe, normalization):
+    """π·eval over a sweep of incident and outgoing angles (both hemispheres)."""
+    theta = np.linspace(0, np.pi, 25)
+    ti, to, po = np.meshgrid(theta, theta, np.linspace(0, 2 * np.pi, 13), indexing="ij")
+    wi, wo = directions(ti, 0.3), directions(to, po)
+    for s in [0.0, 1.0, 16.0, 256.0]:
+        bsdf = make_bsdf(mi, shininess=s, specular_mode=mode, lobe=lobe,
+                         normalization=normalization)
+        value = np.pi * evaluate(mi, bsdf, wi, wo)
+        expected = closed_form(wi.reshape(-1, 3), wo.reshape(-1, 3), s, mode, lobe, normalization)
+        assert np.all(np.isfinite(value))
+        # float32 inputs (2^-24 relative) through x^s: relative error ~ s·2^-23,
+        # on values up to (s+2)/2 for the energy normalization
+        scale = 1 + (s + 2) / 2 if normalization == "energy" else 2.0
+        np.testing.assert_allclose(value, expected, rtol=0, atol=scale * (1 + s) * 2.0 ** -21)
+
+
+def test03_no_highlight_where_light_is_below(mi):
+    """specPct = 0 where N·L <= 0, even where V·R > 0 (and N·H > 0)."""
+    wi = directions(np.radians(80), 0.0)
+    wo = directions(np.radians([90.0, 95.0, 110.0, 150.0]), np.pi)  # L at or below the horizon
+    wo[0, 2] = 0.0  # exactly grazing: cos(π/2) rounds to 6e-17, not 0
+    R = wo * np.array([-1, -1, 1])
+    assert np.all(np.sum(wi * R, -1)[1:] > 0)  # the mirror lobe does reach the eye
+    for lobe in ["phong", "blinn_phong"]:
+        value = evaluate(mi, make_bsdf(mi, shininess=1.0, lobe=lobe), np.broadcast_to(wi, wo.shape), wo)
+        assert np.all(value == 0)
+
+
+def test04_sample_eval_pdf_consistent(mi):
+    """eval_pdf == (eval, pdf); pdf = cos θo/π; sample weight == eval/pdf."""
+    bsdf = make_bsdf(mi, shininess=64.0)
+    n = 4096
+    rng = np.random.default_rng(1)
+    wi = directions(np.arccos(rng.uniform(-0.2, 1, n)), rng.uniform(0, 2 * np.pi, n))
+    si = interaction(mi, wi)
+    ctx = mi.BSDFContext()
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(0, n)
+    bs, weight = bsdf.sample(ctx, si, sampler.next_1d(), sampler.next_2d())
+    value, pdf = bsdf.eval_pdf(ctx, si, bs.wo)
+    assert np.array_equal(np.array(value), np.array(bsdf.eval(ctx, si, bs.wo)))
+    assert np.array_equal(np.array(pdf), np.array(bsdf.pdf(ctx, si, bs.wo)))
+    wo, weight, value, pdf = (np.array(x).T for x in (bs.wo, weight, value, pdf))
+    up = wi[:, 2] > 0
+    np.testing.assert_allclose(pdf[up], wo[up, 2] / np.pi, rtol=1e-6)
+    assert np.all(pdf[~up] == 0) and np.all(weight[~up] == 0)
+    assert np.all(np.isfinite(weight))
+    np.testing.assert_allclose(weight[up], value[up] / pdf[up, None], rtol=1e-5)
+    np.testing.assert_allclose(np.array(bs.pdf)[up], pdf[up], rtol=1e-6)
+
+
+def test05_shininess_change_reuses_the_kernel(mi):
+    """A new shininess through traverse/update runs the same kernel (hash)."""
+    import drjit as dr
+
+    scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": make_bsdf(mi)}],
+                                 width=16, height=16))
+    params = mi.traverse(scene)
+    hashes, images = [], []
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        for s in [2.0, 50.0, 1000.0]:
+            params["shape0.bsdf.shininess"] = s
+            params.update()
+            dr.kernel_history()  # clear
+            images.append(h.render(mi, scene))
+            hashes.append({k["hash"] for k in dr.kernel_history() if k.get("operation_count", 0) > 100})
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert len(hashes[0]) == 1 and hashes[0] == hashes[1] == hashes[2]
+    assert not np.array_equal(images[0], images[1])  # the new value did take effect
+
+
+def test06_traverse_update_colours(mi):
+    scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": make_bsdf(mi)}],
+                                 width=16, height=16))
+    params = mi.traverse(scene)
+    before = h.render(mi, scene)
+    params["shape0.bsdf.diffuse_reflectance.value"] = mi.Color3f(0.1, 0.9, 0.1)
+    params["shape0.bsdf.specular_reflectance.value"] = mi.Color3f(0.0)
+    params.update()
+    after = h.render(mi, scene)
+    assert np.mean(after[..., 1]) > np.mean(before[..., 1])
+    assert np.mean(after[..., 0]) < np.mean(before[..., 0])
+
+
+@pytest.mark.parametrize("props, message", [
+    ({"shininess": -1.0}, "'shininess' must be a finite number >= 0, got -1.0"),
+    ({"shininess": float("nan")}, "'shininess' must be a finite number >= 0, got nan"),
+    ({"shininess": float("inf")}, "'shininess' must be a finite number >= 0, got inf"),
+    ({"specular_mode": "gold"}, "'specular_mode' must be one of \"plastic\", \"metal\", got \"gold\""),
+    ({"lobe": "cook"}, "'lobe' must be one of \"phong\", \"blinn_phong\", got \"cook\""),
+    ({"normalization": "none"}, "'normalization' must be one of \"course\", \"energy\""),
+])
+def test07_bad_parameters_name_the_key(mi, props, message):
+    with pytest.raises(Exception) as info:
+        mi.load_dict(dict({"type": "course_phong"}, **props))
+    assert f"course_phong: {message}" in str(info.value)
+
+
+def test08_sharp_highlight_precision(mi):
+    """Near the mirror direction, float32 cannot hold x = V·R (its spacing
+    below 1 is 6e-8, while 1 − x = α²/2 is 5e-9 at α = 1e-4 rad), and x^s
+    multiplies that rounding by s. The lab computes log x = log1p(−(1 − x))
+    from 1 − x = ½‖R − V‖² instead: at s = 1e4 the highlight stays within a
+    bound derived from float32 input rounding, which x = dot(V, R) fails."""
+    s = 1e4
+    alpha = np.array([1e-4, 3e-4, 1e-3, 3e-3, 1e-2])
+    theta_o = np.radians(30)
+    wi = directions(theta_o + alpha, 0.0)       # the eye alpha off the mirror direction
+    wo = directions(np.full_like(alpha, theta_o), np.pi)
+    bsdf = make_bsdf(mi, shininess=s, diffuse_reflectance=h.rgb([0, 0, 0]))
+    value = np.pi * evaluate(mi, bsdf, wi, wo)[:, 0]
+    # R − V has components ~α, each off by ~2^-24 from rounding the inputs:
+    # 1 − x = ½‖R − V‖² is off by ~α·2^-23, x^s relatively by s·α·2^-23;
+    # plus a few ulps of exp/log and of the final products (8·2^-24).
+    exact = SPEC[0] * np.cos(alpha) ** s
+    bound = s * alpha * 2.0 ** -23 * 2 + 8 * 2.0 ** -24
+    assert np.all(np.abs(value - exact) <= bound * exact), np.abs(value / exact - 1) / bound
+
+
+def test09_texture_is_evaluated_at_the_hit(mi):
+    """diffuse_reflectance as a texture: eval and eval_diffuse_reflectance read it at si.uv."""
+    bsdf = mi.load_dict({"type": "course_phong", "specular_reflectance": h.rgb([0, 0, 0]),
+                         "diffuse_reflectance": {"type": "checkerboard", "color0": h.rgb([1, 0, 0]),
+                                                 "color1": h.rgb([0, 0, 1])}})
+    si = interaction(mi, [[0, 0, 1], [0, 0, 1]])
+    si.uv = mi.Point2f([0.25, 0.75], [0.25, 0.25])
+    albedo = np.array(bsdf.eval_diffuse_reflectance(si)).T
+    np.testing.assert_allclose(albedo, [[1, 0, 0], [0, 0, 1]])
+    value = np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(0, 0, 1))).T
+    np.testing.assert_allclose(np.pi * value, albedo, rtol=1e-6)
+
+
+def test10_mitsuba_integrators_render_it(mi):
+    """`path` and `direct` render course_phong under the hemisphere, finite."""
+    for integrator in [{"type": "path", "max_depth": 3}, {"type": "direct"}]:
+        scene = h.scene(mi, [{"type": "sphere", "bsdf": make_bsdf(mi)}], integrator=integrator,
+                        width=24, height=24)
+        image = h.render(mi, scene, spp=4)
+        assert np.all(np.isfinite(image)) and image.mean() > 0.01
