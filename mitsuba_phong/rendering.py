@@ -22,8 +22,9 @@ def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
     width, height = (int(v) for v in sensor.film().size())
     to_world = np.array(params["to_world"].matrix, dtype=np.float64).reshape(4, 4)
 
-    def scalar(key):
-        return float(dr.ravel(params[key])[0])
+    def scalar(key):  # Python floats or width-1 JIT arrays
+        value = params[key]
+        return float(value if isinstance(value, (int, float)) else dr.ravel(value)[0])
 
     return mi.load_dict({
         "type": "perspective",

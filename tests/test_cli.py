@@ -1,0 +1,130 @@
+"""The command line: renders, and a one-line error for each kind of bad input."""
+
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "mitsuba_phong", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
+MINIMAL = """<scene version="3.0.0">
+    <default name="spp" value="1"/>
+    <integrator type="course"/>
+    <sensor type="perspective">
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+    </sensor>
+    <emitter type="hemisphere"/>
+    {body}
+</scene>
+"""
+
+
+def test01_render_writes_exr_and_png(mi, tmp_path):
+    out = tmp_path / "sphere.exr"
+    result = run("render", SCENES / "sphere.xml", "-o", out, "--spp", 2, "-D", "res=16")
+    assert result.returncode == 0, result.stderr
+    assert out.exists() and (tmp_path / "sphere.png").exists()
+    image = np.array(mi.Bitmap(str(out)))
+    assert image.shape == (16, 16, 3) and np.all(np.isfinite(image)) and image.max() > 0.05
+    png = mi.Bitmap(str(tmp_path / "sphere.png"))
+    assert png.pixel_format() == mi.Bitmap.PixelFormat.RGB and png.component_format() == mi.Struct.Type.UInt8
+    assert sorted(os.listdir(tmp_path)) == ["sphere.exr", "sphere.png"]  # no temporary left
+
+
+def test02_pixel_centers_match_the_library(mi, tmp_path):
+    """--pixel-centers gives the image of one sample at each pixel centre."""
+    import mitsuba_phong.rendering as rendering
+
+    out = tmp_path / "c.exr"
+    result = run("render", SCENES / "sphere.xml", "-o", out, "--pixel-centers", "-D", "res=16")
+    assert result.returncode == 0, result.stderr
+    scene = mi.load_file(str(SCENES / "sphere.xml"), res="16")
+    expected = np.array(rendering.render(scene, pixel_centers=True))
+    np.testing.assert_array_equal(np.array(mi.Bitmap(str(out))), expected)
+    # one sample per pixel and no filter: a second render is bitwise the same
+    np.testing.assert_array_equal(np.array(rendering.render(scene, pixel_centers=True)), expected)
+
+
+@pytest.mark.parametrize("case", ["missing scene", "malformed xml", "unknown plugin",
+                                  "unknown parameter", "bad parameter value", "undefined $name",
+                                  "unused -D", "bad -D syntax", "missing output folder",
+                                  "output not exr", "bad spp"])
+def test03_bad_input_is_one_line_error(tmp_path, case):
+    good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    out = tmp_path / "out.exr"
+    args, fragment = {
+        "missing scene": (["render", tmp_path / "nope.xml", "-o", out], "does not exist"),
+        "malformed xml": (["render", write(tmp_path / "bad.xml", "<scene><shape></scene>"), "-o", out],
+                          "Start-end tags mismatch"),
+        "unknown plugin": (["render", write(tmp_path / "p.xml", MINIMAL.format(
+            body='<shape type="sphere"><bsdf type="phongg"/></shape>')), "-o", out],
+            'Plugin "phongg" not found'),
+        "unknown parameter": (["render", write(tmp_path / "q.xml", MINIMAL.format(
+            body='<shape type="sphere"><bsdf type="course_phong"><float name="shinyness" value="3"/>'
+                 '</bsdf></shape>')), "-o", out], 'unreferenced property'),
+        "bad parameter value": (["render", write(tmp_path / "r.xml", MINIMAL.format(
+            body='<shape type="sphere"><bsdf type="course_phong"><string name="lobe" value="ggx"/>'
+                 '</bsdf></shape>')), "-o", out], "course_phong: 'lobe' must be one of"),
+        "undefined $name": (["render", write(tmp_path / "u.xml", MINIMAL.format(
+            body='<shape type="sphere"><float name="radius" value="$radius"/></shape>')), "-o", out],
+            "undefined parameter: $radius"),
+        "unused -D": (["render", good, "-o", out, "-D", "colour=1"], "unused parameters: $colour=1"),
+        "bad -D syntax": (["render", good, "-o", out, "-D", "spp"], "-D expects name=value"),
+        "missing output folder": (["render", good, "-o", tmp_path / "no" / "x.exr"], "does not exist"),
+        "output not exr": (["render", good, "-o", tmp_path / "x.png"], "must end in .exr"),
+        "bad spp": (["render", good, "-o", out, "--spp", "0"], "--spp must be a positive integer"),
+    }[case]
+    result = run(*args)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mitsuba-phong: error: "), result.stderr
+    assert fragment in lines[0]
+    assert "Traceback" not in result.stderr
+    assert not out.exists()
+
+
+def test04_failed_render_keeps_earlier_output(tmp_path):
+    """An error leaves an earlier file of that name intact and no partial file."""
+    out = tmp_path / "out.exr"
+    out.write_bytes(b"earlier render")
+    (tmp_path / "out.png").write_bytes(b"earlier preview")
+    bad = write(tmp_path / "bad.xml", MINIMAL.format(body='<shape type="sphere"><bsdf type="course_phong">'
+                                                     '<float name="shininess" value="-2"/></bsdf></shape>'))
+    result = run("render", bad, "-o", out)
+    assert result.returncode == 1 and "'shininess' must be a finite number >= 0" in result.stderr
+    assert out.read_bytes() == b"earlier render"
+    assert (tmp_path / "out.png").read_bytes() == b"earlier preview"
+    assert sorted(os.listdir(tmp_path)) == ["bad.xml", "out.exr", "out.png"]
+
+
+def test05_interrupted_write_leaves_no_partial_file(mi, tmp_path):
+    """An exception (as Ctrl-C raises) while a file is written removes the
+    temporary and keeps the earlier file."""
+    import mitsuba_phong.rendering as rendering
+
+    out = tmp_path / "out.exr"
+    out.write_bytes(b"earlier render")
+
+    def interrupted(tmp):
+        pathlib.Path(tmp).write_bytes(b"half a file")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        rendering._atomic_write(str(out), interrupted)
+    assert out.read_bytes() == b"earlier render"
+    assert os.listdir(tmp_path) == ["out.exr"]

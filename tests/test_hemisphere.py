@@ -1,0 +1,98 @@
+"""The `hemisphere` emitter: radiance by direction, sampling, Mitsuba's integrators."""
+
+import numpy as np
+import pytest
+
+import helpers as h
+
+
+def make_emitter(mi, **props):
+    return mi.load_dict(dict({"type": "hemisphere", "sky": [0.3, 0.4, 0.6],
+                              "ground": [0.2, 0.1, 0.0]}, **props))
+
+
+def unit_vectors(n, seed=0):
+    v = np.random.default_rng(seed).normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test01_create(mi):
+    emitter = make_emitter(mi)
+    assert emitter.is_environment()
+    params = mi.traverse(emitter)
+    assert set(params.keys()) == {"sky", "ground", "up"}
+    assert params.flags("up") & mi.ParamFlags.NonDifferentiable
+    assert not params.flags("sky") & mi.ParamFlags.NonDifferentiable
+    defaults = mi.traverse(mi.load_dict({"type": "hemisphere"}))
+    assert list(np.array(defaults["sky"]).ravel()) == [1, 1, 1]
+    assert list(np.array(defaults["ground"]).ravel()) == [0, 0, 0]
+    assert list(np.array(defaults["up"]).ravel()) == [0, 1, 0]
+    assert "Hemisphere" in str(emitter)
+
+
+@pytest.mark.parametrize("up", [[0, 1, 0], [0, 0, 3], [1, 1, 0]])
+def test02_radiance_by_direction(mi, up):
+    """sky where d·up > 0, ground otherwise; `up` need not be normalized."""
+    emitter = make_emitter(mi, up=up)
+    d = unit_vectors(1000)
+    si = mi.SurfaceInteraction3f()
+    si.wi = mi.Vector3f(-d.T.astype(np.float32))  # wi points away from the environment
+    radiance = np.array(emitter.eval(si)).T
+    expected = np.where((d @ np.asarray(up, float) > 0)[:, None], [0.3, 0.4, 0.6], [0.2, 0.1, 0.0])
+    np.testing.assert_allclose(radiance, expected, rtol=1e-7)
+
+
+def test03_ambient_is_the_course_mix(mi):
+    """ambient(N) = mix(ground, sky, 0.5·(N·up + 1)); flat when ground == sky."""
+    emitter = make_emitter(mi, up=[0, 0, 2])
+    N = unit_vectors(100, seed=1)
+    t = 0.5 * (N[:, 2] + 1)[:, None]
+    expected = (1 - t) * np.array([0.2, 0.1, 0.0]) + t * np.array([0.3, 0.4, 0.6])
+    ambient = np.array(emitter.ambient(mi.Vector3f(N.T.astype(np.float32)))).T
+    np.testing.assert_allclose(ambient, expected, atol=4 * 2.0 ** -24)
+    flat = make_emitter(mi, ground=[0.3, 0.4, 0.6])
+    flat_ambient = np.array(flat.ambient(mi.Vector3f(N.T.astype(np.float32)))).T
+    np.testing.assert_allclose(flat_ambient, np.broadcast_to([0.3, 0.4, 0.6], (100, 3)), rtol=1e-6)
+
+
+def test04_sample_direction_consistent(mi):
+    """Sampled weight == eval/pdf, pdf_direction == the sample's pdf, and the
+    pdf integrates to 1 (uniform sphere: 1/4π)."""
+    emitter = make_emitter(mi)
+    n = 1000
+    it = mi.Interaction3f()
+    it.p = mi.Point3f(1e5, 0, 0)  # far from the origin: the point is placed relative to it
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(0, n)
+    ds, weight = emitter.sample_direction(it, sampler.next_2d())
+    pdf = np.array(emitter.pdf_direction(it, ds))
+    value = np.array(emitter.eval_direction(it, ds)).T
+    np.testing.assert_allclose(pdf, np.array(ds.pdf))
+    np.testing.assert_allclose(pdf, 1 / (4 * np.pi), rtol=1e-6)
+    np.testing.assert_allclose(np.array(weight).T, value / pdf[:, None], rtol=1e-6)
+    d = np.array(ds.d).T
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1, rtol=1e-6)
+    np.testing.assert_allclose(np.array(ds.p).T, [1e5, 0, 0] + d * np.array(ds.dist)[:, None],
+                               rtol=1e-6)
+
+
+@pytest.mark.parametrize("integrator", ["path", "direct"])
+def test05_mitsuba_integrators_see_it(mi, integrator):
+    """Mitsuba's path and direct integrators light a diffuse sphere with it and
+    show it as the background."""
+    scene = h.scene(mi, [{"type": "sphere", "bsdf": {"type": "diffuse"}}], lights=[],
+                    integrator={"type": integrator}, width=24, height=24)
+    image = h.render(mi, scene, spp=16)
+    assert np.all(np.isfinite(image))
+    assert np.allclose(image[0, 0], h.SKY) and np.allclose(image[-1, 0], h.GROUND)
+    assert image[12, 12].mean() > 0.05
+
+
+@pytest.mark.parametrize("props, message", [
+    ({"up": [0, 0, 0]}, "hemisphere: 'up' must be a finite non-zero vector"),
+    ({"sky": [-1, 0, 0]}, "hemisphere: 'sky' must be a colour with finite channels >= 0"),
+    ({"ground": [float("nan"), 0, 0]}, "hemisphere: 'ground' must be a colour with finite channels >= 0"),
+])
+def test06_bad_parameters_name_the_key(mi, props, message):
+    with pytest.raises(Exception, match=message):
+        mi.load_dict(dict({"type": "hemisphere"}, **props))
