@@ -60,9 +60,9 @@ def register():
     if variant is None:
         raise RuntimeError("mitsuba_phong.register(): no Mitsuba variant is set; call "
                            "mitsuba_phong.init() or mi.set_variant(...) first")
-    if variant.startswith("scalar_") or "spectral" in variant or "polarized" in variant:
+    if variant.startswith("scalar_") or not variant.endswith("_rgb"):
         raise ValueError(f"mitsuba_phong: variant '{variant}' is not supported; use a "
-                         f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb, llvm_rgb, cuda_rgb)")
+                         f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb)")
     if variant.startswith("llvm_"):
         broken = [v for v in llvm.loaded_versions() if llvm.is_known_broken(v)]
         if broken:

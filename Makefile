@@ -1,0 +1,31 @@
+# Two commands do all the set-up on a fresh Debian machine:
+#   make demo   virtual environment, install, LLVM check, render scenes/sphere.xml to out/
+#   make test   the same set-up, then the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+
+.PHONY: demo test setup llvm clean
+
+demo: setup
+	mkdir -p out
+	$(BIN)/mitsuba-phong render scenes/sphere.xml -o out/sphere.exr
+
+test: setup
+	$(BIN)/python -m pytest
+
+setup: $(VENV)/.installed llvm
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+# drjit needs a libLLVM it can use (Debian 12's 14 and 15 crash mid-render)
+llvm: $(VENV)/.installed
+	@$(BIN)/python -m mitsuba_phong.llvm >/dev/null 2>&1 || sh scripts/install-llvm.sh
+	@printf 'libLLVM: '; $(BIN)/python -m mitsuba_phong.llvm
+
+clean:
+	rm -rf out .pytest_cache

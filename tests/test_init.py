@@ -1,0 +1,51 @@
+"""init() and register(): variant choice, registration, errors before a variant."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+
+def python(code, **env):
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, env=dict(os.environ, **env))
+
+
+def test01_register_twice_is_harmless(mi):
+    import mitsuba_phong
+
+    mitsuba_phong.register()
+    assert mitsuba_phong.init().variant() == mi.variant()
+    for plugin in ["course_phong", "hemisphere", "course"]:
+        assert mi.load_dict({"type": plugin}) is not None
+
+
+def test02_plugins_load_from_xml(mi):
+    scene = mi.load_string("""<scene version="3.0.0">
+        <integrator type="course"><string name="falloff" value="inverse_square"/></integrator>
+        <emitter type="hemisphere"><rgb name="sky" value="1, 1, 1"/></emitter>
+        <shape type="sphere"><bsdf type="course_phong"><string name="lobe" value="blinn_phong"/></bsdf></shape>
+    </scene>""")
+    assert "falloff=\"inverse_square\"" in str(scene.integrator())
+    assert 'lobe = "blinn_phong"' in str(scene.shapes()[0].bsdf())
+
+
+def test03_variant_from_argument_and_environment():
+    """An argument wins over $MITSUBA_PHONG_VARIANT, which wins over the default;
+    an unknown or unsupported variant is refused by name."""
+    code = "import mitsuba_phong; print(mitsuba_phong.init({}).variant())"
+    assert python(code.format(""), MITSUBA_PHONG_VARIANT="").stdout.strip() == "llvm_ad_rgb"
+    result = python(code.format(""), MITSUBA_PHONG_VARIANT="scalar_rgb")
+    assert result.returncode != 0 and "variant 'scalar_rgb' is not supported" in result.stderr
+    assert python(code.format("'llvm_ad_rgb'"), MITSUBA_PHONG_VARIANT="scalar_rgb").stdout.strip() == "llvm_ad_rgb"
+    result = python(code.format("'llvm_rgbb'"))
+    assert result.returncode != 0 and "unknown variant 'llvm_rgbb'" in result.stderr
+
+
+def test04_plugins_before_a_variant_say_what_to_call():
+    result = python("import mitsuba_phong.course_phong")
+    assert result.returncode != 0
+    assert "no Mitsuba variant is set; call mitsuba_phong.init()" in result.stderr
+    result = python("import mitsuba_phong; mitsuba_phong.register()")
+    assert result.returncode != 0 and "no Mitsuba variant is set" in result.stderr
