@@ -50,6 +50,12 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False)
     return mi.render(scene, sensor=sensor, spp=spp or 0)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: str, write) -> None:
     """Call ``write(temporary_path)`` and rename the result onto ``path``: an
     error or Ctrl-C leaves any earlier file intact and no partial file."""
@@ -59,6 +65,7 @@ def _atomic_write(path: str, write) -> None:
     os.close(fd)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

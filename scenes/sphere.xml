@@ -32,7 +32,7 @@
         <rgb name="intensity" value="1, 1, 1"/>
     </emitter>
 
-    <shape type="sphere">
+    <shape type="sphere" id="sphere">
         <bsdf type="course_phong">
             <rgb name="diffuse_reflectance" value="0.75, 0.22, 0.12"/>
             <rgb name="specular_reflectance" value="0.6, 0.6, 0.6"/>

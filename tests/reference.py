@@ -111,7 +111,8 @@ def intersect_mesh(o, d, vertices, faces, vertex_normals):
     face = np.where(hit, best[:, 0], 0).astype(int)
     b1, b2 = best[:, 1:2], best[:, 2:3]
     n0, n1, n2 = (vertex_normals[faces[face, k]] for k in range(3))
-    N = normalize((1 - b1 - b2) * n0 + b1 * n1 + b2 * n2)
+    N = (1 - b1 - b2) * n0 + b1 * n1 + b2 * n2
+    N = normalize(np.where(hit[:, None], N, [0, 0, 1.0]))  # misses: any unit vector
     t = np.where(hit, best_t, 0)
     p = o + t[:, None] * d
     return (t.reshape(shape), hit.reshape(shape), p.reshape(shape + (3,)),

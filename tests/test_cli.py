@@ -44,6 +44,9 @@ def test01_render_writes_exr_and_png(mi, tmp_path):
     png = mi.Bitmap(str(tmp_path / "sphere.png"))
     assert png.pixel_format() == mi.Bitmap.PixelFormat.RGB and png.component_format() == mi.Struct.Type.UInt8
     assert sorted(os.listdir(tmp_path)) == ["sphere.exr", "sphere.png"]  # no temporary left
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # as any new file, not mkstemp's 0600
 
 
 def test02_pixel_centers_match_the_library(mi, tmp_path):
