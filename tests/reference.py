@@ -113,7 +113,7 @@ def intersect_mesh(o, d, vertices, faces, vertex_normals):
     n0, n1, n2 = (vertex_normals[faces[face, k]] for k in range(3))
     N = (1 - b1 - b2) * n0 + b1 * n1 + b2 * n2
     N = normalize(np.where(hit[:, None], N, [0, 0, 1.0]))  # misses: any unit vector
-    t = np.where(hit, best_t, 0)
+    t = np.where(hit, best_t, 1.0)  # misses: any point off the eye (shade() divides by |e − p|)
     p = o + t[:, None] * d
     return (t.reshape(shape), hit.reshape(shape), p.reshape(shape + (3,)),
             N.reshape(shape + (3,)), None)
