@@ -47,7 +47,10 @@ def init(variant: str | None = None):
     if variant not in mi.variants():
         raise ValueError(f"mitsuba_phong: unknown variant '{variant}'; available: "
                          f"{', '.join(mi.variants())}")
-    mi.set_variant(variant)
+    try:
+        mi.set_variant(variant)
+    except ImportError as error:  # e.g. a CUDA variant on a machine without a GPU
+        raise RuntimeError(f"mitsuba_phong: cannot use variant '{variant}': {error}") from None
     register()
     return mi
 

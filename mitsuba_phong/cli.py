@@ -72,8 +72,8 @@ def render_command(args) -> None:
     from mitsuba_phong.llvm import LLVMError
     try:
         mi = mitsuba_phong.init(args.variant)
-    except (LLVMError, ValueError) as error:
-        raise CLIError(str(error)) from None
+    except (LLVMError, RuntimeError, ValueError) as error:
+        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
     from mitsuba_phong import rendering
 
     try:

@@ -66,7 +66,7 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
 @pytest.mark.parametrize("case", ["missing scene", "malformed xml", "unknown plugin",
                                   "unknown parameter", "bad parameter value", "undefined $name",
                                   "unused -D", "bad -D syntax", "missing output folder",
-                                  "output not exr", "bad spp"])
+                                  "output not exr", "bad spp", "unknown variant"])
 def test03_bad_input_is_one_line_error(tmp_path, case):
     good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
     out = tmp_path / "out.exr"
@@ -91,6 +91,8 @@ def test03_bad_input_is_one_line_error(tmp_path, case):
         "missing output folder": (["render", good, "-o", tmp_path / "no" / "x.exr"], "does not exist"),
         "output not exr": (["render", good, "-o", tmp_path / "x.png"], "must end in .exr"),
         "bad spp": (["render", good, "-o", out, "--spp", "0"], "--spp must be a positive integer"),
+        "unknown variant": (["render", good, "-o", out, "--variant", "llvm_ad_rgbb"],
+                            "unknown variant 'llvm_ad_rgbb'"),
     }[case]
     result = run(*args)
     assert result.returncode == 1
