@@ -67,11 +67,7 @@ def register():
         raise ValueError(f"mitsuba_phong: variant '{variant}' is not supported; use a "
                          f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb)")
     if variant.startswith("llvm_"):
-        broken = [v for v in llvm.loaded_versions() if llvm.is_known_broken(v)]
-        if broken:
-            raise llvm.LLVMError(f"mitsuba_phong: drjit loaded LLVM {broken[0]}, which aborts "
-                                 f"renders; import mitsuba_phong before setting the variant, "
-                                 f"or {llvm.install_hint()}")
+        llvm.check_loaded()
     if variant in _registered_variants:
         return
     for name, (module_name, class_name, register_fn) in PLUGINS.items():

@@ -3,8 +3,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from ._plugin import require_variant
-from .hemisphere import Hemisphere
+from ._plugin import check_choice, require_variant
 
 require_variant(__name__)
 
@@ -42,10 +41,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
 
     def __init__(self, props: mi.Properties):
         mi.SamplingIntegrator.__init__(self, props)
-        self.falloff = props.get("falloff", "none")
-        if self.falloff not in FALLOFFS:
-            raise ValueError(f"course: 'falloff' must be one of \"none\", \"inverse_square\", "
-                             f"got \"{self.falloff}\"")
+        self.falloff = check_choice("course", props, "falloff", FALLOFFS)
         self.shadows = props.get("shadows", False)
         if not isinstance(self.shadows, bool):
             raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
@@ -54,7 +50,8 @@ class CourseIntegrator(mi.SamplingIntegrator):
         """(hemisphere emitters, point emitters) of ``scene``; other types are refused."""
         hemispheres, points = [], []
         for emitter in scene.emitters():
-            if isinstance(emitter, Hemisphere):
+            # By its ambient() method, not isinstance: each variant has its own class
+            if callable(getattr(emitter, "ambient", None)):
                 hemispheres.append(emitter)
             elif emitter.class_name() == "PointLight":
                 points.append(emitter)

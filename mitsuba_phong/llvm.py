@@ -46,10 +46,11 @@ class LLVMError(RuntimeError):
 
 def major_version(path: str) -> int | None:
     """The LLVM major version in a library's file name (``libLLVM-19.so``,
-    ``libLLVM.so.19.1``), following symbolic links; None when the name has none."""
-    for name in (os.path.basename(path), os.path.basename(os.path.realpath(path))):
+    ``libLLVM.so.19.1``), read from the file a symbolic link points to first;
+    None when no name carries a plausible one (LLVM 4 or later)."""
+    for name in (os.path.basename(os.path.realpath(path)), os.path.basename(path)):
         match = _NAME.match(name)
-        if match:
+        if match and int(match.group(1) or match.group(2)) >= 4:
             return int(match.group(1) or match.group(2))
     return None
 
@@ -108,14 +109,29 @@ def configure(search_dirs=SEARCH_DIRS) -> str:
     return path
 
 
-def loaded_versions() -> list[int]:
-    """Major versions of the libLLVM libraries mapped into this process (Linux)."""
+def loaded_libraries() -> set[str]:
+    """Real paths of the libLLVM libraries mapped into this process (Linux)."""
     try:
         with open("/proc/self/maps") as maps:
-            paths = {line.split()[-1] for line in maps if "libLLVM" in line}
+            return {os.path.realpath(line.split()[-1]) for line in maps if "libLLVM" in line}
     except OSError:
-        return []
-    return sorted({v for v in map(major_version, paths) if v is not None})
+        return set()
+
+
+def check_loaded() -> None:
+    """Raise :class:`LLVMError` when drjit seems to run on a broken libLLVM: the
+    configured library is not mapped but one of a version known to fail is
+    (the variant was set before ``import mitsuba_phong`` could choose). Another
+    library's LLVM beside drjit's (Mesa's llvmpipe links LLVM 15) is fine."""
+    loaded = loaded_libraries()
+    configured = os.environ.get("DRJIT_LIBLLVM_PATH")
+    if configured and os.path.realpath(configured) in loaded:
+        return
+    broken = sorted(p for p in loaded if is_known_broken(major_version(p)))
+    if broken:
+        raise LLVMError(f"mitsuba_phong: drjit loaded {broken[0]} (LLVM "
+                        f"{major_version(broken[0])}), which aborts renders; import "
+                        f"mitsuba_phong before setting the variant, or {install_hint()}")
 
 
 def main() -> int:

@@ -49,3 +49,21 @@ def test04_plugins_before_a_variant_say_what_to_call():
     assert "no Mitsuba variant is set; call mitsuba_phong.init()" in result.stderr
     result = python("import mitsuba_phong; mitsuba_phong.register()")
     assert result.returncode != 0 and "no Mitsuba variant is set" in result.stderr
+
+
+def test05_another_variants_classes_leave_the_first_working():
+    """register() for a second variant rebuilds the plugin classes (the modules
+    are reloaded); scenes of the first variant still render with ambient."""
+    code = """
+import importlib, mitsuba_phong
+mi = mitsuba_phong.init()
+scene = mi.load_dict({"type": "scene", "integrator": {"type": "course"},
+                      "env": {"type": "hemisphere"},
+                      "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4}},
+                      "sphere": {"type": "sphere", "center": [0, 0, 3]}})
+for name in ["course_phong", "hemisphere", "course"]:  # what register() does for another variant
+    importlib.reload(importlib.import_module("mitsuba_phong." + name))
+print(float(mi.render(scene).numpy().max()) > 0)
+"""
+    result = python(code)
+    assert result.stdout.strip() == "True", result.stderr

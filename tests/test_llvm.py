@@ -45,18 +45,29 @@ def test03_user_path_is_honoured_unless_known_broken(tmp_path, monkeypatch):
         llvm.configure([])
 
 
-def test04_this_process_runs_a_working_llvm(variant):
+def test04_this_process_runs_the_chosen_llvm(variant):
     if not variant.startswith("llvm_"):
         pytest.skip("not an LLVM variant")
-    versions = llvm.loaded_versions()
-    assert versions and not any(llvm.is_known_broken(v) for v in versions)
+    chosen = os.path.realpath(os.environ["DRJIT_LIBLLVM_PATH"])
+    assert chosen in llvm.loaded_libraries()
+    assert not llvm.is_known_broken(llvm.major_version(chosen))
+    llvm.check_loaded()
+
+
+def test05_versions_are_read_from_the_real_file(tmp_path):
+    """A link's own name can mislead (libLLVM.so.1): the target's name counts."""
+    (tmp_path / "libLLVM.so.19.1").write_bytes(b"")
+    os.symlink(tmp_path / "libLLVM.so.19.1", tmp_path / "libLLVM.so.1")
+    assert llvm.major_version(str(tmp_path / "libLLVM.so.1")) == 19
+    assert llvm.major_version(str(tmp_path / "libLLVM.so")) is None
+    assert llvm.major_version("/x/libLLVM-15.so.1") == 15
 
 
 OLD = sorted(p for d in llvm.SEARCH_DIRS for p in glob.glob(os.path.join(d, "libLLVM-1[45].so*")))
 
 
 @pytest.mark.skipif(not OLD, reason="no LLVM 14 or 15 on this machine")
-def test05_old_llvm_gets_a_message_not_a_crash(tmp_path):
+def test06_old_llvm_gets_a_message_not_a_crash(tmp_path):
     """Pointed at LLVM 14/15, init() and the CLI stop with the install command
     before drjit can load it (it would abort mid-render)."""
     env = dict(os.environ, DRJIT_LIBLLVM_PATH=OLD[0])
@@ -71,3 +82,12 @@ def test05_old_llvm_gets_a_message_not_a_crash(tmp_path):
                          timeout=120, cwd=tmp_path)
     assert cli.returncode == 1 and len(cli.stderr.strip().splitlines()) == 1
     assert "apt-get install libllvm19" in cli.stderr
+
+
+@pytest.mark.skipif(not OLD, reason="no LLVM 14 or 15 on this machine")
+def test07_another_librarys_old_llvm_is_not_drjits():
+    """Mesa's llvmpipe links LLVM 15: mapped beside drjit's library, it is no error."""
+    code = ("import ctypes, mitsuba_phong; mitsuba_phong.init(); "
+            f"ctypes.CDLL({OLD[0]!r}); mitsuba_phong.llvm.check_loaded(); mitsuba_phong.register(); print('ok')")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.stdout.strip() == "ok", result.stderr
