@@ -17,14 +17,16 @@ test: setup
 setup: $(VENV)/.installed llvm
 
 $(VENV)/.installed: pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+	$(PYTHON) -m venv $(VENV) || { sh scripts/apt-install.sh python3-venv \
+	    "Python's venv module is missing" && $(PYTHON) -m venv --clear $(VENV); }
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
 # drjit needs a libLLVM it can use (Debian 12's 14 and 15 crash mid-render)
 llvm: $(VENV)/.installed
-	@$(BIN)/python -m mitsuba_phong.llvm >/dev/null 2>&1 || sh scripts/install-llvm.sh
+	@$(BIN)/python -m mitsuba_phong.llvm >/dev/null 2>&1 || sh scripts/apt-install.sh libllvm19 \
+	    "drjit needs LLVM 19 (Debian 12's LLVM 14/15 abort renders; or set DRJIT_LIBLLVM_PATH)"
 	@printf 'libLLVM: '; $(BIN)/python -m mitsuba_phong.llvm
 
 clean:

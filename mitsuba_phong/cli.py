@@ -52,6 +52,8 @@ def check_paths(scene: str, output: str) -> None:
         raise CLIError(f"scene file '{scene}' does not exist")
     if not os.access(scene, os.R_OK):
         raise CLIError(f"scene file '{scene}' is not readable")
+    if os.path.isdir(output):
+        raise CLIError(f"output '{output}' is a folder; give a file name ending in .exr")
     if not output.endswith(".exr"):
         raise CLIError(f"output '{output}' must end in .exr (a PNG preview is written beside it)")
     folder = os.path.dirname(os.path.abspath(output))
@@ -82,7 +84,11 @@ def render_command(args) -> None:
     except (RuntimeError, ValueError) as error:
         cause = error.__cause__ or error  # errors raised inside a plugin during the render
         raise CLIError(one_line(str(cause))) from None
-    for path in rendering.write_images(image, output):
+    try:
+        paths = rendering.write_images(image, output)
+    except OSError as error:
+        raise CLIError(f"cannot write '{output}': {error.strerror or error}") from None
+    for path in paths:
         print(path)
 
 

@@ -44,6 +44,8 @@ def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False):
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
     ``pixel_centers`` takes one sample at each pixel centre instead)."""
+    if not scene.sensors():
+        raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
     if pixel_centers:
         return mi.render(scene, sensor=pixel_center_sensor(sensor), spp=1)

@@ -1,12 +1,4 @@
-import os
-
 import pytest
-
-
-def pytest_configure(config):
-    # Tests must not depend on the state of drjit's kernel cache in ~/.drjit:
-    # assertions about kernels use their hashes and operation counts only.
-    os.environ.setdefault("MITSUBA_PHONG_VARIANT", "llvm_ad_rgb")
 
 
 @pytest.fixture(scope="session")

@@ -66,9 +66,11 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
 @pytest.mark.parametrize("case", ["missing scene", "malformed xml", "unknown plugin",
                                   "unknown parameter", "bad parameter value", "undefined $name",
                                   "unused -D", "bad -D syntax", "missing output folder",
-                                  "output not exr", "bad spp", "unknown variant"])
+                                  "output not exr", "output is a folder", "bad spp",
+                                  "unknown variant", "no sensor"])
 def test03_bad_input_is_one_line_error(tmp_path, case):
     good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    (tmp_path / "dir.exr").mkdir()
     out = tmp_path / "out.exr"
     args, fragment = {
         "missing scene": (["render", tmp_path / "nope.xml", "-o", out], "does not exist"),
@@ -91,6 +93,9 @@ def test03_bad_input_is_one_line_error(tmp_path, case):
         "missing output folder": (["render", good, "-o", tmp_path / "no" / "x.exr"], "does not exist"),
         "output not exr": (["render", good, "-o", tmp_path / "x.png"], "must end in .exr"),
         "bad spp": (["render", good, "-o", out, "--spp", "0"], "--spp must be a positive integer"),
+        "output is a folder": (["render", good, "-o", tmp_path / "dir.exr"], "is a folder"),
+        "no sensor": (["render", write(tmp_path / "n.xml", '<scene version="3.0.0"><shape type="sphere"/>'
+                                       '</scene>'), "-o", out], "the scene has no sensor"),
         "unknown variant": (["render", good, "-o", out, "--variant", "llvm_ad_rgbb"],
                             "unknown variant 'llvm_ad_rgbb'"),
     }[case]
@@ -103,7 +108,16 @@ def test03_bad_input_is_one_line_error(tmp_path, case):
     assert not out.exists()
 
 
-def test04_failed_render_keeps_earlier_output(tmp_path):
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test04_unwritable_output_folder(tmp_path):
+    scene = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    folder = tmp_path / "locked"
+    folder.mkdir(mode=0o555)
+    result = run("render", scene, "-o", folder / "x.exr")
+    assert result.returncode == 1 and "is not writable" in result.stderr
+
+
+def test05_failed_render_keeps_earlier_output(tmp_path):
     """An error leaves an earlier file of that name intact and no partial file."""
     out = tmp_path / "out.exr"
     out.write_bytes(b"earlier render")
@@ -117,7 +131,7 @@ def test04_failed_render_keeps_earlier_output(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["bad.xml", "out.exr", "out.png"]
 
 
-def test05_interrupted_write_leaves_no_partial_file(mi, tmp_path):
+def test06_interrupted_write_leaves_no_partial_file(mi, tmp_path):
     """An exception (as Ctrl-C raises) while a file is written removes the
     temporary and keeps the earlier file."""
     import mitsuba_phong.rendering as rendering

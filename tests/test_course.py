@@ -53,7 +53,8 @@ def test01_pixels_match_closed_form(mi, shape, mode, lobe, textured):
         eye, light = h.EYE, h.LIGHT
     else:
         shape_dict = {"type": "rectangle", "to_world": mi.ScalarTransform4f(PLANE_TO_WORLD)}
-        eye, light = np.array([0.0, 3.0, 4.0]), ([0.5, 1.5, -0.5], [1.0, 0.9, 0.8])
+        # the light's mirror point lies inside the view: sharp highlights get tested
+        eye, light = np.array([0.0, 3.0, 4.0]), ([0.4, 1.0, -3.5], [1.0, 0.9, 0.8])
     shape_dict["bsdf"] = bsdf_dict(mi, mode, lobe, textured)
     scene = mi.load_dict(h.scene(mi, [shape_dict], lights=[light], eye=eye))
     params = mi.traverse(scene)
@@ -73,6 +74,7 @@ def test01_pixels_match_closed_form(mi, shape, mode, lobe, textured):
     assert mask.sum() > 200
 
     V, L = ref.normalize(eye - p), ref.normalize(np.asarray(light[0]) - p)
+    assert ref.spec_pct(N, V, L, max(SHININESS), lobe)[mask].max() > 0.5  # the peak is in view
     spec_c = np.asarray([0.9, 0.8, 0.7]) * np.asarray(light[1])
     for s in SHININESS:
         params["shape0.bsdf.shininess"] = s

@@ -194,6 +194,10 @@ def test08_sharp_highlight_precision(mi):
     exact = SPEC[0] * np.cos(alpha) ** s
     bound = s * alpha * 2.0 ** -23 * 2 + 8 * 2.0 ** -24
     assert np.all(np.abs(value - exact) <= bound * exact), np.abs(value / exact - 1) / bound
+    # The bound has teeth: x = dot(V, R) in float32, then x^s, breaks it
+    R = (wo * np.array([-1, -1, 1])).astype(np.float32)
+    naive = SPEC[0] * np.sum(wi.astype(np.float32) * R, axis=-1, dtype=np.float32).astype(float) ** s
+    assert np.any(np.abs(naive - exact) > bound * exact)
 
 
 def test09_texture_is_evaluated_at_the_hit(mi):

@@ -39,3 +39,22 @@ def test03_ambient_mesh_uses_its_vertex_normals(mi):
     np.testing.assert_allclose(positions[order_mi], v[order], atol=1e-6)
     expected = vn[order] / np.linalg.norm(vn[order], axis=1, keepdims=True)
     np.testing.assert_allclose(normals[order_mi], expected, atol=1e-6)
+
+
+def test04_default_scene_at_pixel_centres_is_the_closed_form(mi):
+    """scenes/sphere.xml through the rasterizer-parity sensor equals the float64
+    course model at the pixel centres (the values the README states)."""
+    import reference as ref
+    from mitsuba_phong.rendering import render
+
+    res, eye = 48, np.array([0.0, 0.6, 4.5])
+    scene = mi.load_file(str(SCENES / "sphere.xml"), res=str(res))
+    image = np.array(render(scene, pixel_centers=True), dtype=np.float64)
+    o, d = ref.pixel_centre_rays(eye, [0, 0, 0], [0, 1, 0], 35, res, res)
+    _, hit, p, N, _ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
+    material = ref.Material(tex=np.array([0.75, 0.22, 0.12]), spec=np.full(3, 0.6), shininess=32)
+    expected = ref.shade(p, N, eye, material, [([3, 4, 5], [1, 1, 1])],
+                         sky=[0.30, 0.36, 0.48], ground=[0.12, 0.09, 0.06])
+    mask = hit & ~ref.silhouette_band(hit)
+    # float32 geometry and x^32: well inside the pixel tests' 5e-5 (test_course.py)
+    assert np.abs(image - expected)[mask].max() <= 5e-5
