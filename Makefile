@@ -25,9 +25,9 @@ $(VENV)/.installed: pyproject.toml
 
 # drjit needs a libLLVM it can use (Debian 12's 14 and 15 crash mid-render)
 llvm: $(VENV)/.installed
-	@$(BIN)/python -m mitsuba_phong.llvm >/dev/null 2>&1 || sh scripts/apt-install.sh libllvm19 \
+	@$(BIN)/mitsuba-phong llvm >/dev/null 2>&1 || sh scripts/apt-install.sh libllvm19 \
 	    "drjit needs LLVM 19 (Debian 12's LLVM 14/15 abort renders; or set DRJIT_LIBLLVM_PATH)"
-	@printf 'libLLVM: '; $(BIN)/python -m mitsuba_phong.llvm
+	@printf 'libLLVM: '; $(BIN)/mitsuba-phong llvm
 
 clean:
 	rm -rf out .pytest_cache

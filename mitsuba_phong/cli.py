@@ -1,4 +1,5 @@
-"""Command line: ``mitsuba-phong render SCENE.xml -o OUT.exr [options]``.
+"""Command line: ``mitsuba-phong render SCENE.xml -o OUT.exr [options]``,
+``mitsuba-phong llvm`` (the libLLVM drjit will use).
 
 Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
 ``$name`` in the XML). Every error is one line on stderr and exit status 1.
@@ -44,6 +45,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
     r.add_argument("--pixel-centers", action="store_true",
                    help="one sample at each pixel centre, box filter (rasterizer parity)")
+    commands.add_parser("llvm", help="print the libLLVM drjit will use, or what to install")
     return p
 
 
@@ -92,10 +94,18 @@ def render_command(args) -> None:
         print(path)
 
 
+def llvm_command(args) -> None:
+    from mitsuba_phong.llvm import LLVMError, configure
+    try:
+        print(configure())
+    except LLVMError as error:
+        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
-        render_command(args)
+        {"render": render_command, "llvm": llvm_command}[args.command](args)
     except CLIError as error:
         print(f"mitsuba-phong: error: {error}", file=sys.stderr)
         return 1

@@ -8,8 +8,8 @@ failed"). This module picks the newest library from 19 up to 22 (17, 18 and
 20-22 were not available to test) and points ``DRJIT_LIBLLVM_PATH`` at it. A
 path the user set is honoured unless its version is one known to fail.
 
-Run ``python -m mitsuba_phong.llvm`` to print the choice (exit status 1 and the
-install command when there is none).
+``mitsuba-phong llvm`` prints the choice (exit status 1 and the install command
+when there is none).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from __future__ import annotations
 import glob
 import os
 import re
-import sys
 
 #: Oldest major version that renders (16 and older abort in instruction selection).
 OLDEST_WORKING = 17
@@ -132,16 +131,3 @@ def check_loaded() -> None:
         raise LLVMError(f"mitsuba_phong: drjit loaded {broken[0]} (LLVM "
                         f"{major_version(broken[0])}), which aborts renders; import "
                         f"mitsuba_phong before setting the variant, or {install_hint()}")
-
-
-def main() -> int:
-    try:
-        print(configure())
-    except LLVMError as error:
-        print(error, file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

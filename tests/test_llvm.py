@@ -82,6 +82,16 @@ def test06_old_llvm_gets_a_message_not_a_crash(tmp_path):
                          timeout=120, cwd=tmp_path)
     assert cli.returncode == 1 and len(cli.stderr.strip().splitlines()) == 1
     assert "apt-get install libllvm19" in cli.stderr
+    check = subprocess.run([sys.executable, "-m", "mitsuba_phong", "llvm"], env=env,
+                           capture_output=True, text=True, timeout=120)
+    assert check.returncode == 1 and "which drjit cannot use" in check.stderr
+
+
+def test08_cli_prints_the_library_in_use():
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "llvm"], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0
+    assert llvm.major_version(result.stdout.strip()) in range(llvm.OLDEST_WORKING, llvm.NEWEST_VERSION + 1)
 
 
 @pytest.mark.skipif(not OLD, reason="no LLVM 14 or 15 on this machine")
