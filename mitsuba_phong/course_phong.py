@@ -55,7 +55,10 @@ class CoursePhong(mi.BSDF):
 
     ``eval`` returns BSDF × cos θo, so Mitsuba's own integrators (``path``,
     ``direct``) render it; π·eval at the light direction is the course's
-    tex·diffusePct + spec·specPct. Sampling is cosine-weighted.
+    tex·diffusePct + spec·specPct. ``sample`` draws from a mixture of
+    cosine-weighted directions and the highlight's lobe (Phong: cos^s about the
+    mirror direction; Blinn-Phong: the half vector), chosen by the luminance of
+    the two terms' reflectances; ``pdf`` is the mixture's density.
     """
 
     def __init__(self, props: mi.Properties):
@@ -90,45 +93,51 @@ class CoursePhong(mi.BSDF):
 
     # ---------------------------------------------------------------- eval
 
-    def _eval(self, ctx, si, wo, active):
-        diffuse = ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0)
+    def _model_args(self, ctx, si, active):
+        """The maths' arguments at ``si``: reflectances, shininess, options, and
+        which terms the context enables (decided in Python: a disabled term
+        has no code in the kernel)."""
         specular = ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
         tex = self.m_diffuse_reflectance.eval(si, active)
-        spec = self.m_specular_reflectance.eval(si, active) if specular else 0.0
-        return model.course_phong_eval(
-            si.wi, wo, tex, spec, self.m_shininess,
+        spec = self.m_specular_reflectance.eval(si, active) if specular else mi.Color3f(0.0)
+        return (tex, spec, self.m_shininess), dict(
             specular_mode=self.m_specular_mode, lobe=self.m_lobe,
-            normalization=self.m_normalization, diffuse=diffuse, specular=specular)
+            normalization=self.m_normalization, specular=specular,
+            diffuse=ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0))
 
     def eval(self, ctx, si, wo, active=True):
-        return dr.select(active, self._eval(ctx, si, wo, active), 0.0)
+        args, options = self._model_args(ctx, si, active)
+        return dr.select(active, model.course_phong_eval(si.wi, wo, *args, **options), 0.0)
 
     def pdf(self, ctx, si, wo, active=True):
-        enabled = ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0) or \
-            ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
-        if not enabled:
-            return mi.Float(0.0)
-        valid = active & (si.wi.z > 0.0)
-        return dr.select(valid, model.cosine_hemisphere_pdf(wo), 0.0)
+        args, options = self._model_args(ctx, si, active)
+        return dr.select(active, model.course_phong_pdf(si.wi, wo, *args, **options), 0.0)
 
     def eval_pdf(self, ctx, si, wo, active=True):
-        return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+        args, options = self._model_args(ctx, si, active)
+        value = model.course_phong_eval(si.wi, wo, *args, **options)
+        pdf = model.course_phong_pdf(si.wi, wo, *args, **options)
+        return dr.select(active, value, 0.0), dr.select(active, pdf, 0.0)
 
     # ---------------------------------------------------------------- sample
 
     def sample(self, ctx, si, sample1, sample2, active=True):
-        # Cosine-weighted directions cover both lobes (importance sampling of
-        # the highlight would lower the variance of sharp lobes)
-        wo = mi.warp.square_to_cosine_hemisphere(sample2)
+        # Mixture of cosine-weighted directions and the highlight's own lobe,
+        # picked by the luminance of what each term reflects
+        args, options = self._model_args(ctx, si, active)
+        wo, highlight = model.course_phong_sample(si.wi, sample1, sample2, *args, **options)
+        value = model.course_phong_eval(si.wi, wo, *args, **options)
+        pdf = model.course_phong_pdf(si.wi, wo, *args, **options)
+        valid = active & (pdf > 0.0)  # rejects wi or wo below the horizon
+
         bs = mi.BSDFSample3f()
         bs.wo = wo
-        bs.pdf = self.pdf(ctx, si, wo, active)
+        bs.pdf = dr.select(valid, pdf, 0.0)
         bs.eta = 1.0
-        bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
-        bs.sampled_component = mi.UInt32(0)
-        valid = active & (bs.pdf > 0.0)
-        weight = self.eval(ctx, si, wo, valid) / dr.select(valid, bs.pdf, 1.0)
-        return bs, dr.select(valid, weight, 0.0)
+        bs.sampled_type = dr.select(highlight, mi.UInt32(+mi.BSDFFlags.GlossyReflection),
+                                    mi.UInt32(+mi.BSDFFlags.DiffuseReflection))
+        bs.sampled_component = dr.select(highlight, mi.UInt32(1), mi.UInt32(0))
+        return bs, dr.select(valid, value / dr.select(valid, pdf, 1.0), 0.0)
 
     # ---------------------------------------------------------------- queries
 

@@ -42,8 +42,10 @@ class Hemisphere(mi.Emitter):
     ``direct`` integrators. The ``course`` integrator reads it as the course's
     ambient term mix(ground, sky, 0.5·(N·up + 1)), which is the exact
     irradiance/π this environment gives an unoccluded surface.
-    Directions are sampled uniformly on the sphere. Light tracing (``ptracer``)
-    is not supported: Mitsuba does not give a Python emitter the scene bounds.
+    Directions are importance-sampled: uniformly within the sky or the ground
+    hemisphere, chosen by their share of luminance, so the density follows the
+    radiance. Light tracing (``ptracer``) is not supported: Mitsuba does not
+    give a Python emitter the scene bounds.
     """
 
     def __init__(self, props: mi.Properties):
@@ -58,9 +60,10 @@ class Hemisphere(mi.Emitter):
         self.parameters_changed()
 
     def parameters_changed(self, keys=[]):
-        # Derived state: the unit up vector used by every query
+        # Derived state: the unit up vector and the share of sky samples
         self.m_up_unit = dr.normalize(self.m_up)
-        dr.make_opaque(self.m_sky, self.m_ground, self.m_up_unit)
+        self.m_sky_weight = model.sky_sampling_weight(self.m_sky, self.m_ground)
+        dr.make_opaque(self.m_sky, self.m_ground, self.m_up_unit, self.m_sky_weight)
 
     def traverse(self, callback: mi.TraversalCallback):
         callback.put("sky", self.m_sky, +mi.ParamFlags.Differentiable)
@@ -84,15 +87,20 @@ class Hemisphere(mi.Emitter):
     # ---------------------------------------------------------------- sampling
 
     def sample_direction(self, it, sample, active=True):
-        d = mi.warp.square_to_uniform_sphere(sample)
-        pdf = mi.warp.square_to_uniform_sphere_pdf(d)
+        d = model.hemisphere_environment_sample(sample, self.m_up_unit, self.m_sky_weight)
+        pdf = self.pdf(d)
         ds = mi.DirectionSample3f(
             p=it.p + d * FAR, n=-d, uv=sample, time=it.time, pdf=pdf,
             delta=mi.Bool(False), d=d, dist=mi.Float(FAR), emitter=mi.EmitterPtr(self))
-        return ds, dr.select(active, self.radiance(d) / pdf, 0.0)
+        valid = active & (pdf > 0.0)
+        return ds, dr.select(valid, self.radiance(d) / dr.select(valid, pdf, 1.0), 0.0)
+
+    def pdf(self, d):
+        """Density of sampled world directions ``d``."""
+        return model.hemisphere_environment_pdf(d, self.m_up_unit, self.m_sky_weight)
 
     def pdf_direction(self, it, ds, active=True):
-        return dr.select(active, mi.warp.square_to_uniform_sphere_pdf(ds.d), 0.0)
+        return dr.select(active, self.pdf(ds.d), 0.0)
 
     def eval_direction(self, it, ds, active=True):
         return dr.select(active, self.radiance(ds.d), 0.0)

@@ -31,6 +31,43 @@ def hemisphere_ambient(N, up, sky, ground):
     return dr.lerp(ground, sky, t)
 
 
+# ---------------------------------------------------------------- float32 care
+
+def log1p(y):
+    """log(1 + y), accurate for small y (Goldberg: y·log(u)/(u − 1), u = 1 + y)."""
+    u = 1.0 + y
+    return dr.select(u == 1.0, y, dr.log(u) * y / (u - 1.0))
+
+
+def expm1(x):
+    """exp(x) − 1, accurate for small x (Kahan: (u − 1)·x/log(u), u = exp(x))."""
+    u = dr.exp(x)
+    return dr.select(u == 1.0, x, dr.select(u == 0.0, -1.0, (u - 1.0) * x / dr.log(u)))
+
+
+def sky_sampling_weight(sky, ground):
+    """Share of environment samples drawn from the sky hemisphere: its part of
+    the luminance (½ when both are black), so the density follows the radiance."""
+    total = mi.luminance(sky) + mi.luminance(ground)
+    return dr.select(total > 0.0, mi.luminance(sky) / dr.select(total > 0.0, total, 1.0), 0.5)
+
+
+def hemisphere_environment_sample(sample, up, p_sky):
+    """A world direction drawn uniformly from the sky hemisphere (d·up > 0)
+    with probability ``p_sky``, else from the ground one."""
+    sky = sample.x < p_sky
+    # Reuse the part of sample.x that picked the hemisphere
+    u = dr.select(sky, sample.x / p_sky, (sample.x - p_sky) / (1.0 - p_sky))
+    local = mi.warp.square_to_uniform_hemisphere(mi.Point2f(dr.clip(u, 0.0, 1.0), sample.y))
+    local.z = dr.select(sky, local.z, -local.z)
+    return mi.Frame3f(up).to_world(local)
+
+
+def hemisphere_environment_pdf(d, up, p_sky):
+    """Density of :func:`hemisphere_environment_sample`: p_sky/2π above, (1 − p_sky)/2π below."""
+    return dr.select(dr.dot(d, up) > 0.0, p_sky, 1.0 - p_sky) * (0.5 * dr.inv_pi)
+
+
 # ---------------------------------------------------------------- lobes
 
 def phong_versine(wi, wo):
@@ -59,13 +96,11 @@ def lobe_power(versine, s):
     """max(1 − versine, 0)^s, accurate for sharp lobes and with the lab's limits.
 
     x^s = exp(s·log1p(−versine)): log1p keeps the versine that rounding x to
-    float32 would lose (Goldberg's log1p(y) = y·log(1+y)/((1+y) − 1)).
-    Limits: x^0 = 1 (also at x = 0, so s = 0 is a uniform lobe), and 0^s = 0
-    for s > 0 with a finite derivative in s (no log(0) in the graph)."""
+    float32 would lose. Limits: x^0 = 1 (also at x <= 0, so s = 0 is uniform
+    wherever N·L > 0), and 0^s = 0 for s > 0 with a finite derivative in s
+    (no log(0) in the graph)."""
     positive = versine < 1.0
-    u = 1.0 - dr.select(positive, versine, 0.0)
-    log_x = dr.select(u == 1.0, -versine, dr.log(u) * (-versine) / (u - 1.0))
-    log_x = dr.select(positive, log_x, 0.0)
+    log_x = log1p(-dr.select(positive, versine, 0.0))
     return dr.select(positive, dr.exp(s * log_x), dr.select(s == 0.0, 1.0, 0.0))
 
 
@@ -86,7 +121,90 @@ def specular_normalization(lobe: str, normalization: str, s, cos_theta_o):
             / (dr.exp2(-0.5 * s) + s)) * cos_theta_o
 
 
+# ---------------------------------------------------------------- lobe sampling
+
+def _cosine_power_versine(u, s):
+    """1 − cos θ of a direction drawn with density (s+1)/(2π)·cos^s θ about an
+    axis: cos θ = u^(1/(s+1)), as −expm1(log(u)/(s+1)) so that sharp lobes keep
+    their small angles in float32."""
+    return -expm1(dr.log(u) / (s + 1.0))
+
+
+def _about_axis(axis, versine, phi):
+    cos_theta = 1.0 - versine
+    sin_theta = dr.sqrt(dr.maximum(versine * (2.0 - versine), 0.0))
+    sin_phi, cos_phi = dr.sincos(phi)
+    local = mi.Vector3f(sin_theta * cos_phi, sin_theta * sin_phi, cos_theta)
+    return mi.Frame3f(axis).to_world(local)
+
+
+def cosine_power_pdf(versine, s):
+    """(s+1)/(2π)·cos^s θ for 1 − cos θ = ``versine``; 0 beyond 90° (the
+    sampler never goes there, even for s = 0)."""
+    return dr.select(versine < 1.0, (s + 1.0) * (0.5 * dr.inv_pi) * lobe_power(versine, s), 0.0)
+
+
+def phong_lobe_sample(wi, sample, s):
+    """wo drawn with density (s+1)/(2π)·max(V·R, 0)^s about R = reflect(−V, N)
+    (V·R(L) = L·R(V): the lobe is symmetric). May fall below the horizon."""
+    R = mi.Vector3f(-wi.x, -wi.y, wi.z)
+    return _about_axis(R, _cosine_power_versine(sample.x, s), dr.two_pi * sample.y)
+
+
+def phong_lobe_pdf(wi, wo, s):
+    return cosine_power_pdf(phong_versine(wi, wo), s)
+
+
+def blinn_phong_lobe_sample(wi, sample, s):
+    """wo = reflect(−V, H) with H drawn with density (s+1)/(2π)·(N·H)^s."""
+    H = _about_axis(mi.Vector3f(0, 0, 1), _cosine_power_versine(sample.x, s),
+                    dr.two_pi * sample.y)
+    return 2.0 * dr.dot(wi, H) * H - wi
+
+
+def blinn_phong_lobe_pdf(wi, wo, s):
+    """The half-vector density times the Jacobian 1/(4·|wo·H|)."""
+    H = dr.normalize(wi + wo)
+    return cosine_power_pdf(blinn_phong_versine(wi, wo), s) / (4.0 * dr.abs(dr.dot(wo, H)))
+
+
+def specular_lobe_sample(lobe: str, wi, sample, s):
+    return (phong_lobe_sample if lobe == "phong" else blinn_phong_lobe_sample)(wi, sample, s)
+
+
+def specular_lobe_pdf(lobe: str, wi, wo, s):
+    return (phong_lobe_pdf if lobe == "phong" else blinn_phong_lobe_pdf)(wi, wo, s)
+
+
+#: Least share of cosine-weighted samples: that lobe covers every direction in
+#: which eval can be non-zero (at s = 0 the highlight is x^0 = 1 everywhere).
+MIN_DIFFUSE_SHARE = 0.01
+
+
+def specular_sampling_weight(tex, tint, s, normalization: str, diffuse=True, specular=True):
+    """Probability of sampling the highlight rather than the cosine lobe, from
+    the luminance of each term's reflectance at normal incidence: tex for the
+    diffuse term; the tint for the highlight, times its normal-incidence albedo
+    2/(s+1) under the course normalization (1 under the energy one)."""
+    if not specular:
+        return mi.Float(0.0)
+    if not diffuse:
+        return mi.Float(1.0)
+    a_diffuse = mi.luminance(tex)
+    a_specular = mi.luminance(tint)
+    if normalization == "course":
+        a_specular *= 2.0 / (s + 1.0)
+    total = a_diffuse + a_specular
+    weight = dr.select(total > 0.0, a_specular / total, 0.0)
+    return dr.minimum(weight, 1.0 - MIN_DIFFUSE_SHARE)
+
+
 # ---------------------------------------------------------------- the BSDF
+
+def specular_tint(specular_mode: str, tex, spec):
+    """The highlight's colour: spec ("plastic") or tex·spec ("metal")."""
+    return spec * tex if specular_mode == "metal" else spec
+
 
 def course_phong_eval(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="phong",
                       normalization="course", diffuse=True, specular=True):
@@ -105,16 +223,39 @@ def course_phong_eval(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="ph
     if diffuse:
         value += tex * (dr.inv_pi * cos_theta_o)
 
-    # ------------------------------- highlight: spec · k · max(1 − versine, 0)^s
+    # ------------------------------- highlight: tint · k · max(1 − versine, 0)^s
     if specular:
         highlight = (lobe_power(specular_versine(lobe, wi, wo), s)
                      * specular_normalization(lobe, normalization, s, cos_theta_o))
-        tint = spec * tex if specular_mode == "metal" else spec
-        value += tint * highlight
+        value += specular_tint(specular_mode, tex, spec) * highlight
 
     return dr.select(lit, value, 0.0)
 
 
-def cosine_hemisphere_pdf(wo):
-    """Density of cosine-weighted sampling, cos θo/π above the surface."""
-    return dr.select(wo.z > 0.0, wo.z * dr.inv_pi, 0.0)
+def course_phong_pdf(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="phong",
+                     normalization="course", diffuse=True, specular=True):
+    """Density of :func:`course_phong_sample`'s accepted directions: the
+    mixture (1 − p)·cos θo/π + p·(lobe density), p from
+    :func:`specular_sampling_weight`; 0 below either horizon."""
+    if not (diffuse or specular):
+        return dr.zeros(mi.Float, dr.width(wo))
+    p = specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
+                                 normalization, diffuse, specular)
+    pdf = (1.0 - p) * (wo.z * dr.inv_pi)
+    if specular:
+        pdf += p * specular_lobe_pdf(lobe, wi, wo, s)
+    return dr.select((wi.z > 0.0) & (wo.z > 0.0), pdf, 0.0)
+
+
+def course_phong_sample(wi, sample1, sample2, tex, spec, s, *, specular_mode="plastic",
+                        lobe="phong", normalization="course", diffuse=True, specular=True):
+    """(wo, picked the highlight) from the mixture of :func:`course_phong_pdf`:
+    ``sample1`` picks the lobe, ``sample2`` the direction. Directions below the
+    horizon are returned as drawn; the caller gives them zero weight."""
+    p = specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
+                                 normalization, diffuse, specular)
+    highlight = sample1 < p
+    wo = mi.warp.square_to_cosine_hemisphere(sample2)
+    if specular:
+        wo = dr.select(highlight, specular_lobe_sample(lobe, wi, sample2, s), wo)
+    return wo, highlight

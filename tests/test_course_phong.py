@@ -103,12 +103,37 @@ def test03_no_highlight_where_light_is_below(mi):
         assert np.all(value == 0)
 
 
-def test04_sample_eval_pdf_consistent(mi):
-    """eval_pdf == (eval, pdf); pdf = cos θo/π; sample weight == eval/pdf."""
-    bsdf = make_bsdf(mi, shininess=64.0)
+def luminance(c):
+    return float(np.dot([0.212671, 0.715160, 0.072169], c))
+
+
+def mixture_pdf(wi, wo, s, mode, lobe, normalization):
+    """The sampler's density from the formulas: (1 − p)·cos θo/π + p·lobe, p the
+    highlight's share of luminance·(normal-incidence albedo), at most 0.99."""
+    tint = np.array(SPEC) * np.array(TEX) if mode == "metal" else np.array(SPEC)
+    a_spec = luminance(tint) * (2 / (s + 1) if normalization == "course" else 1)
+    p = min(a_spec / (a_spec + luminance(TEX)), 0.99)
+    if lobe == "phong":
+        x = np.sum(wi * wo * np.array([-1, -1, 1]), -1)
+        lobe_pdf = np.where(x > 0, (s + 1) / (2 * np.pi) * np.clip(x, 0, 1) ** s, 0)
+    else:
+        H = (wi + wo) / np.linalg.norm(wi + wo, axis=-1, keepdims=True)
+        lobe_pdf = (s + 1) / (2 * np.pi) * H[..., 2] ** s / (4 * np.sum(wo * H, -1))
+    pdf = (1 - p) * wo[..., 2] / np.pi + p * lobe_pdf
+    return np.where((wi[..., 2] > 0) & (wo[..., 2] > 0), pdf, 0)
+
+
+@pytest.mark.parametrize("normalization", ["course", "energy"])
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+@pytest.mark.parametrize("s", [0.0, 16.0, 1024.0])
+def test04_sample_eval_pdf_consistent(mi, s, lobe, normalization):
+    """eval_pdf == (eval, pdf); pdf is the mixture's closed form; sample weight
+    == eval/pdf; samples below the horizon get zero weight, no NaN."""
+    bsdf = make_bsdf(mi, shininess=s, lobe=lobe, normalization=normalization)
     n = 4096
     rng = np.random.default_rng(1)
     wi = directions(np.arccos(rng.uniform(-0.2, 1, n)), rng.uniform(0, 2 * np.pi, n))
+    wi = wi.astype(np.float32).astype(np.float64)  # the reference sees what Mitsuba sees
     si = interaction(mi, wi)
     ctx = mi.BSDFContext()
     sampler = mi.load_dict({"type": "independent"})
@@ -117,13 +142,22 @@ def test04_sample_eval_pdf_consistent(mi):
     value, pdf = bsdf.eval_pdf(ctx, si, bs.wo)
     assert np.array_equal(np.array(value), np.array(bsdf.eval(ctx, si, bs.wo)))
     assert np.array_equal(np.array(pdf), np.array(bsdf.pdf(ctx, si, bs.wo)))
-    wo, weight, value, pdf = (np.array(x).T for x in (bs.wo, weight, value, pdf))
-    up = wi[:, 2] > 0
-    np.testing.assert_allclose(pdf[up], wo[up, 2] / np.pi, rtol=1e-6)
-    assert np.all(pdf[~up] == 0) and np.all(weight[~up] == 0)
-    assert np.all(np.isfinite(weight))
-    np.testing.assert_allclose(weight[up], value[up] / pdf[up, None], rtol=1e-5)
-    np.testing.assert_allclose(np.array(bs.pdf)[up], pdf[up], rtol=1e-6)
+    wo, weight, value, pdf = (np.array(x).T.astype(np.float64) for x in (bs.wo, weight, value, pdf))
+    assert np.all(np.isfinite(weight)) and np.all(np.isfinite(pdf))
+    valid = (wi[:, 2] > 0) & (wo[:, 2] > 0)
+    assert np.all(weight[~valid] == 0) and np.all(pdf[~valid] == 0)
+    expected = mixture_pdf(wi, wo, s, "plastic", lobe, normalization)
+    # float32 directions: near a sharp peak the lobe's relative error is ~s·2^-22;
+    # Blinn-Phong's Jacobian 1/(4·wo·H) adds 2^-22/(wo·H) where wo·H is small
+    H = (wi + wo) / np.linalg.norm(wi + wo, axis=-1, keepdims=True)
+    jacobian = 2.0 ** -22 / np.maximum(np.abs(np.sum(wo * H, -1)), 1e-12) if lobe != "phong" else 0
+    tolerance = 1e-7 + (1e-5 + s * 2.0 ** -22 + jacobian) * expected
+    assert np.all(np.abs(pdf - expected) <= tolerance), np.max(np.abs(pdf - expected) / tolerance)
+    np.testing.assert_allclose(weight[valid], value[valid] / pdf[valid, None], rtol=1e-5)
+    np.testing.assert_allclose(np.array(bs.pdf)[valid], pdf[valid], rtol=1e-6)
+    # the highlight was sampled where it should: both lobes got samples
+    picked = np.array(bs.sampled_component)
+    assert 0 < picked.mean() < 1
 
 
 def test05_shininess_change_reuses_the_kernel(mi):

@@ -55,10 +55,16 @@ def test03_ambient_is_the_course_mix(mi):
     np.testing.assert_allclose(flat_ambient, np.broadcast_to([0.3, 0.4, 0.6], (100, 3)), rtol=1e-6)
 
 
-def test04_sample_direction_consistent(mi):
-    """Sampled weight == eval/pdf, pdf_direction == the sample's pdf, and the
-    pdf integrates to 1 (uniform sphere: 1/4π)."""
-    emitter = make_emitter(mi)
+def luminance(c):
+    return float(np.dot([0.212671, 0.715160, 0.072169], c))
+
+
+@pytest.mark.parametrize("ground", [[0.2, 0.1, 0.0], [0.0, 0.0, 0.0]])
+def test04_sample_direction_consistent(mi, ground):
+    """pdf = p/2π above and (1 − p)/2π below, p the sky's share of luminance;
+    pdf_direction == the sample's pdf; weight == eval/pdf; the point lies FAR
+    along d from the reference point. A black ground gets no samples."""
+    emitter = make_emitter(mi, ground=ground, up=[0, 0, 1])
     n = 1000
     it = mi.Interaction3f()
     it.p = mi.Point3f(1e5, 0, 0)  # far from the origin: the point is placed relative to it
@@ -67,17 +73,38 @@ def test04_sample_direction_consistent(mi):
     ds, weight = emitter.sample_direction(it, sampler.next_2d())
     pdf = np.array(emitter.pdf_direction(it, ds))
     value = np.array(emitter.eval_direction(it, ds)).T
-    np.testing.assert_allclose(pdf, np.array(ds.pdf))
-    np.testing.assert_allclose(pdf, 1 / (4 * np.pi), rtol=1e-6)
-    np.testing.assert_allclose(np.array(weight).T, value / pdf[:, None], rtol=1e-6)
     d = np.array(ds.d).T
+    p_sky = luminance([0.3, 0.4, 0.6]) / (luminance([0.3, 0.4, 0.6]) + luminance(ground))
+    expected = np.where(d[:, 2] > 0, p_sky, 1 - p_sky) / (2 * np.pi)
+    np.testing.assert_allclose(pdf, np.array(ds.pdf))
+    np.testing.assert_allclose(pdf, expected, rtol=1e-6)
+    np.testing.assert_allclose(np.array(weight).T, value / pdf[:, None], rtol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1, rtol=1e-6)
     np.testing.assert_allclose(np.array(ds.p).T, [1e5, 0, 0] + d * np.array(ds.dist)[:, None],
                                rtol=1e-6)
+    assert 0 < np.mean(d[:, 2] > 0) <= 1
+    if luminance(ground) == 0:
+        assert np.all(d[:, 2] > 0)
+
+
+@pytest.mark.parametrize("up, ground", [([0, 1, 0], [0.2, 0.1, 0.0]), ([1, 1, 0], [0.05, 0.05, 0.05]),
+                                        ([0, 0, 1], [0.0, 0.0, 0.0])])
+def test05_chi2_direction_sampling(mi, up, ground, tmp_path, monkeypatch):
+    """Mitsuba's chi² test of sample_direction against pdf_direction. The
+    sky/ground edge is a discontinuity of the density: a tilted `up` needs a
+    finer integration of each histogram cell (ires=16)."""
+    import mitsuba.chi2 as chi2
+
+    monkeypatch.chdir(tmp_path)  # a failing test writes chi2_data.py here
+    sample, pdf = chi2.EmitterAdapter("hemisphere", {
+        "type": "hemisphere", "sky": [0.3, 0.4, 0.6], "ground": ground, "up": up})
+    test = chi2.ChiSquareTest(domain=chi2.SphericalDomain(), sample_func=sample, pdf_func=pdf,
+                              sample_dim=2, ires=16)
+    assert test.run(), test.messages
 
 
 @pytest.mark.parametrize("integrator", ["path", "direct"])
-def test05_mitsuba_integrators_see_it(mi, integrator):
+def test06_mitsuba_integrators_see_it(mi, integrator):
     """Mitsuba's path and direct integrators light a diffuse sphere with it and
     show it as the background."""
     scene = h.scene(mi, [{"type": "sphere", "bsdf": {"type": "diffuse"}}], lights=[],
@@ -93,6 +120,6 @@ def test05_mitsuba_integrators_see_it(mi, integrator):
     ({"sky": [-1, 0, 0]}, "hemisphere: 'sky' must be a colour with finite channels >= 0"),
     ({"ground": [float("nan"), 0, 0]}, "hemisphere: 'ground' must be a colour with finite channels >= 0"),
 ])
-def test06_bad_parameters_name_the_key(mi, props, message):
+def test07_bad_parameters_name_the_key(mi, props, message):
     with pytest.raises(Exception, match=message):
         mi.load_dict(dict({"type": "hemisphere"}, **props))
