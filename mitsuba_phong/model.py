@@ -20,7 +20,7 @@ LOBES = ("phong", "blinn_phong")
 NORMALIZATIONS = ("course", "energy")
 
 
-# ---------------------------------------------------------------- ambient
+# ---------------------------------------------------------------- the hemisphere environment
 
 def hemisphere_ambient(N, up, sky, ground):
     """Two-tone hemisphere ambient mix(ground, sky, 0.5·(N·up + 1)) for a world
@@ -29,20 +29,6 @@ def hemisphere_ambient(N, up, sky, ground):
     of normal N (unoccluded), so tex·ambient is the Lambertian radiance."""
     t = 0.5 * (dr.dot(N, up) + 1.0)
     return dr.lerp(ground, sky, t)
-
-
-# ---------------------------------------------------------------- float32 care
-
-def log1p(y):
-    """log(1 + y), accurate for small y (Goldberg: y·log(u)/(u − 1), u = 1 + y)."""
-    u = 1.0 + y
-    return dr.select(u == 1.0, y, dr.log(u) * y / (u - 1.0))
-
-
-def expm1(x):
-    """exp(x) − 1, accurate for small x (Kahan: (u − 1)·x/log(u), u = exp(x))."""
-    u = dr.exp(x)
-    return dr.select(u == 1.0, x, dr.select(u == 0.0, -1.0, (u - 1.0) * x / dr.log(u)))
 
 
 def sky_sampling_weight(sky, ground):
@@ -66,6 +52,20 @@ def hemisphere_environment_sample(sample, up, p_sky):
 def hemisphere_environment_pdf(d, up, p_sky):
     """Density of :func:`hemisphere_environment_sample`: p_sky/2π above, (1 − p_sky)/2π below."""
     return dr.select(dr.dot(d, up) > 0.0, p_sky, 1.0 - p_sky) * (0.5 * dr.inv_pi)
+
+
+# ---------------------------------------------------------------- float32 care
+
+def log1p(y):
+    """log(1 + y), accurate for small y (Goldberg: y·log(u)/(u − 1), u = 1 + y)."""
+    u = 1.0 + y
+    return dr.select(u == 1.0, y, dr.log(u) * y / (u - 1.0))
+
+
+def expm1(x):
+    """exp(x) − 1, accurate for small x (Kahan: (u − 1)·x/log(u), u = exp(x))."""
+    u = dr.exp(x)
+    return dr.select(u == 1.0, x, dr.select(u == 0.0, -1.0, (u - 1.0) * x / dr.log(u)))
 
 
 # ---------------------------------------------------------------- lobes
