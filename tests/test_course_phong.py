@@ -254,3 +254,77 @@ def test10_mitsuba_integrators_render_it(mi):
                         width=24, height=24)
         image = h.render(mi, scene, spp=4)
         assert np.all(np.isfinite(image)) and image.mean() > 0.01
+
+
+def chi2_test(mi, bsdf, wi, s, theta_deg, tmp_path, monkeypatch):
+    """Mitsuba's chi² test of sample() against pdf() for one incidence.
+
+    Integration settings, not tolerances: the test integrates pdf over each
+    histogram cell; sharp lobes (s >= 256) need finer cells (res 201) and
+    finer integration (ires 32), as does 80° incidence, where the lobe is cut
+    by the horizon (ires 16). The significance level stays Mitsuba's 0.01."""
+    import mitsuba.chi2 as chi2
+
+    monkeypatch.chdir(tmp_path)  # a failing test writes chi2_data.py here
+    res, ires = (201, 32) if s >= 256 else (101, 16 if theta_deg >= 80 else 4)
+    sample, pdf = chi2.BSDFAdapter(bsdf["type"], bsdf, wi=wi)
+    test = chi2.ChiSquareTest(domain=chi2.SphericalDomain(), sample_func=sample, pdf_func=pdf,
+                              sample_dim=3, res=res, ires=ires)
+    return test
+
+
+@pytest.mark.parametrize("theta", [0, 45, 80])
+@pytest.mark.parametrize("normalization", ["course", "energy"])
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+@pytest.mark.parametrize("s", [1.0, 4.0, 16.0, 64.0, 256.0, 1024.0])
+def test11_chi2_sampling(mi, s, lobe, normalization, theta, tmp_path, monkeypatch):
+    t = np.radians(theta)
+    wi = [float(np.sin(t)), 0.0, float(np.cos(t))]
+    bsdf = {"type": "course_phong", "shininess": s, "lobe": lobe, "normalization": normalization}
+    test = chi2_test(mi, bsdf, wi, s, theta, tmp_path, monkeypatch)
+    assert test.run(), test.messages
+
+
+def test12_chi2_catches_a_broken_pdf(mi, tmp_path, monkeypatch):
+    """The check has teeth: a pdf that claims the lobe of s + 8 while the
+    sampler draws s fails the same chi² test."""
+    from mitsuba_phong import course_phong, model
+
+    class BrokenPdf(course_phong.CoursePhong):
+        def pdf(self, ctx, si, wo, active=True):
+            (tex, spec, s), options = self._model_args(ctx, si, active)
+            return model.course_phong_pdf(si.wi, wo, tex, spec, s + 8.0, **options)
+
+    mi.register_bsdf("course_phong_broken_pdf", lambda props: BrokenPdf(props))
+    bsdf = {"type": "course_phong_broken_pdf", "shininess": 16.0, "normalization": "energy"}
+    test = chi2_test(mi, bsdf, [0.5, 0.0, 0.866], 16.0, 30, tmp_path, monkeypatch)
+    assert not test.run()
+    assert (tmp_path / "chi2_data.py").exists()
+
+
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+def test13_reciprocity(mi, lobe):
+    """f(wi, wo) = eval(wi, wo)/cos θo is symmetric for the energy
+    normalization, and is not for the course one: its highlight has
+    f·cos θo = spec·x^s/π, so f(wi, wo)/f(wo, wi) = cos θi/cos θo. (Only the
+    highlight: Lambert is symmetric either way.)"""
+    rng = np.random.default_rng(3)
+    wi = directions(np.arccos(rng.uniform(0.05, 1, 2000)), rng.uniform(0, 2 * np.pi, 2000))
+    wo = directions(np.arccos(rng.uniform(0.05, 1, 2000)), rng.uniform(0, 2 * np.pi, 2000))
+    wi, wo = (v.astype(np.float32).astype(np.float64) for v in (wi, wo))
+    ratio = {}
+    for normalization in ["energy", "course"]:
+        bsdf = make_bsdf(mi, shininess=8.0, lobe=lobe, normalization=normalization,
+                         diffuse_reflectance=h.rgb([0, 0, 0]))
+        forward = evaluate(mi, bsdf, wi, wo)[:, 0] / wo[:, 2]
+        backward = evaluate(mi, bsdf, wo, wi)[:, 0] / wi[:, 2]
+        lit = np.minimum(forward, backward) > 1e-30  # x^8 not flushed to 0
+        assert lit.mean() > 0.5
+        ratio[normalization] = forward[lit] / backward[lit]
+        cos_ratio = (wi[:, 2] / wo[:, 2])[lit]
+    # float32: inputs swap roles, so x^8 and the products round differently:
+    # a few ulps times s
+    bound = 16 * 8 * 2.0 ** -24
+    assert np.abs(ratio["energy"] - 1).max() < bound
+    np.testing.assert_allclose(ratio["course"], cos_ratio, rtol=bound)
+    assert np.abs(ratio["course"] - 1).max() > 1  # and that is far from symmetric
