@@ -123,3 +123,78 @@ def test06_mitsuba_integrators_see_it(mi, integrator):
 def test07_bad_parameters_name_the_key(mi, props, message):
     with pytest.raises(Exception, match=message):
         mi.load_dict(dict({"type": "hemisphere"}, **props))
+
+
+def fibonacci_sphere(n):
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    r = np.sqrt(1 - z * z)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+#: Two-sided z bound for the mean of many samples: Bonferroni over the m
+#: per-point, per-channel comparisons keeps the chance of any false failure
+#: below 1e-3 (P(|Z| > 5) = 5.7e-7 per comparison, m <= 1000).
+Z = 5.0
+
+
+def test08_path_converges_to_the_course_ambient(mi):
+    """Mitsuba's path integrator on an unoccluded diffuse sphere under the
+    hemisphere converges to tex·mix(ground, sky, ½(N·up + 1)), the course
+    integrator's analytic ambient: the ambient is an exact irradiance."""
+    from mitsuba_phong.testing import radiance_samples
+
+    tex, up = [0.7, 0.35, 0.2], np.array([0.3, 1.0, 0.2])
+    scene = mi.load_dict({"type": "scene", "env": make_emitter(mi, up=list(up)), "sphere": {
+        "type": "sphere", "bsdf": {"type": "course_phong", "diffuse_reflectance": h.rgb(tex),
+                                   "specular_reflectance": h.rgb([0, 0, 0])}}})
+    N = fibonacci_sphere(256)
+    rng = np.random.default_rng(0)
+    view = N + 0.8 * rng.normal(size=N.shape)  # varied view directions above each point
+    view /= np.linalg.norm(view, axis=1, keepdims=True)
+    view = np.where(np.sum(view * N, 1, keepdims=True) > 0.2, view, N)
+    samples = radiance_samples(scene, mi.load_dict({"type": "path", "max_depth": 2}),
+                               N + 2 * view, -view, spp=1024)
+    mean = samples.mean(axis=1)
+    standard_error = samples.std(axis=1, ddof=1) / np.sqrt(samples.shape[1])
+    t = 0.5 * (N @ (up / np.linalg.norm(up)) + 1)[:, None]
+    expected = np.array(tex) * ((1 - t) * np.array(h.GROUND) + t * np.array(h.SKY))
+    assert np.all(np.abs(mean - expected) <= Z * standard_error + 1e-6)
+    assert standard_error.max() < 0.01  # the bound is tight enough to mean something
+
+
+def test09_occlusion_breaks_the_agreement(mi):
+    """A sphere resting on a plane: near the contact the plane hides the
+    ground and the sky, and the path-traced radiance falls well below the
+    course's unoccluded ambient (docs/ambient_occlusion.md reports by how much)."""
+    from mitsuba_phong.testing import radiance_samples
+
+    scene = mi.load_dict(sphere_on_plane_scene(mi))
+    # points on the sphere 15° and 150° from its contact point, seen along +x
+    # (the ray from p + 3x enters the sphere at p and stays above the plane)
+    angles = np.radians([15.0, 150.0])
+    N = np.stack([np.sin(angles), -np.cos(angles), np.zeros(2)], axis=1)
+    p = np.array([0.0, 1.0, 0.0]) + N
+    view = np.array([1.0, 0.0, 0.0])
+    samples = radiance_samples(scene, mi.load_dict({"type": "path", "max_depth": 8}),
+                               p + 3 * view, np.broadcast_to(-view, p.shape), spp=2048)
+    weights = np.array([0.212671, 0.715160, 0.072169])  # luminance
+    brightness = samples @ weights
+    mean = brightness.mean(axis=1)
+    standard_error = brightness.std(axis=1, ddof=1) / np.sqrt(brightness.shape[1])
+    t = 0.5 * (N[:, 1] + 1)[:, None]
+    course = (0.5 * ((1 - t) * np.array(h.GROUND) + t * np.array(h.SKY))) @ weights
+    contact, top = 0, 1
+    assert course[contact] - mean[contact] > 0.5 * course[contact]  # far darker
+    assert course[contact] - mean[contact] > Z * standard_error[contact]  # and not by chance
+    assert abs(mean[top] - course[top]) < 0.05 * course[top]  # nearly open sky
+
+
+def sphere_on_plane_scene(mi):
+    grey = {"type": "course_phong", "diffuse_reflectance": h.rgb([0.5, 0.5, 0.5]),
+            "specular_reflectance": h.rgb([0, 0, 0])}
+    return {"type": "scene", "env": make_emitter(mi),
+            "sphere": {"type": "sphere", "center": [0, 1, 0], "bsdf": grey},
+            "plane": {"type": "rectangle", "bsdf": grey, "to_world":
+                      mi.ScalarTransform4f().rotate([1, 0, 0], -90).scale([50, 50, 1])}}
