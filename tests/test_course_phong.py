@@ -328,3 +328,68 @@ def test13_reciprocity(mi, lobe):
     assert np.abs(ratio["energy"] - 1).max() < bound
     np.testing.assert_allclose(ratio["course"], cos_ratio, rtol=bound)
     assert np.abs(ratio["course"] - 1).max() > 1  # and that is far from symmetric
+
+
+INCIDENCE = np.radians([0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0, 89.0])
+#: Sample weights are float32 (relative rounding ~2^-22 each) summed in float64:
+#: besides 5 standard errors allow that relative bias.
+ROUNDING = 2.0 ** -20
+
+
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+def test14_course_normalization_creates_energy(mi, lobe):
+    """White furnace, course normalization, diffuse = spec = 1: at normal
+    incidence the albedo is diffuse + 2·spec/(s+1) for Phong (the highlight
+    integrates cos^s θ/π over the hemisphere; Blinn-Phong's cos^s(θ/2) gives
+    8(1 − 2^-(s+2)/2)/(s+2)), more than the 1 it receives."""
+    from mitsuba_phong.testing import directional_albedo
+
+    for s in [1.0, 4.0, 16.0, 64.0, 256.0, 1024.0]:
+        bsdf = make_bsdf(mi, shininess=s, lobe=lobe, diffuse_reflectance=h.rgb([1, 1, 1]),
+                         specular_reflectance=h.rgb([1, 1, 1]))
+        albedo, standard_error = directional_albedo(bsdf, [0.0], 1 << 18)
+        highlight = 2 / (s + 1) if lobe == "phong" else 8 * (1 - 2 ** (-(s + 2) / 2)) / (s + 2)
+        expected = 1 + highlight
+        assert np.all(np.abs(albedo - expected) <= 5 * standard_error + ROUNDING * expected), (s, albedo)
+        assert np.all(albedo > 1 + 5 * standard_error)
+    assert expected < 1.01  # by s = 1024 the excess is small, but never gone
+
+
+@pytest.mark.parametrize("mode", ["plastic", "metal"])
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+def test15_energy_normalization_conserves(mi, lobe, mode):
+    """Energy normalization with diffuse + spec <= 1 never reflects more than
+    it receives, at any incidence; with diffuse + spec = 1 it reflects exactly
+    1 at normal incidence."""
+    from mitsuba_phong.testing import directional_albedo
+
+    for tex, spec in [(0.0, 1.0), (0.3, 0.7)]:
+        for s in [1.0, 4.0, 16.0, 64.0, 256.0, 1024.0]:
+            bsdf = make_bsdf(mi, shininess=s, lobe=lobe, normalization="energy",
+                             specular_mode=mode, diffuse_reflectance=h.rgb([tex] * 3),
+                             specular_reflectance=h.rgb([spec] * 3))
+            albedo, standard_error = directional_albedo(bsdf, INCIDENCE, 1 << 16)
+            assert np.all(albedo <= 1 + 5 * standard_error + ROUNDING), (tex, s, albedo[:, 0])
+            if mode == "plastic":
+                normal = albedo[0] - 1
+                assert np.all(np.abs(normal) <= 5 * standard_error[0] + ROUNDING), (tex, s, normal)
+
+
+def test16_furnace_in_mitsubas_path_integrator(mi):
+    """The sample-weight albedo is what Mitsuba's path integrator reflects off a
+    plane under a white hemisphere (sky = ground = 1): the same furnace."""
+    from mitsuba_phong.testing import directional_albedo, radiance_samples
+
+    bsdf_dict = {"type": "course_phong", "shininess": 16.0, "diffuse_reflectance": h.rgb([0.4] * 3),
+                 "specular_reflectance": h.rgb([0.6] * 3)}
+    scene = mi.load_dict({"type": "scene", "env": {"type": "hemisphere", "sky": [1, 1, 1],
+                                                   "ground": [1, 1, 1]},
+                          "plane": {"type": "rectangle", "bsdf": bsdf_dict}})
+    theta = np.radians([0.0, 60.0])
+    view = np.stack([np.sin(theta), np.zeros(2), np.cos(theta)], axis=1)
+    samples = radiance_samples(scene, mi.load_dict({"type": "path", "max_depth": 2}),
+                               2 * view, -view, spp=1 << 16)
+    rendered = samples.mean(axis=1)
+    rendered_error = samples.std(axis=1, ddof=1) / np.sqrt(samples.shape[1])
+    albedo, albedo_error = directional_albedo(mi.load_dict(bsdf_dict), theta, 1 << 16)
+    assert np.all(np.abs(rendered - albedo) <= 5 * np.hypot(rendered_error, albedo_error))
