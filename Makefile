@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test setup llvm clean
+.PHONY: demo test docs setup llvm clean
 
 demo: setup
 	mkdir -p out
@@ -13,6 +13,12 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+# The energy and ambient-occlusion tables and plots in docs/ (about a minute)
+docs: setup
+	$(BIN)/pip install --quiet -e '.[docs]'
+	$(BIN)/python docs/energy.py > /dev/null
+	$(BIN)/python docs/ambient_occlusion.py > /dev/null
 
 setup: $(VENV)/.installed llvm
 

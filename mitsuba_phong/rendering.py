@@ -58,7 +58,7 @@ def _umask() -> int:
     return mask
 
 
-def _atomic_write(path: str, write) -> None:
+def atomic_write(path: str, write) -> None:
     """Call ``write(temporary_path)`` and rename the result onto ``path``: an
     error or Ctrl-C leaves any earlier file intact and no partial file."""
     folder = os.path.dirname(os.path.abspath(path))
@@ -81,6 +81,6 @@ def write_images(image, exr_path: str) -> tuple[str, str]:
     bitmap = mi.Bitmap(image)
     png_path = os.path.splitext(exr_path)[0] + ".png"
     preview = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
-    _atomic_write(exr_path, lambda tmp: bitmap.write(tmp, mi.Bitmap.FileFormat.OpenEXR))
-    _atomic_write(png_path, lambda tmp: preview.write(tmp, mi.Bitmap.FileFormat.PNG))
+    atomic_write(exr_path, lambda tmp: bitmap.write(tmp, mi.Bitmap.FileFormat.OpenEXR))
+    atomic_write(png_path, lambda tmp: preview.write(tmp, mi.Bitmap.FileFormat.PNG))
     return exr_path, png_path

@@ -144,6 +144,6 @@ def test06_interrupted_write_leaves_no_partial_file(mi, tmp_path):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        rendering._atomic_write(str(out), interrupted)
+        rendering.atomic_write(str(out), interrupted)
     assert out.read_bytes() == b"earlier render"
     assert os.listdir(tmp_path) == ["out.exr"]

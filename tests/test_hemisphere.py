@@ -1,9 +1,13 @@
 """The `hemisphere` emitter: radiance by direction, sampling, Mitsuba's integrators."""
 
+import pathlib
+
 import numpy as np
 import pytest
 
 import helpers as h
+
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 
 
 def make_emitter(mi, **props):
@@ -170,7 +174,7 @@ def test09_occlusion_breaks_the_agreement(mi):
     course's unoccluded ambient (docs/ambient_occlusion.md reports by how much)."""
     from mitsuba_phong.testing import radiance_samples
 
-    scene = mi.load_dict(sphere_on_plane_scene(mi))
+    scene = mi.load_file(str(SCENES / "sphere_on_plane.xml"))
     # points on the sphere 15° and 150° from its contact point, seen along +x
     # (the ray from p + 3x enters the sphere at p and stays above the plane)
     angles = np.radians([15.0, 150.0])
@@ -189,12 +193,3 @@ def test09_occlusion_breaks_the_agreement(mi):
     assert course[contact] - mean[contact] > 0.5 * course[contact]  # far darker
     assert course[contact] - mean[contact] > Z * standard_error[contact]  # and not by chance
     assert abs(mean[top] - course[top]) < 0.05 * course[top]  # nearly open sky
-
-
-def sphere_on_plane_scene(mi):
-    grey = {"type": "course_phong", "diffuse_reflectance": h.rgb([0.5, 0.5, 0.5]),
-            "specular_reflectance": h.rgb([0, 0, 0])}
-    return {"type": "scene", "env": make_emitter(mi),
-            "sphere": {"type": "sphere", "center": [0, 1, 0], "bsdf": grey},
-            "plane": {"type": "rectangle", "bsdf": grey, "to_world":
-                      mi.ScalarTransform4f().rotate([1, 0, 0], -90).scale([50, 50, 1])}}
