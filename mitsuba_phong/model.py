@@ -117,8 +117,17 @@ def specular_normalization(lobe: str, normalization: str, s, cos_theta_o):
         return dr.inv_pi
     if lobe == "phong":
         return (s + 2.0) * (0.5 * dr.inv_pi) * cos_theta_o
-    return ((s + 2.0) * (s + 4.0) * (0.125 * dr.inv_pi)
-            / (dr.exp2(-0.5 * s) + s)) * cos_theta_o
+    # (s+4)/(2^(-s/2) + s) first: (s+2)(s+4) alone overflows float32 for s > 1.8e19
+    return (s + 2.0) * ((s + 4.0) / (dr.exp2(-0.5 * s) + s)) * (0.125 * dr.inv_pi) * cos_theta_o
+
+
+def course_highlight_albedo(lobe: str, s):
+    """Albedo at normal incidence of the course-normalized highlight with
+    spec = 1: ∫ cos^s θ/π dω = 2/(s+1) for Phong, and for Blinn-Phong, whose
+    N·H is cos(θ/2) there, 8(1 − 2^(−(s+2)/2))/(s+2)."""
+    if lobe == "phong":
+        return 2.0 / (s + 1.0)
+    return 8.0 * (1.0 - dr.exp2(-0.5 * (s + 2.0))) / (s + 2.0)
 
 
 # ---------------------------------------------------------------- lobe sampling
@@ -176,27 +185,29 @@ def specular_lobe_pdf(lobe: str, wi, wo, s):
     return (phong_lobe_pdf if lobe == "phong" else blinn_phong_lobe_pdf)(wi, wo, s)
 
 
-#: Least share of cosine-weighted samples: that lobe covers every direction in
-#: which eval can be non-zero (at s = 0 the highlight is x^0 = 1 everywhere).
-MIN_DIFFUSE_SHARE = 0.01
+#: Least share of cosine-weighted samples, also when the diffuse term is off:
+#: that lobe covers every direction in which eval can be non-zero (at s = 0 the
+#: highlight is x^0 = 1 on the whole lit hemisphere, beyond the Phong lobe).
+MIN_COSINE_SHARE = 0.01
 
 
-def specular_sampling_weight(tex, tint, s, normalization: str, diffuse=True, specular=True):
-    """Probability of sampling the highlight rather than the cosine lobe, from
-    the luminance of each term's reflectance at normal incidence: tex for the
-    diffuse term; the tint for the highlight, times its normal-incidence albedo
-    2/(s+1) under the course normalization (1 under the energy one)."""
+def specular_sampling_weight(tex, tint, s, normalization: str, lobe: str, diffuse=True,
+                             specular=True):
+    """Probability of sampling the highlight's lobe rather than cosine-weighted
+    directions, from what each term reflects at normal incidence: luminance(tex)
+    for the diffuse term, luminance(tint) times the highlight's albedo
+    (:func:`course_highlight_albedo` under the course normalization, 1 under
+    the energy one), at most 1 − MIN_COSINE_SHARE."""
     if not specular:
         return mi.Float(0.0)
-    if not diffuse:
-        return mi.Float(1.0)
-    a_diffuse = mi.luminance(tex)
+    a_diffuse = mi.luminance(tex) if diffuse else 0.0
     a_specular = mi.luminance(tint)
     if normalization == "course":
-        a_specular *= 2.0 / (s + 1.0)
+        a_specular *= course_highlight_albedo(lobe, s)
     total = a_diffuse + a_specular
-    weight = dr.select(total > 0.0, a_specular / total, 0.0)
-    return dr.minimum(weight, 1.0 - MIN_DIFFUSE_SHARE)
+    weight = dr.select(total > 0.0, a_specular / dr.select(total > 0.0, total, 1.0),
+                       0.0 if diffuse else 1.0)
+    return dr.minimum(weight, 1.0 - MIN_COSINE_SHARE)
 
 
 # ---------------------------------------------------------------- the BSDF
@@ -240,7 +251,7 @@ def course_phong_pdf(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="pho
     if not (diffuse or specular):
         return dr.zeros(mi.Float, dr.width(wo))
     p = specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
-                                 normalization, diffuse, specular)
+                                 normalization, lobe, diffuse, specular)
     pdf = (1.0 - p) * (wo.z * dr.inv_pi)
     if specular:
         pdf += p * specular_lobe_pdf(lobe, wi, wo, s)
@@ -253,7 +264,7 @@ def course_phong_sample(wi, sample1, sample2, tex, spec, s, *, specular_mode="pl
     ``sample1`` picks the lobe, ``sample2`` the direction. Directions below the
     horizon are returned as drawn; the caller gives them zero weight."""
     p = specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
-                                 normalization, diffuse, specular)
+                                 normalization, lobe, diffuse, specular)
     highlight = sample1 < p
     wo = mi.warp.square_to_cosine_hemisphere(sample2)
     if specular:

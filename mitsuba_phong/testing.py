@@ -7,12 +7,13 @@ import mitsuba as mi
 import numpy as np
 
 
-def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed: int = 0):
+def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed: int = 0,
+                       ctx: mi.BSDFContext | None = None):
     """White-furnace albedo ∫ eval(wi, wo) dωo for incidence angles ``theta_i``
     (radians, measured from the normal, in the φ = 0 plane), estimated as the
     mean of ``sample`` weights: the radiance the BSDF reflects under a white
-    environment of radiance 1. Returns (albedo, standard error), each of shape
-    (len(theta_i), 3)."""
+    environment of radiance 1 (``ctx`` selects components). Returns (albedo,
+    standard error), each of shape (len(theta_i), 3)."""
     theta_i = np.atleast_1d(np.asarray(theta_i, dtype=np.float64))
     n = len(theta_i) * sample_count
     lane_theta = np.repeat(theta_i, sample_count)
@@ -21,7 +22,7 @@ def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed
     si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, n)
-    _, weight = bsdf.sample(mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
+    _, weight = bsdf.sample(ctx or mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
     weight = np.array(weight, dtype=np.float64).T.reshape(len(theta_i), sample_count, 3)
     return weight.mean(axis=1), weight.std(axis=1, ddof=1) / np.sqrt(sample_count)
 

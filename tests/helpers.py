@@ -10,6 +10,11 @@ TARGET, UP = [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]
 LIGHT = ([2.0, 3.0, 4.0], [1.0, 0.9, 0.8])
 SKY, GROUND = [0.3, 0.4, 0.6], [0.2, 0.1, 0.0]
 
+#: Two-sided z bound for Monte Carlo means against expected values: Bonferroni
+#: over a test's m comparisons (m <= 1000) keeps the chance of any false
+#: failure below 1e-3 (P(|z| > 5) = 5.7e-7 per comparison).
+Z = 5.0
+
 
 def sensor(mi, eye=EYE, width=WIDTH, height=HEIGHT):
     """A perspective camera that takes one sample at each pixel centre."""
@@ -44,6 +49,11 @@ def scene(mi, shapes, lights=(LIGHT,), ambient=True, integrator=None, **sensor_a
 def render(mi, scene_or_dict, spp=0):
     scene = mi.load_dict(scene_or_dict) if isinstance(scene_or_dict, dict) else scene_or_dict
     return np.array(mi.render(scene, spp=spp), dtype=np.float64)
+
+
+def luminance(rgb):
+    """Mitsuba's luminance of linear sRGB (last axis)."""
+    return np.asarray(rgb, np.float64) @ np.array([0.212671, 0.715160, 0.072169])
 
 
 def rgb(value):

@@ -103,16 +103,18 @@ def test03_no_highlight_where_light_is_below(mi):
         assert np.all(value == 0)
 
 
-def luminance(c):
-    return float(np.dot([0.212671, 0.715160, 0.072169], c))
+def highlight_albedo(lobe, s):
+    """Normal-incidence albedo of the course highlight (spec = 1): ∫ x^s/π dω,
+    x = cos θ for Phong and cos(θ/2) for Blinn-Phong."""
+    return 2 / (s + 1) if lobe == "phong" else 8 * (1 - 2 ** (-(s + 2) / 2)) / (s + 2)
 
 
 def mixture_pdf(wi, wo, s, mode, lobe, normalization):
     """The sampler's density from the formulas: (1 − p)·cos θo/π + p·lobe, p the
     highlight's share of luminance·(normal-incidence albedo), at most 0.99."""
     tint = np.array(SPEC) * np.array(TEX) if mode == "metal" else np.array(SPEC)
-    a_spec = luminance(tint) * (2 / (s + 1) if normalization == "course" else 1)
-    p = min(a_spec / (a_spec + luminance(TEX)), 0.99)
+    a_spec = h.luminance(tint) * (highlight_albedo(lobe, s) if normalization == "course" else 1)
+    p = min(a_spec / (a_spec + h.luminance(TEX)), 0.99)
     if lobe == "phong":
         x = np.sum(wi * wo * np.array([-1, -1, 1]), -1)
         lobe_pdf = np.where(x > 0, (s + 1) / (2 * np.pi) * np.clip(x, 0, 1) ** s, 0)
@@ -332,7 +334,7 @@ def test13_reciprocity(mi, lobe):
 
 INCIDENCE = np.radians([0.0, 15.0, 30.0, 45.0, 60.0, 75.0, 85.0, 89.0])
 #: Sample weights are float32 (relative rounding ~2^-22 each) summed in float64:
-#: besides 5 standard errors allow that relative bias.
+#: besides Z standard errors allow that relative bias.
 ROUNDING = 2.0 ** -20
 
 
@@ -348,10 +350,9 @@ def test14_course_normalization_creates_energy(mi, lobe):
         bsdf = make_bsdf(mi, shininess=s, lobe=lobe, diffuse_reflectance=h.rgb([1, 1, 1]),
                          specular_reflectance=h.rgb([1, 1, 1]))
         albedo, standard_error = directional_albedo(bsdf, [0.0], 1 << 18)
-        highlight = 2 / (s + 1) if lobe == "phong" else 8 * (1 - 2 ** (-(s + 2) / 2)) / (s + 2)
-        expected = 1 + highlight
-        assert np.all(np.abs(albedo - expected) <= 5 * standard_error + ROUNDING * expected), (s, albedo)
-        assert np.all(albedo > 1 + 5 * standard_error)
+        expected = 1 + highlight_albedo(lobe, s)
+        assert np.all(np.abs(albedo - expected) <= h.Z * standard_error + ROUNDING * expected), (s, albedo)
+        assert np.all(albedo > 1 + h.Z * standard_error)
     assert expected < 1.01  # by s = 1024 the excess is small, but never gone
 
 
@@ -369,10 +370,10 @@ def test15_energy_normalization_conserves(mi, lobe, mode):
                              specular_mode=mode, diffuse_reflectance=h.rgb([tex] * 3),
                              specular_reflectance=h.rgb([spec] * 3))
             albedo, standard_error = directional_albedo(bsdf, INCIDENCE, 1 << 16)
-            assert np.all(albedo <= 1 + 5 * standard_error + ROUNDING), (tex, s, albedo[:, 0])
+            assert np.all(albedo <= 1 + h.Z * standard_error + ROUNDING), (tex, s, albedo[:, 0])
             if mode == "plastic":
                 normal = albedo[0] - 1
-                assert np.all(np.abs(normal) <= 5 * standard_error[0] + ROUNDING), (tex, s, normal)
+                assert np.all(np.abs(normal) <= h.Z * standard_error[0] + ROUNDING), (tex, s, normal)
 
 
 def test16_furnace_in_mitsubas_path_integrator(mi):
@@ -392,4 +393,35 @@ def test16_furnace_in_mitsubas_path_integrator(mi):
     rendered = samples.mean(axis=1)
     rendered_error = samples.std(axis=1, ddof=1) / np.sqrt(samples.shape[1])
     albedo, albedo_error = directional_albedo(mi.load_dict(bsdf_dict), theta, 1 << 16)
-    assert np.all(np.abs(rendered - albedo) <= 5 * np.hypot(rendered_error, albedo_error))
+    assert np.all(np.abs(rendered - albedo) <= h.Z * np.hypot(rendered_error, albedo_error))
+
+
+@pytest.mark.parametrize("glossy_only", [False, True], ids=["all", "glossy only"])
+@pytest.mark.parametrize("normalization", ["course", "energy"])
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+def test17_sampled_albedo_matches_an_independent_estimate(mi, lobe, normalization, glossy_only):
+    """The furnace through the BSDF's own sampler cannot see a hole in that
+    sampler's support (it would read low, and "<= 1" would still pass): compare
+    it with the mean of 2π·eval over uniformly drawn directions, for broad
+    lobes where that estimate is precise, also at s = 0 and with the diffuse
+    term switched off by the context."""
+    import drjit as dr
+    from mitsuba_phong.testing import directional_albedo
+
+    ctx = mi.BSDFContext()
+    if glossy_only:
+        ctx.component = 1
+    theta = np.radians([0.0, 45.0, 80.0])
+    n = 1 << 18
+    for s in [0.0, 1.0, 4.0, 16.0]:
+        bsdf = make_bsdf(mi, shininess=s, lobe=lobe, normalization=normalization)
+        sampled, sampled_error = directional_albedo(bsdf, theta, n, ctx=ctx)
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(7, len(theta) * n)
+        wo = mi.warp.square_to_uniform_hemisphere(sampler.next_2d())
+        si = interaction(mi, directions(np.repeat(theta, n), 0.0))
+        value = np.array(bsdf.eval(ctx, si, wo), dtype=np.float64).T.reshape(len(theta), n, 3)
+        uniform = 2 * np.pi * value.mean(axis=1)
+        uniform_error = 2 * np.pi * value.std(axis=1, ddof=1) / np.sqrt(n)
+        assert np.all(np.abs(sampled - uniform) <= h.Z * np.hypot(sampled_error, uniform_error)), \
+            (s, sampled[:, 0], uniform[:, 0])

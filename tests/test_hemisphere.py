@@ -59,10 +59,6 @@ def test03_ambient_is_the_course_mix(mi):
     np.testing.assert_allclose(flat_ambient, np.broadcast_to([0.3, 0.4, 0.6], (100, 3)), rtol=1e-6)
 
 
-def luminance(c):
-    return float(np.dot([0.212671, 0.715160, 0.072169], c))
-
-
 @pytest.mark.parametrize("ground", [[0.2, 0.1, 0.0], [0.0, 0.0, 0.0]])
 def test04_sample_direction_consistent(mi, ground):
     """pdf = p/2π above and (1 − p)/2π below, p the sky's share of luminance;
@@ -78,7 +74,7 @@ def test04_sample_direction_consistent(mi, ground):
     pdf = np.array(emitter.pdf_direction(it, ds))
     value = np.array(emitter.eval_direction(it, ds)).T
     d = np.array(ds.d).T
-    p_sky = luminance([0.3, 0.4, 0.6]) / (luminance([0.3, 0.4, 0.6]) + luminance(ground))
+    p_sky = h.luminance([0.3, 0.4, 0.6]) / (h.luminance([0.3, 0.4, 0.6]) + h.luminance(ground))
     expected = np.where(d[:, 2] > 0, p_sky, 1 - p_sky) / (2 * np.pi)
     np.testing.assert_allclose(pdf, np.array(ds.pdf))
     np.testing.assert_allclose(pdf, expected, rtol=1e-6)
@@ -87,7 +83,7 @@ def test04_sample_direction_consistent(mi, ground):
     np.testing.assert_allclose(np.array(ds.p).T, [1e5, 0, 0] + d * np.array(ds.dist)[:, None],
                                rtol=1e-6)
     assert 0 < np.mean(d[:, 2] > 0) <= 1
-    if luminance(ground) == 0:
+    if h.luminance(ground) == 0:
         assert np.all(d[:, 2] > 0)
 
 
@@ -137,12 +133,6 @@ def fibonacci_sphere(n):
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-#: Two-sided z bound for the mean of many samples: Bonferroni over the m
-#: per-point, per-channel comparisons keeps the chance of any false failure
-#: below 1e-3 (P(|Z| > 5) = 5.7e-7 per comparison, m <= 1000).
-Z = 5.0
-
-
 def test08_path_converges_to_the_course_ambient(mi):
     """Mitsuba's path integrator on an unoccluded diffuse sphere under the
     hemisphere converges to tex·mix(ground, sky, ½(N·up + 1)), the course
@@ -164,7 +154,7 @@ def test08_path_converges_to_the_course_ambient(mi):
     standard_error = samples.std(axis=1, ddof=1) / np.sqrt(samples.shape[1])
     t = 0.5 * (N @ (up / np.linalg.norm(up)) + 1)[:, None]
     expected = np.array(tex) * ((1 - t) * np.array(h.GROUND) + t * np.array(h.SKY))
-    assert np.all(np.abs(mean - expected) <= Z * standard_error + 1e-6)
+    assert np.all(np.abs(mean - expected) <= h.Z * standard_error + 1e-6)
     assert standard_error.max() < 0.01  # the bound is tight enough to mean something
 
 
@@ -183,13 +173,12 @@ def test09_occlusion_breaks_the_agreement(mi):
     view = np.array([1.0, 0.0, 0.0])
     samples = radiance_samples(scene, mi.load_dict({"type": "path", "max_depth": 8}),
                                p + 3 * view, np.broadcast_to(-view, p.shape), spp=2048)
-    weights = np.array([0.212671, 0.715160, 0.072169])  # luminance
-    brightness = samples @ weights
+    brightness = h.luminance(samples)
     mean = brightness.mean(axis=1)
     standard_error = brightness.std(axis=1, ddof=1) / np.sqrt(brightness.shape[1])
     t = 0.5 * (N[:, 1] + 1)[:, None]
-    course = (0.5 * ((1 - t) * np.array(h.GROUND) + t * np.array(h.SKY))) @ weights
+    course = h.luminance(0.5 * ((1 - t) * np.array(h.GROUND) + t * np.array(h.SKY)))
     contact, top = 0, 1
     assert course[contact] - mean[contact] > 0.5 * course[contact]  # far darker
-    assert course[contact] - mean[contact] > Z * standard_error[contact]  # and not by chance
+    assert course[contact] - mean[contact] > h.Z * standard_error[contact]  # and not by chance
     assert abs(mean[top] - course[top]) < 0.05 * course[top]  # nearly open sky
