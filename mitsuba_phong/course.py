@@ -68,6 +68,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
         ray = mi.Ray3f(ray)
         si = scene.ray_intersect(ray, active)
         hit = active & si.is_valid()
+        if any(shape.is_mesh() and shape.has_vertex_normals() for shape in scene.shapes()):
+            # Zero or NaN vertex normals leave a mesh point without a shading
+            # frame: shade it with the geometric normal (NaN fails the test)
+            no_frame = hit & ~(dr.squared_norm(si.sh_frame.n) > 0.5)
+            si.sh_frame = dr.select(no_frame, mi.Frame3f(si.n), si.sh_frame)
+            si.wi = dr.select(no_frame, si.to_local(-ray.d), si.wi)
         front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
         bsdf = si.bsdf(ray)
         result = dr.zeros(mi.Spectrum)
@@ -84,10 +90,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
         ctx = mi.BSDFContext()
         for emitter in points:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²
-            lit = front & (ds.pdf > 0.0)
+            # A light at the shading point has no direction, and c/d² overflows
+            # below d ≈ 1e-19: such a light adds nothing there
+            lit = front & (ds.pdf > 0.0) & (ds.dist > 0.0) & dr.all(dr.isfinite(radiance))
             if self.shadows:
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
-            L = si.to_local(ds.d)
+            L = si.to_local(dr.select(lit, ds.d, si.n))
+            radiance = dr.select(lit, radiance, 0.0)
             f = bsdf.eval(ctx, si, L, lit)
             if self.falloff == "none":
                 f *= dr.pi * dr.square(ds.dist)

@@ -11,7 +11,7 @@ def variant():
     return mi.variant()
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def mi(variant):
     import mitsuba
 

@@ -16,19 +16,20 @@ SKY, GROUND = [0.3, 0.4, 0.6], [0.2, 0.1, 0.0]
 Z = 5.0
 
 
-def sensor(mi, eye=EYE, width=WIDTH, height=HEIGHT):
+def sensor(mi, eye=EYE, width=WIDTH, height=HEIGHT, target=TARGET):
     """A perspective camera that takes one sample at each pixel centre."""
     return {
         "type": "perspective", "fov": FOV,
-        "to_world": mi.ScalarTransform4f().look_at(origin=list(map(float, eye)), target=TARGET, up=UP),
+        "to_world": mi.ScalarTransform4f().look_at(origin=list(map(float, eye)),
+                                                   target=list(map(float, target)), up=UP),
         "film": {"type": "hdrfilm", "width": width, "height": height,
                  "pixel_format": "rgb", "rfilter": {"type": "box"}},
         "sampler": {"type": "stratified", "sample_count": 1, "jitter": False},
     }
 
 
-def rays(eye=EYE, width=WIDTH, height=HEIGHT):
-    return ref.pixel_centre_rays(eye, TARGET, UP, FOV, width, height)
+def rays(eye=EYE, width=WIDTH, height=HEIGHT, target=TARGET):
+    return ref.pixel_centre_rays(eye, target, UP, FOV, width, height)
 
 
 def point_light(position, colour):
