@@ -59,3 +59,22 @@ def luminance(rgb):
 
 def rgb(value):
     return {"type": "rgb", "value": list(value)}
+
+
+#: float32 angles: positions of magnitude ~5 carry 5·2^-24 ≈ 3e-7 absolute error,
+#: and V, L, N are normalized from differences over distances >= 1, so each is
+#: good to about 1e-6 rad (with margin for the frame transforms).
+ANGLE_ERROR = 1e-6
+#: The issue's absolute bound for interior pixels.
+ABSOLUTE = 5e-5
+
+
+def highlight_tolerance(N, V, L, s, lobe, spec_times_c):
+    """The float32 error that x^s amplifies inside a highlight.
+
+    x = cos α is computed from vectors good to ANGLE_ERROR, so it is off by
+    about ANGLE_ERROR·sin α + 2^-24 (rounding of x itself); the relative error
+    of x^s is s times that of x: |d(x^s)| = s·x^(s-1)·|dx|."""
+    x = np.clip(ref.lobe_cosine(N, V, L, lobe), 0, 1)
+    dx = ANGLE_ERROR * np.sqrt(1 - x * x) + 2.0 ** -24
+    return (s * x ** max(s - 1, 0) * dx)[..., None] * spec_times_c

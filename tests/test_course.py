@@ -10,25 +10,6 @@ SHININESS = [1.0, 16.0, 64.0, 256.0]
 CHECKER = ([0.8, 0.2, 0.1], [0.1, 0.3, 0.9], 4.0)  # color0, color1, uv scale
 PLANE_TO_WORLD = np.array([[2, 0, 0, 0], [0, 0, 2, -1], [0, -2, 0, 0], [0, 0, 0, 1.0]])
 
-#: float32 angles: positions of magnitude ~5 carry 5·2^-24 ≈ 3e-7 absolute error,
-#: and V, L, N are normalized from differences over distances >= 1, so each is
-#: good to about 1e-6 rad (with margin for the frame transforms).
-ANGLE_ERROR = 1e-6
-#: The issue's absolute bound for interior pixels.
-ABSOLUTE = 5e-5
-
-
-def highlight_tolerance(N, V, L, s, lobe, spec_times_c):
-    """The float32 error that x^s amplifies inside a highlight.
-
-    x = cos α is computed from vectors good to ANGLE_ERROR, so it is off by
-    about ANGLE_ERROR·sin α + 2^-24 (rounding of x itself); the relative error
-    of x^s is s times that of x: |d(x^s)| = s·x^(s-1)·|dx|."""
-    x = np.clip(ref.lobe_cosine(N, V, L, lobe), 0, 1)
-    dx = ANGLE_ERROR * np.sqrt(1 - x * x) + 2.0 ** -24
-    return (s * x ** max(s - 1, 0) * dx)[..., None] * spec_times_c
-
-
 def bsdf_dict(mi, mode, lobe, textured, s=16.0):
     bsdf = {"type": "course_phong", "shininess": s, "specular_mode": mode, "lobe": lobe,
             "diffuse_reflectance": h.rgb([0.7, 0.35, 0.2]),
@@ -83,7 +64,7 @@ def test01_pixels_match_closed_form(mi, shape, mode, lobe, textured):
         material = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]),
                                 shininess=s, specular_mode=mode, lobe=lobe)
         expected = ref.shade(p, N, eye, material, [light], h.SKY, h.GROUND, tex=tex)
-        tolerance = ABSOLUTE + highlight_tolerance(N, V, L, s, lobe, spec_c)
+        tolerance = h.ABSOLUTE + h.highlight_tolerance(N, V, L, s, lobe, spec_c)
         error = np.abs(image - expected)
         assert np.all(error[mask] <= tolerance[mask]), \
             f"s={s}: max error {error[mask].max():.3g}"
@@ -108,7 +89,7 @@ def test02_no_highlight_where_light_is_below(mi):
     assert np.mean(ref.lobe_cosine(N, V, L)[mask] > 0) > 0.5
     ambient_only = np.array([0.7, 0.35, 0.2]) * ref.shade(
         p, N, eye, ref.Material(tex=np.ones(3)), [], h.SKY, h.GROUND)
-    assert np.all(np.abs(image - ambient_only)[mask] <= ABSOLUTE)
+    assert np.all(np.abs(image - ambient_only)[mask] <= h.ABSOLUTE)
 
 
 def test03_ellipsoid_normals_follow_inverse_transpose(mi, tmp_path):
@@ -138,7 +119,7 @@ def test03_ellipsoid_normals_follow_inverse_transpose(mi, tmp_path):
         mask = hit & ~ref.silhouette_band(hit)
         expected = ref.shade(p, N, h.EYE, material, [h.LIGHT], h.SKY, h.GROUND)
         errors[name] = np.abs(image - expected)[mask].max()
-    assert errors["inverse transpose"] <= ABSOLUTE
+    assert errors["inverse transpose"] <= h.ABSOLUTE
     assert errors["world matrix"] > 1e-2
 
 
@@ -176,7 +157,7 @@ def test05_falloff_and_lights_add_up(mi):
     mask = hit & ~ref.silhouette_band(hit)
     material = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]))
     expected = ref.shade(p, N, h.EYE, material, lights, falloff="inverse_square")
-    assert np.abs(both - expected)[mask].max() <= ABSOLUTE
+    assert np.abs(both - expected)[mask].max() <= h.ABSOLUTE
 
 
 def test06_terms_come_from_the_scene(mi):
@@ -191,11 +172,11 @@ def test06_terms_come_from_the_scene(mi):
     no_ambient = h.render(mi, h.scene(mi, [sphere], ambient=False))
     assert np.all(no_ambient[~hit] == 0)
     expected = ref.shade(p, N, h.EYE, material, [h.LIGHT])
-    assert np.abs(no_ambient - expected)[mask].max() <= ABSOLUTE
+    assert np.abs(no_ambient - expected)[mask].max() <= h.ABSOLUTE
 
     ambient_only = h.render(mi, h.scene(mi, [sphere], lights=[]))
     expected = ref.shade(p, N, h.EYE, material, [], h.SKY, h.GROUND)
-    assert np.abs(ambient_only - expected)[mask].max() <= ABSOLUTE
+    assert np.abs(ambient_only - expected)[mask].max() <= h.ABSOLUTE
     background = np.where((d[..., 1] > 0)[..., None], h.SKY, h.GROUND)
     assert np.array_equal(ambient_only[~hit], background[~hit].astype(np.float32))
 

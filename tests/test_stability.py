@@ -6,6 +6,7 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 import helpers as h
+import reference as ref
 
 COMBOS = [(mode, lobe, norm) for mode in ["plastic", "metal"] for lobe in ["phong", "blinn_phong"]
           for norm in ["course", "energy"]]
@@ -71,3 +72,229 @@ def test01_randomized_sweep_is_finite(mi, wi, wo, s, colours, u):
                                            u[:, 0], u[:, 1:], mode, lobe, norm, mode_ad)
             assert finite(*outputs), (mode, lobe, norm, "values")
             assert finite(*grads), (mode, lobe, norm, mode_ad, "gradients")
+
+
+# ---------------------------------------------------------------- rendered hard cases
+
+TEX, SPEC, C = [0.6, 0.4, 0.3], [0.5, 0.5, 0.5], [1.0, 0.9, 0.8]
+INTEGRATORS = {
+    "course": {"type": "course"},
+    "course, inverse_square, shadows": {"type": "course", "falloff": "inverse_square", "shadows": True},
+    "direct": {"type": "direct"},
+    "path": {"type": "path", "max_depth": 3},
+}
+GRADIENT_KEYS = ["plane.bsdf.diffuse_reflectance.value", "plane.bsdf.specular_reflectance.value",
+                 "plane.bsdf.shininess", "light.position"]
+
+
+def plane(mi, s=16.0, to_world=None, **bsdf):
+    return {"type": "rectangle", "to_world": to_world or mi.ScalarTransform4f().scale(4),
+            "bsdf": dict({"type": "course_phong", "shininess": s, "diffuse_reflectance": h.rgb(TEX),
+                          "specular_reflectance": h.rgb(SPEC)}, **bsdf)}
+
+
+def hard_scene(mi, integrator, shapes, light, eye, target, size=9):
+    d = {"type": "scene", "integrator": INTEGRATORS[integrator],
+         "sensor": h.sensor(mi, eye=eye, target=target, width=size, height=size),
+         "light": h.point_light(light, C),
+         "env": {"type": "hemisphere", "sky": h.SKY, "ground": h.GROUND}}
+    d.update(shapes)
+    return d
+
+
+def render_and_differentiate(mi, scene_dict, forward=True):
+    """The image, reverse-mode gradients of its sum with respect to each of
+    GRADIENT_KEYS, and (forward=True) forward-mode gradient images."""
+    import drjit as dr
+
+    scene = mi.load_dict(scene_dict)
+    params = mi.traverse(scene)
+    keys = [k for k in GRADIENT_KEYS if k in params]
+    for k in keys:
+        dr.enable_grad(params[k])
+    params.update()
+    image = mi.render(scene, params, spp=1)
+    dr.backward(dr.sum(image))
+    reverse = {k: np.array(dr.grad(params[k])) for k in keys}
+    forwards = {}
+    if forward:
+        for k in keys:
+            for other in keys:
+                dr.disable_grad(params[other])
+            dr.enable_grad(params[k])
+            params.update()
+            image_k = mi.render(scene, params, spp=1)
+            dr.forward(params[k])
+            forwards[k] = np.array(dr.grad(image_k))
+    return np.array(image), reverse, forwards
+
+
+def assert_finite_everywhere(mi, make_scene, forward_for=("course",)):
+    """Every integrator gives a finite image and finite gradients."""
+    images = {}
+    for name in INTEGRATORS:
+        image, reverse, forwards = render_and_differentiate(mi, make_scene(name), name in forward_for)
+        assert np.all(np.isfinite(image)), (name, "image")
+        for k, g in {**reverse, **forwards}.items():
+            assert np.all(np.isfinite(g)), (name, k)
+        images[name] = image
+    return images
+
+
+def expected_on_plane(mi, eye, light, s, size=9, target=(0, 0, 0)):
+    o, d = h.rays(np.asarray(eye, float), size, size, target)
+    _, hit, p, N, _ = ref.intersect_rectangle(o, d, np.diag([4.0, 4.0, 4.0, 1.0]))
+    material = ref.Material(tex=np.array(TEX), spec=np.array(SPEC), shininess=s)
+    return hit, p, N, ref.shade(p, N, np.asarray(eye, float), material, [(light, C)], h.SKY, h.GROUND)
+
+
+@pytest.mark.parametrize("s", [0.0, 1e-6, 1e4, 1e6])
+def test02_extreme_shininess_at_the_exact_mirror(mi, s):
+    """Light straight above the plane, eye straight above: the centre pixel is
+    the exact mirror direction V = R (x = 1, x^s = 1 for every s). Elsewhere:
+    s = 0 is a highlight of spec·c wherever N·L > 0; s = 1e-6 nearly so; s = 1e4
+    and 1e6 confine it to the centre. All pixels match the float64 closed form."""
+    eye, light = [0.0, 0.0, 3.0], [0.0, 0.0, 2.0]
+    images = assert_finite_everywhere(mi, lambda name: hard_scene(
+        mi, name, {"plane": plane(mi, s)}, light, eye, (0, 0, 0)))
+    hit, p, N, expected = expected_on_plane(mi, eye, light, s)
+    image = images["course"]
+    centre = np.array(TEX) * (0.5 * (np.array(h.SKY) + np.array(h.GROUND)) + np.array(C)) + np.array(SPEC) * C
+    np.testing.assert_allclose(image[4, 4], centre, rtol=4 * 2.0 ** -23)
+    V, L = ref.normalize(np.asarray(eye) - p), ref.normalize(np.asarray(light) - p)
+    tolerance = h.ABSOLUTE + h.highlight_tolerance(N, V, L, s, "phong", np.array(SPEC) * C)
+    assert np.all(np.abs(image - expected)[hit] <= tolerance[hit])
+
+
+def test03_grazing_light_and_grazing_view(mi):
+    """A light in the plane of the surface (N·L = 0 exactly) adds neither
+    diffuse nor highlight: the plane shows tex·ambient. An eye 1e-3 above the
+    plane sees it at grazing angles: finite values and gradients."""
+    eye, light = [0.0, 0.0, 3.0], [3.0, 0.5, 0.0]
+    images = assert_finite_everywhere(mi, lambda name: hard_scene(
+        mi, name, {"plane": plane(mi)}, light, eye, (0, 0, 0)))
+    hit, _, N, _ = expected_on_plane(mi, eye, light, 16.0)
+    ambient = np.array(TEX) * 0.5 * (np.array(h.SKY) + np.array(h.GROUND))
+    assert np.all(np.abs(images["course"][hit] - ambient) <= 4 * 2.0 ** -24)
+    assert_finite_everywhere(mi, lambda name: hard_scene(
+        mi, name, {"plane": plane(mi)}, [1.0, 2.0, 1.0], [0.0, -3.9, 1e-3], (0, 0, 0)))
+
+
+def light_on_surface_scene(mi, integrator, bsdf, ambient=True):
+    """The centre pixel's ray hits the unit rectangle exactly at the origin,
+    where the light is: |l − p| = 0 (and N·L = 0 on the rest of the plane)."""
+    d = hard_scene(mi, integrator, {"plane": {"type": "rectangle", "bsdf": bsdf}},
+                   [0.0, 0.0, 0.0], [0.0, 0.0, 5.0], (0, 0, 0))
+    if not ambient:
+        del d["env"]  # the point light is then the only light direct/path can sample
+    return d
+
+
+def test04_light_on_the_surface_adds_nothing_there(mi):
+    """The `course` integrator shows the ambient term only, with finite gradients."""
+    bsdf = plane(mi)["bsdf"]
+    scene = mi.load_dict(light_on_surface_scene(mi, "course", bsdf))
+    centre_ray = mi.Ray3f(mi.Point3f(0, 0, 5), mi.Vector3f(0, 0, -1))
+    assert np.array_equal(np.array(scene.ray_intersect(centre_ray).p).ravel(), [0, 0, 0])
+    for name in ["course", "course, inverse_square, shadows"]:
+        image, reverse, forwards = render_and_differentiate(mi, light_on_surface_scene(mi, name, bsdf))
+        ambient = np.array(TEX) * 0.5 * (np.array(h.SKY) + np.array(h.GROUND))
+        assert np.all(np.abs(image[4, 4] - ambient) <= 4 * 2.0 ** -24), name
+        assert np.all(np.isfinite(image)), name
+        assert all(np.all(np.isfinite(g)) for g in {**reverse, **forwards}.values()), name
+
+
+@pytest.mark.xfail(strict=True, reason="Mitsuba's point light returns I/d² = inf at d = 0 and "
+                   "direct/path multiply it by eval = 0: NaN with any BSDF, Mitsuba's diffuse too")
+@pytest.mark.parametrize("integrator", ["direct", "path"])
+@pytest.mark.parametrize("bsdf", ["course_phong", "diffuse"])
+def test05_light_on_the_surface_in_mitsubas_integrators(mi, integrator, bsdf):
+    image = h.render(mi, light_on_surface_scene(mi, integrator, {"type": bsdf}, ambient=False))
+    assert np.all(np.isfinite(image))
+
+
+def test06_eye_on_the_surface_and_light_inside_a_closed_object(mi):
+    """An eye exactly on the plane, and a light at the centre of a sphere that
+    rests on it: finite everywhere. With shadows the light cannot get out, so
+    the plane shows its ambient term only."""
+    sphere = {"type": "sphere", "center": [0, 0, 1], "bsdf": plane(mi)["bsdf"]}
+    assert_finite_everywhere(mi, lambda name: hard_scene(
+        mi, name, {"plane": plane(mi), "sphere": sphere}, [0.0, 0.0, 1.0], [0.0, -3.0, 0.0],
+        (0, 0, 1)))
+    eye = [0.0, -3.0, 4.0]
+    images = assert_finite_everywhere(mi, lambda name: hard_scene(
+        mi, name, {"plane": plane(mi), "sphere": sphere}, [0.0, 0.0, 1.0], eye, (0, 0, 0)))
+    o, d = h.rays(np.asarray(eye), 9, 9, (0, 0, 0))
+    _, on_plane, *_ = ref.intersect_rectangle(o, d, np.diag([4.0, 4.0, 4.0, 1.0]))
+    t_sphere, on_sphere, *_ = ref.intersect_sphere(o, d, [0, 0, 1], 1.0)
+    plane_only = on_plane & ~on_sphere
+    ambient = np.array(TEX) * 0.5 * (np.array(h.SKY) + np.array(h.GROUND))
+    shadowed = images["course, inverse_square, shadows"][plane_only]
+    assert np.all(np.abs(shadowed - ambient) <= 4 * 2.0 ** -24)
+    assert np.all(images["course"][plane_only].sum(-1) > ambient.sum() + 0.01)  # lit without shadows
+
+
+def broken_normals_mesh(tmp_path):
+    """Two triangles of the square [-1, 1]² in z = 0, a degenerate third one,
+    vertex normals: one NaN, one of zero length, the others (0, 0, 1)."""
+    import trimesh
+
+    vertices = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [0, 0, 0]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 4, 2]])
+    normals = np.array([[np.nan] * 3, [0, 0, 0], [0, 0, 1], [0, 0, 1], [0, 0, 1.0]])
+    mesh = trimesh.Trimesh(vertices, faces, vertex_normals=normals, process=False)
+    path = tmp_path / "broken.ply"
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, vertex_normal=True))
+    return path
+
+
+def test07_zero_or_nan_vertex_normals_fall_back_to_the_geometric_normal(mi, tmp_path):
+    """`course` shades such points with the geometric normal: the image equals
+    the plane's. Mitsuba's own integrators shade them black (NaN frames);
+    meshes.repair_normals fixes the mesh for every integrator."""
+    from mitsuba_phong.meshes import repair_normals
+
+    mesh = {"type": "ply", "filename": str(broken_normals_mesh(tmp_path)),
+            "to_world": mi.ScalarTransform4f().scale(4), "bsdf": plane(mi)["bsdf"]}
+    eye, light = [0.5, -1.0, 3.0], [1.0, 1.0, 2.0]
+    scene_dict = hard_scene(mi, "course", {"plane": mesh}, light, eye, (0, 0, 0))
+    broken = h.render(mi, scene_dict)
+    reference = h.render(mi, hard_scene(mi, "course", {"plane": plane(mi)}, light, eye, (0, 0, 0)))
+    assert np.all(np.isfinite(broken))
+    # the fallback frame is built from the geometric normal, the plane's from its
+    # own: a few ulps apart
+    np.testing.assert_allclose(broken, reference, rtol=16 * 2.0 ** -24, atol=1e-7)
+
+    raw = mi.load_dict(hard_scene(mi, "direct", {"plane": mesh}, light, eye, (0, 0, 0)))
+    assert np.all(np.array(mi.render(raw)) == 0)  # Mitsuba's own: NaN frames shade black
+    assert repair_normals(raw) == {"plane": 2}
+    normals = np.array(mi.traverse(raw)["plane.vertex_normals"]).reshape(-1, 3)
+    np.testing.assert_allclose(normals, np.tile([0, 0, 1.0], (5, 1)), atol=1e-7)
+
+    def repaired(name):
+        scene = mi.load_dict(hard_scene(mi, name, {"plane": mesh}, light, eye, (0, 0, 0)))
+        repair_normals(scene)
+        return scene
+
+    for name in INTEGRATORS:
+        image = np.array(mi.render(repaired(name)))
+        assert np.all(np.isfinite(image)) and np.all(image.sum(-1) > 0.05), name
+
+
+def test08_far_from_the_origin_shadow_rays_miss_their_own_surface(mi):
+    """A plane 1e5 units from the origin (float32 spacing there: 0.008):
+    shadow rays leave it cleanly, so shadows change no pixel."""
+    offset = np.array([1e5, 1e5, 1e5])
+    to_world = mi.ScalarTransform4f().translate(offset.tolist()).scale(4)
+    shapes = {"plane": plane(mi, to_world=to_world)}
+    eye, light = offset + [0.5, -1.0, 3.0], offset + [1.0, 1.0, 2.0]
+    target = offset
+    course = {"type": "course", "falloff": "inverse_square"}
+    shadowed = dict(course, shadows=True)
+    images = []
+    for integrator in [course, shadowed]:
+        d = hard_scene(mi, "course", shapes, list(light), list(eye), target)
+        d["integrator"] = integrator
+        images.append(h.render(mi, d))
+    assert np.all(np.isfinite(images[1])) and np.count_nonzero(images[0]) > 0
+    np.testing.assert_array_equal(images[0], images[1])
