@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import drjit as dr
 import mitsuba as mi
 
 
@@ -26,11 +27,29 @@ def check_choice(plugin: str, props: mi.Properties, key: str, choices: tuple[str
     return value
 
 
-def check_color(plugin: str, key: str, value) -> mi.ScalarColor3f:
-    """An RGB property as a colour, refused when any channel is negative, NaN or infinite."""
-    color = mi.ScalarColor3f(value)
-    channels = [float(c) for c in color]
+def _check_channels(plugin: str, key: str, channels) -> None:
+    channels = [float(c) for c in channels]
     if not all(math.isfinite(c) and c >= 0 for c in channels):
         raise ValueError(f"{plugin}: '{key}' must be a colour with finite channels >= 0, "
                          f"got {channels}")
+
+
+def check_color(plugin: str, key: str, value) -> mi.ScalarColor3f:
+    """An RGB property as a colour, refused when any channel is negative, NaN or infinite."""
+    color = mi.ScalarColor3f(value)
+    _check_channels(plugin, key, color)
     return color
+
+
+def get_reflectance(plugin: str, props: mi.Properties, key: str, default: float) -> mi.Texture:
+    """A colour or texture property. Constant colours are refused when a channel
+    is negative, NaN or infinite (Mitsuba itself refuses rgb values outside
+    [0, 1] but lets NaN through); textures are taken as they are."""
+    try:
+        texture = props.get_texture(key, default)
+    except RuntimeError as error:
+        raise ValueError(f"{plugin}: '{key}': {str(error).split('] ')[-1]}") from None
+    params = mi.traverse(texture)
+    if set(params.keys()) == {"value"}:  # a constant: rgb, float or spectrum
+        _check_channels(plugin, key, dr.ravel(params["value"]))
+    return texture

@@ -40,6 +40,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("scene", help="Mitsuba XML scene file")
     r.add_argument("-o", "--output", help="output EXR (default: SCENE name in the working folder)")
     r.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
+    r.add_argument("--seed", type=int, default=0,
+                   help="sampler seed: the same seed gives the same image, bit for bit (default: 0)")
     r.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
                    help="substitute $NAME in the scene file (repeatable)")
     r.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
@@ -70,6 +72,8 @@ def render_command(args) -> None:
     check_paths(args.scene, output)
     if args.spp is not None and args.spp < 1:
         raise CLIError(f"--spp must be a positive integer, got {args.spp}")
+    if not 0 <= args.seed < 2 ** 32:
+        raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
     defines = dict(parse_define(d) for d in args.defines)
 
     import mitsuba_phong
@@ -82,7 +86,8 @@ def render_command(args) -> None:
 
     try:
         scene = mi.load_file(args.scene, **defines)
-        image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers)
+        image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
+                                 seed=args.seed)
     except (RuntimeError, ValueError) as error:
         cause = error.__cause__ or error  # errors raised inside a plugin during the render
         raise CLIError(one_line(str(cause))) from None

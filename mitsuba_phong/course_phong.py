@@ -6,7 +6,7 @@ import drjit as dr
 import mitsuba as mi
 
 from . import model
-from ._plugin import check_choice, require_variant
+from ._plugin import check_choice, get_reflectance, require_variant
 
 require_variant(__name__)
 
@@ -63,8 +63,8 @@ class CoursePhong(mi.BSDF):
 
     def __init__(self, props: mi.Properties):
         mi.BSDF.__init__(self, props)
-        self.m_diffuse_reflectance = props.get_texture("diffuse_reflectance", 0.5)
-        self.m_specular_reflectance = props.get_texture("specular_reflectance", 1.0)
+        self.m_diffuse_reflectance = get_reflectance("course_phong", props, "diffuse_reflectance", 0.5)
+        self.m_specular_reflectance = get_reflectance("course_phong", props, "specular_reflectance", 1.0)
 
         shininess = props.get("shininess", 16.0)
         if not (isinstance(shininess, (int, float)) and math.isfinite(shininess) and shininess >= 0):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 
 import drjit as dr
 import mitsuba as mi
@@ -41,15 +42,53 @@ def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
     })
 
 
-def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False):
+_LOCKS_LOCK = threading.Lock()
+_SCENE_LOCKS: dict[int, threading.Lock] = {}
+
+
+def _scene_lock(scene) -> threading.Lock:
+    with _LOCKS_LOCK:
+        return _SCENE_LOCKS.setdefault(id(scene), threading.Lock())
+
+
+def power_of_two_parts(n: int) -> list[int]:
+    """``n`` as a sum of distinct powers of two, largest first (10 -> [8, 2])."""
+    return [1 << bit for bit in reversed(range(n.bit_length())) if n >> bit & 1]
+
+
+def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0):
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
-    ``pixel_centers`` takes one sample at each pixel centre instead)."""
+    ``pixel_centers`` takes one sample at each pixel centre instead).
+
+    With a box filter the result is bitwise the same on every run and from any
+    thread: drjit's CPU backend adds a pixel's samples with atomics, in an
+    order that varies between runs when a thread block boundary splits them,
+    which a power-of-two sample count never does. Other counts are rendered
+    as power-of-two passes (10 = 8 + 2) combined in a fixed order. Wider
+    filters spread samples over neighbouring pixels and stay ~1 ulp apart."""
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
     if pixel_centers:
-        return mi.render(scene, sensor=pixel_center_sensor(sensor), spp=1)
-    return mi.render(scene, sensor=sensor, spp=spp or 0)
+        return mi.render(scene, sensor=pixel_center_sensor(sensor), spp=1, seed=seed)
+    # mi.render(spp=n) sets the sensor's sampler to n: renders of one scene
+    # take turns, and leave the scene's own count as it was
+    with _scene_lock(scene):
+        sampler = sensor.sampler()
+        scene_spp = sampler.sample_count()
+        parts = power_of_two_parts(spp or scene_spp)
+        image = None
+        try:
+            for k, part in enumerate(parts):
+                # seeds of the passes: distinct, and the first one is the caller's
+                pass_image = mi.render(scene, sensor=sensor, spp=part,
+                                       seed=(seed + k * 0x9E3779B9) & 0xFFFFFFFF)
+                weighted = pass_image * (part / sum(parts)) if len(parts) > 1 else pass_image
+                image = weighted if image is None else image + weighted
+                dr.eval(image)  # before the next pass reuses the film's storage
+        finally:
+            sampler.set_sample_count(scene_spp)
+    return image
 
 
 def _umask() -> int:

@@ -19,6 +19,7 @@
             <integer name="width" value="$res"/>
             <integer name="height" value="$res"/>
             <string name="pixel_format" value="rgb"/>
+            <rfilter type="box"/>
         </film>
     </sensor>
 

@@ -204,6 +204,12 @@ def test06_traverse_update_colours(mi):
     ({"specular_mode": "gold"}, "'specular_mode' must be one of \"plastic\", \"metal\", got \"gold\""),
     ({"lobe": "cook"}, "'lobe' must be one of \"phong\", \"blinn_phong\", got \"cook\""),
     ({"normalization": "none"}, "'normalization' must be one of \"course\", \"energy\""),
+    ({"diffuse_reflectance": -0.5}, "'diffuse_reflectance' must be a colour with finite channels >= 0, got [-0.5]"),
+    ({"specular_reflectance": float("inf")}, "'specular_reflectance' must be a colour with finite channels >= 0"),
+    ({"diffuse_reflectance": {"type": "rgb", "value": [float("nan"), 0, 0]}},
+     "'diffuse_reflectance' must be a colour with finite channels >= 0, got [nan, 0.0, 0.0]"),
+    ({"specular_reflectance": {"type": "rgb", "value": [2, 0, 0]}},
+     "'specular_reflectance': Invalid RGB reflectance value [2, 0, 0], must be in the range [0, 1]"),
 ])
 def test07_bad_parameters_name_the_key(mi, props, message):
     with pytest.raises(Exception) as info:

@@ -298,3 +298,91 @@ def test08_far_from_the_origin_shadow_rays_miss_their_own_surface(mi):
         images.append(h.render(mi, d))
     assert np.all(np.isfinite(images[1])) and np.count_nonzero(images[0]) > 0
     np.testing.assert_array_equal(images[0], images[1])
+
+
+def test09_power_limits_and_the_log0_trap(mi):
+    """x^s at x = 0 (versine 1) and below (versine 2): 0 for s > 0, 1 for s = 0;
+    d/ds is 0 there (the limit of x^s·log x as x → 0), not log(0)·0 = NaN.
+    Next to the peak (versine 2^-24) x^s and d/ds = x^s·log x are exact."""
+    import drjit as dr
+    from mitsuba_phong import model
+
+    versine = [1.0, 2.0, 2.0 ** -24, 0.0]
+    for s_value in [0.0, 1e-6, 1.0, 1e6]:
+        v, s = mi.Float(versine), mi.Float([s_value] * len(versine))
+        dr.enable_grad(v, s)
+        power = model.lobe_power(v, s)
+        dr.backward(power)
+        expected = [1.0 if s_value == 0 else 0.0] * 2 + [(1 - 2.0 ** -24) ** s_value, 1.0]
+        np.testing.assert_allclose(np.array(power), expected, rtol=1e-6)
+        ds = np.array(dr.grad(s))
+        assert np.all(np.isfinite(ds)) and np.all(np.isfinite(np.array(dr.grad(v))))
+        np.testing.assert_allclose(ds, [0, 0, expected[2] * np.log1p(-2.0 ** -24), 0], rtol=1e-5)
+
+
+def test10_gradients_match_central_differences(mi):
+    """Where the image is smooth in a parameter (no shadows, no silhouette
+    moving), AD of the image sum equals central differences.
+
+    Tolerance: truncation O(h²·f''') with the steps below is under 1e-4
+    relative; float32 rounding moves each of the 81 pixels by ~2^-24·0.6, so
+    the sum by ~3e-7 and the difference quotient by 3e-7/h."""
+    import drjit as dr
+
+    eye, light = [0.5, -1.0, 3.0], [1.0, 1.0, 2.0]
+    scene_dict = hard_scene(mi, "course", {"plane": plane(mi, 16.0)}, light, eye, (0, 0, 0))
+    scene = mi.load_dict(scene_dict)
+    params = mi.traverse(scene)
+
+    def total(key, delta):
+        value = type(params[key])(params[key])
+        params[key] = value + delta
+        params.update()
+        result = float(np.sum(np.array(mi.render(scene, spp=1), dtype=np.float64)))
+        params[key] = value
+        params.update()
+        return result
+
+    _, reverse, _ = render_and_differentiate(mi, scene_dict, forward=False)
+    steps = {"plane.bsdf.diffuse_reflectance.value": 1e-3, "plane.bsdf.specular_reflectance.value": 1e-3,
+             "plane.bsdf.shininess": 0.05}
+    for key, step in steps.items():
+        numeric = (total(key, step) - total(key, -step)) / (2 * step)
+        analytic = float(np.sum(reverse[key]))
+        assert abs(analytic - numeric) <= 1e-3 * abs(analytic) + 3e-7 / step, (key, analytic, numeric)
+    for axis in range(3):
+        step = 1e-3
+        offset = [0.0, 0.0, 0.0]
+        offset[axis] = step
+        plus, minus = mi.Point3f(offset), mi.Point3f([-o for o in offset])
+        numeric = (total("light.position", plus) - total("light.position", minus)) / (2 * step)
+        analytic = float(reverse["light.position"].ravel()[axis])
+        assert abs(analytic - numeric) <= 1e-3 * abs(analytic) + 3e-7 / step, (axis, analytic, numeric)
+
+
+def test11_same_seed_same_image_and_threads_agree(mi):
+    """rendering.render with a seed gives a bitwise identical image on every
+    run, and renders from several Python threads at once equal the same
+    renders one at a time (box filter; 12 spp is rendered as 8 + 4)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import pathlib
+    from mitsuba_phong.rendering import render
+
+    path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
+    scenes = [mi.load_file(str(path), integrator=name, res="96", spp="12") for name in ["path", "course"]]
+    jobs = [(scene, seed) for scene in scenes for seed in range(3)]
+
+    def run(job):
+        scene, seed = job
+        return np.array(render(scene, seed=seed))
+
+    one_at_a_time = [run(job) for job in jobs]
+    again = [run(job) for job in jobs]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        threaded = list(pool.map(run, jobs))
+    for first, second, third in zip(one_at_a_time, again, threaded):
+        np.testing.assert_array_equal(first, second)
+        np.testing.assert_array_equal(first, third)
+    assert not np.array_equal(one_at_a_time[0], one_at_a_time[1])  # seeds do differ
+    assert scenes[0].sensors()[0].sampler().sample_count() == 12  # the scene is left as it was
