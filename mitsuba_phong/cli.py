@@ -20,7 +20,7 @@ class CLIError(Exception):
 def one_line(message: str) -> str:
     """Mitsuba's multi-line error text as one readable line: no "[file.cpp:N]"
     tags, no embedded Python traceback, list items joined with '; '."""
-    message = re.sub(r"\[[\w.]+\.cpp:\d+\]\s*", "", message)
+    message = re.sub(r"\[[\w.]+\.(?:cpp|h):\d+\]\s*", "", message)
     message = re.sub(r"Traceback \(most recent call last\):.*?\n(?=\w)", "", message, flags=re.S)
     lines = [line.strip().lstrip("- ").strip() for line in message.splitlines()]
     return "; ".join(line for line in lines if line).replace(":;", ":")

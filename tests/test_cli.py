@@ -66,11 +66,13 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
 @pytest.mark.parametrize("case", ["missing scene", "malformed xml", "unknown plugin",
                                   "unknown parameter", "bad parameter value", "undefined $name",
                                   "unused -D", "bad -D syntax", "missing output folder",
-                                  "output not exr", "output is a folder", "bad spp",
-                                  "unknown variant", "no sensor"])
+                                  "output not exr", "output is a folder", "bad spp", "bad seed",
+                                  "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
+                                  "unsupported emitter"])
 def test03_bad_input_is_one_line_error(tmp_path, case):
     good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
     (tmp_path / "dir.exr").mkdir()
+    (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
     out = tmp_path / "out.exr"
     args, fragment = {
         "missing scene": (["render", tmp_path / "nope.xml", "-o", out], "does not exist"),
@@ -94,6 +96,16 @@ def test03_bad_input_is_one_line_error(tmp_path, case):
         "output not exr": (["render", good, "-o", tmp_path / "x.png"], "must end in .exr"),
         "bad spp": (["render", good, "-o", out, "--spp", "0"], "--spp must be a positive integer"),
         "output is a folder": (["render", good, "-o", tmp_path / "dir.exr"], "is a folder"),
+        "unsupported emitter": (["render", write(tmp_path / "e.xml", MINIMAL.format(
+            body='<shape type="sphere"/><emitter type="directional" id="sun"/>')), "-o", out],
+            "course: emitter 'sun' of type DirectionalEmitter is not supported"),
+        "bad seed": (["render", good, "-o", out, "--seed", "-3"], "--seed must be an integer from 0"),
+        "missing mesh": (["render", write(tmp_path / "m.xml", MINIMAL.format(
+            body='<shape type="obj"><string name="filename" value="gone.obj"/></shape>')), "-o", out],
+            'Error while loading OBJ file "gone.obj": file not found'),
+        "unreadable mesh": (["render", write(tmp_path / "b.xml", MINIMAL.format(
+            body='<shape type="obj"><string name="filename" value="bad.obj"/></shape>')), "-o", out],
+            'Error while loading OBJ file "bad.obj": could not parse line "v 1 2"'),
         "no sensor": (["render", write(tmp_path / "n.xml", '<scene version="3.0.0"><shape type="sphere"/>'
                                        '</scene>'), "-o", out], "the scene has no sensor"),
         "unknown variant": (["render", good, "-o", out, "--variant", "llvm_ad_rgbb"],
@@ -147,3 +159,44 @@ def test06_interrupted_write_leaves_no_partial_file(mi, tmp_path):
         rendering.atomic_write(str(out), interrupted)
     assert out.read_bytes() == b"earlier render"
     assert os.listdir(tmp_path) == ["out.exr"]
+
+
+def test07_ctrl_c_during_a_render_writes_nothing(tmp_path):
+    """SIGINT while the render runs: exit status 130, one line, the earlier
+    files of that name intact, no temporary file left."""
+    import signal
+    import time
+
+    out = tmp_path / "out.exr"
+    out.write_bytes(b"earlier render")
+    (tmp_path / "out.png").write_bytes(b"earlier preview")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "mitsuba_phong", "render", str(SCENES / "sphere_on_plane.xml"),
+         "-D", "integrator=path", "-D", "res=384", "--spp", "256", "-o", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(1.5)  # past start-up (about 0.5 s), well inside the render (about 4 s here)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 130, stderr
+    assert stderr.strip().splitlines() == ["mitsuba-phong: interrupted; no output written"]
+    assert out.read_bytes() == b"earlier render"
+    assert (tmp_path / "out.png").read_bytes() == b"earlier preview"
+    assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may read anything")
+def test08_unreadable_scene(tmp_path):
+    scene = write(tmp_path / "s.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    scene.chmod(0)
+    result = run("render", scene, "-o", tmp_path / "x.exr")
+    assert result.returncode == 1 and "is not readable" in result.stderr
+
+
+def test09_variant_that_cannot_start_here(tmp_path):
+    """--variant cuda_ad_rgb on a machine without a CUDA device: one line."""
+    scene = write(tmp_path / "s.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    result = run("render", scene, "-o", tmp_path / "x.exr", "--variant", "cuda_ad_rgb")
+    if result.returncode == 0:
+        pytest.skip("a CUDA device is present")
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cannot use variant 'cuda_ad_rgb'" in lines[0]

@@ -181,12 +181,13 @@ def test06_terms_come_from_the_scene(mi):
     assert np.array_equal(ambient_only[~hit], background[~hit].astype(np.float32))
 
 
-@pytest.mark.parametrize("emitter", [
-    {"type": "spot", "to_world": None},
-    {"type": "directional", "direction": [0, -1, 0]},
-    {"type": "constant"},
+@pytest.mark.parametrize("emitter, kind", [
+    ({"type": "spot", "to_world": None}, "SpotLight"),
+    ({"type": "directional", "direction": [0, -1, 0]}, "DirectionalEmitter"),
+    ({"type": "constant"}, "ConstantBackgroundEmitter"),
+    ({"type": "rectangle", "emitter": {"type": "area"}}, "AreaLight"),
 ])
-def test07_unsupported_emitters_are_refused_by_name(mi, emitter):
+def test07_unsupported_emitters_are_refused_by_name(mi, emitter, kind):
     if "to_world" in emitter:
         emitter = dict(emitter, to_world=mi.ScalarTransform4f().look_at(
             origin=[0, 4, 0], target=[0, 0, 0], up=[0, 0, 1]))
@@ -195,7 +196,7 @@ def test07_unsupported_emitters_are_refused_by_name(mi, emitter):
     with pytest.raises(Exception) as info:
         h.render(mi, d)
     message = str(info.value.__cause__ or info.value)
-    assert "course: emitter 'extra'" in message and "not supported" in message
+    assert f"of type {kind} is not supported" in message and message.startswith("course: emitter")
 
 
 def test08_bad_parameters(mi):

@@ -67,3 +67,14 @@ print(float(mi.render(scene).numpy().max()) > 0)
 """
     result = python(code)
     assert result.stdout.strip() == "True", result.stderr
+
+
+def test06_plugins_used_without_registration_are_named():
+    """Mitsuba's own message when the plugins were not registered for the
+    variant in use (before init(), or after switching variant)."""
+    result = python("import mitsuba as mi; mi.set_variant('llvm_ad_rgb'); "
+                    "mi.load_dict({'type': 'course_phong'})")
+    assert result.returncode != 0 and 'Plugin "course_phong" not found' in result.stderr
+    result = python("import mitsuba_phong; mi = mitsuba_phong.init(); mi.set_variant('scalar_rgb'); "
+                    "mi.load_dict({'type': 'hemisphere'})")
+    assert result.returncode != 0 and 'Plugin "hemisphere" not found' in result.stderr
