@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 
 def require_variant(module_name: str) -> None:
@@ -27,29 +27,38 @@ def check_choice(plugin: str, props: mi.Properties, key: str, choices: tuple[str
     return value
 
 
-def _check_channels(plugin: str, key: str, channels) -> None:
-    channels = [float(c) for c in channels]
-    if not all(math.isfinite(c) and c >= 0 for c in channels):
-        raise ValueError(f"{plugin}: '{key}' must be a colour with finite channels >= 0, "
-                         f"got {channels}")
+#: Largest reflectance accepted: beyond it products with light colours and the
+#: energy normalization overflow float32 (3.4e38) in sharp highlights.
+MAX_REFLECTANCE = 1e6
+
+
+def _check_channels(plugin: str, key: str, channels, maximum=float("inf")) -> None:
+    channels = np.asarray(channels, dtype=np.float64).ravel()
+    if not np.all(np.isfinite(channels) & (channels >= 0) & (channels <= maximum)):
+        shown = [float(c) for c in channels[:3]] if channels.size <= 3 else "a texture"
+        bound = f" and <= {maximum:g}" if np.isfinite(maximum) else ""
+        raise ValueError(f"{plugin}: '{key}' must be a colour with finite channels >= 0{bound}, "
+                         f"got {shown}")
 
 
 def check_color(plugin: str, key: str, value) -> mi.ScalarColor3f:
     """An RGB property as a colour, refused when any channel is negative, NaN or infinite."""
     color = mi.ScalarColor3f(value)
-    _check_channels(plugin, key, color)
+    _check_channels(plugin, key, list(color))
     return color
 
 
 def get_reflectance(plugin: str, props: mi.Properties, key: str, default: float) -> mi.Texture:
-    """A colour or texture property. Constant colours are refused when a channel
-    is negative, NaN or infinite (Mitsuba itself refuses rgb values outside
-    [0, 1] but lets NaN through); textures are taken as they are."""
+    """A colour or texture property, refused when a constant colour in it
+    (also a checkerboard's colours) or a bitmap's data has a channel that is
+    negative, NaN, infinite or above MAX_REFLECTANCE. Mitsuba itself refuses
+    rgb values outside [0, 1] but lets NaN through."""
     try:
         texture = props.get_texture(key, default)
     except RuntimeError as error:
         raise ValueError(f"{plugin}: '{key}': {str(error).split('] ')[-1]}") from None
     params = mi.traverse(texture)
-    if set(params.keys()) == {"value"}:  # a constant: rgb, float or spectrum
-        _check_channels(plugin, key, dr.ravel(params["value"]))
+    for name in params.keys():
+        if name.split(".")[-1] in ("value", "data"):
+            _check_channels(plugin, key, np.array(params[name]), MAX_REFLECTANCE)
     return texture

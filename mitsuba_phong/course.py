@@ -8,6 +8,8 @@ from ._plugin import check_choice, require_variant
 require_variant(__name__)
 
 FALLOFFS = ("none", "inverse_square")
+#: Relative distance (to 1 + |p|) below which a light counts as at the point.
+NEAR = 2.0 ** -20
 
 
 class CourseIntegrator(mi.SamplingIntegrator):
@@ -90,17 +92,21 @@ class CourseIntegrator(mi.SamplingIntegrator):
         ctx = mi.BSDFContext()
         for emitter in points:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²
-            # A light at the shading point has no direction, and c/d² overflows
-            # below d ≈ 1e-19: such a light adds nothing there
-            lit = front & (ds.pdf > 0.0) & (ds.dist > 0.0) & dr.all(dr.isfinite(radiance))
+            # A light within a few float32 ulps of the point (2^-20·(1 + |p|))
+            # has no meaningful direction, and c/d² and its derivative head
+            # for overflow there: such a light adds nothing at that point
+            near = ds.dist <= NEAR * (1.0 + dr.max(dr.abs(si.p)))
+            lit = front & (ds.pdf > 0.0) & ~near
             if self.shadows:
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
             L = si.to_local(dr.select(lit, ds.d, si.n))
-            radiance = dr.select(lit, radiance, 0.0)
             f = bsdf.eval(ctx, si, L, lit)
             if self.falloff == "none":
-                f *= dr.pi * dr.square(ds.dist)
-            result += dr.select(lit, f * radiance, 0.0)
+                # the light's colour itself, not (c/d²)·d²: no 1/d² in the graph
+                f *= dr.pi * mi.traverse(emitter)["intensity.value"]
+            else:
+                f *= radiance
+            result += dr.select(lit, f, 0.0)
 
         return result, hit, []
 

@@ -80,17 +80,11 @@ def phong_versine(wi, wo):
     return 0.5 * dr.squared_norm(R - wi)
 
 
-def half_vector(wi, wo):
-    """H = normalize(V + L); the normal where V + L = 0 (no half vector), so
-    that values and derivatives stay finite in lanes that are masked anyway."""
-    v = wi + wo
-    return dr.normalize(dr.select(dr.squared_norm(v) > 0.0, v, mi.Vector3f(0, 0, 1)))
-
-
 def blinn_phong_versine(wi, wo):
-    """1 − N·H, formed as (H.x² + H.y²)/(1 + H.z) for the same reason as
-    :func:`phong_versine`."""
-    H = half_vector(wi, wo)
+    """1 − N·H with H = normalize(V + L), formed as (H.x² + H.y²)/(1 + H.z) for
+    the same reason as :func:`phong_versine` (NaN where V + L = 0, in lanes
+    that the callers mask)."""
+    H = dr.normalize(wi + wo)
     return (dr.square(H.x) + dr.square(H.y)) / (1.0 + H.z)
 
 
@@ -181,7 +175,7 @@ def blinn_phong_lobe_sample(wi, sample, s):
 
 def blinn_phong_lobe_pdf(wi, wo, s):
     """The half-vector density times the Jacobian 1/(4·|wo·H|)."""
-    H = half_vector(wi, wo)
+    H = dr.normalize(wi + wo)
     return cosine_power_pdf(blinn_phong_versine(wi, wo), s) / (4.0 * dr.abs(dr.dot(wo, H)))
 
 

@@ -204,10 +204,15 @@ def test06_traverse_update_colours(mi):
     ({"specular_mode": "gold"}, "'specular_mode' must be one of \"plastic\", \"metal\", got \"gold\""),
     ({"lobe": "cook"}, "'lobe' must be one of \"phong\", \"blinn_phong\", got \"cook\""),
     ({"normalization": "none"}, "'normalization' must be one of \"course\", \"energy\""),
-    ({"diffuse_reflectance": -0.5}, "'diffuse_reflectance' must be a colour with finite channels >= 0, got [-0.5]"),
-    ({"specular_reflectance": float("inf")}, "'specular_reflectance' must be a colour with finite channels >= 0"),
+    ({"diffuse_reflectance": -0.5}, "'diffuse_reflectance' must be a colour with finite channels >= 0 "
+                                    "and <= 1e+06, got [-0.5]"),
+    ({"specular_reflectance": float("inf")}, "'specular_reflectance' must be a colour with finite channels"),
+    ({"specular_reflectance": 1e20}, "'specular_reflectance' must be a colour with finite channels >= 0 "
+                                     "and <= 1e+06, got [1.0000000200408773e+20]"),
     ({"diffuse_reflectance": {"type": "rgb", "value": [float("nan"), 0, 0]}},
-     "'diffuse_reflectance' must be a colour with finite channels >= 0, got [nan, 0.0, 0.0]"),
+     "'diffuse_reflectance' must be a colour with finite channels >= 0 and <= 1e+06, got [nan, 0.0, 0.0]"),
+    ({"diffuse_reflectance": {"type": "checkerboard", "color1": {"type": "rgb", "value": [0, np.nan, 0]}}},
+     "'diffuse_reflectance' must be a colour with finite channels >= 0 and <= 1e+06, got [0.0, nan, 0.0]"),
     ({"specular_reflectance": {"type": "rgb", "value": [2, 0, 0]}},
      "'specular_reflectance': Invalid RGB reflectance value [2, 0, 0], must be in the range [0, 1]"),
 ])
@@ -215,6 +220,13 @@ def test07_bad_parameters_name_the_key(mi, props, message):
     with pytest.raises(Exception) as info:
         mi.load_dict(dict({"type": "course_phong"}, **props))
     assert f"course_phong: {message}" in str(info.value)
+
+
+def test07b_bitmap_textures_are_checked(mi):
+    bitmap = mi.Bitmap(np.array([[[0.5, 0.5, 0.5], [0.5, np.nan, 0.5]]], np.float32))
+    with pytest.raises(Exception, match="'diffuse_reflectance' must be a colour with finite "
+                                        "channels >= 0 and <= 1e\\+06, got a texture"):
+        mi.load_dict({"type": "course_phong", "diffuse_reflectance": {"type": "bitmap", "bitmap": bitmap}})
 
 
 def test08_sharp_highlight_precision(mi):
