@@ -84,12 +84,19 @@ def render_command(args) -> None:
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
     from mitsuba_phong import rendering
 
+    from mitsuba_phong.meshes import repair_normals
+
     try:
         scene = mi.load_file(args.scene, **defines)
+        for mesh, count in repair_normals(scene).items():
+            print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
+        print(f"rendering {args.scene}", flush=True)
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
                                  seed=args.seed)
     except (RuntimeError, ValueError) as error:
         cause = error.__cause__ or error  # errors raised inside a plugin during the render
+        if isinstance(cause, KeyboardInterrupt):  # Ctrl-C while Mitsuba ran a Python plugin
+            raise cause from None
         raise CLIError(one_line(str(cause))) from None
     try:
         paths = rendering.write_images(image, output)

@@ -41,6 +41,8 @@ def repair_normals(scene) -> dict:
         if not (shape.is_mesh() and shape.has_vertex_normals()):
             continue
         params = mi.traverse(shape)
+        if "vertex_normals" not in params:  # e.g. a rectangle: no normal buffer
+            continue
         normals = np.array(params["vertex_normals"], dtype=np.float64).reshape(-1, 3)
         length = np.linalg.norm(np.nan_to_num(normals, nan=0.0), axis=1)
         broken = ~np.all(np.isfinite(normals), axis=1) | (length < 1e-12)

@@ -3,7 +3,10 @@ pixel-centre sensor for rasterizer parity and atomic EXR/PNG output."""
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import os
+import signal
 import tempfile
 import threading
 
@@ -42,8 +45,11 @@ def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
     })
 
 
-_LOCKS_LOCK = threading.Lock()
+#: Renders of one scene take turns (mi.render(spp=n) sets its sampler to n).
+#: Keyed by id(): Mitsuba scenes take no weak references; a reused id only
+#: means an unneeded wait.
 _SCENE_LOCKS: dict[int, threading.Lock] = {}
+_LOCKS_LOCK = threading.Lock()
 
 
 def _scene_lock(scene) -> threading.Lock:
@@ -56,36 +62,45 @@ def power_of_two_parts(n: int) -> list[int]:
     return [1 << bit for bit in reversed(range(n.bit_length())) if n >> bit & 1]
 
 
+def pass_seed(seed: int, k: int) -> int:
+    """Seed of pass k: the caller's for the first pass, then a hash of (seed,
+    k), so that passes of different seeds do not share random numbers."""
+    if k == 0:
+        return seed
+    digest = hashlib.blake2b(f"{seed}/{k}".encode(), digest_size=4).digest()
+    return int.from_bytes(digest, "little")
+
+
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0):
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
     ``pixel_centers`` takes one sample at each pixel centre instead).
 
-    With a box filter the result is bitwise the same on every run and from any
-    thread: drjit's CPU backend adds a pixel's samples with atomics, in an
-    order that varies between runs when a thread block boundary splits them,
-    which a power-of-two sample count never does. Other counts are rendered
-    as power-of-two passes (10 = 8 + 2) combined in a fixed order. Wider
-    filters spread samples over neighbouring pixels and stay ~1 ulp apart."""
+    Reproducible: with a box filter and the ``independent`` sampler the result
+    is bitwise the same on every run and from any thread. drjit's CPU backend
+    adds a pixel's samples with atomics, in an order that varies between runs
+    when a thread block boundary splits them, which a power-of-two sample count
+    never does; other counts are rendered as power-of-two passes (10 = 8 + 2)
+    combined in a fixed order. Samplers that round the count (stratified,
+    orthogonal, ldsampler) render in one pass: reproducible when that count is
+    a power of two. Wider filters spread samples over neighbouring pixels and
+    stay ~1 ulp apart between runs."""
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
     if pixel_centers:
         return mi.render(scene, sensor=pixel_center_sensor(sensor), spp=1, seed=seed)
-    # mi.render(spp=n) sets the sensor's sampler to n: renders of one scene
-    # take turns, and leave the scene's own count as it was
     with _scene_lock(scene):
         sampler = sensor.sampler()
         scene_spp = sampler.sample_count()
-        parts = power_of_two_parts(spp or scene_spp)
+        total = spp or scene_spp
+        splits = sampler.class_name() == "IndependentSampler"
+        parts = power_of_two_parts(total) if splits else [total]
         image = None
         try:
             for k, part in enumerate(parts):
-                # seeds of the passes: distinct, and the first one is the caller's
-                pass_image = mi.render(scene, sensor=sensor, spp=part,
-                                       seed=(seed + k * 0x9E3779B9) & 0xFFFFFFFF)
-                weighted = pass_image * (part / sum(parts)) if len(parts) > 1 else pass_image
+                pass_image = mi.render(scene, sensor=sensor, spp=part, seed=pass_seed(seed, k))
+                weighted = pass_image * (part / total) if len(parts) > 1 else pass_image
                 image = weighted if image is None else image + weighted
-                dr.eval(image)  # before the next pass reuses the film's storage
         finally:
             sampler.set_sample_count(scene_spp)
     return image
@@ -97,29 +112,57 @@ def _umask() -> int:
     return mask
 
 
+@contextlib.contextmanager
+def _temporary(path: str):
+    """A temporary file name beside ``path`` (so that a rename is atomic), with
+    the mode a new file gets; removed unless it was renamed away."""
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.",
+                               suffix=os.path.splitext(path)[1], dir=folder)
+    os.close(fd)
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
+    try:
+        yield tmp
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Hold back SIGINT and SIGTERM (main thread, POSIX) while a few renames run."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    main = threading.current_thread() is threading.main_thread()
+    if main and hasattr(signal, "pthread_sigmask"):
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+        try:
+            yield
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    else:
+        yield
+
+
 def atomic_write(path: str, write) -> None:
     """Call ``write(temporary_path)`` and rename the result onto ``path``: an
     error or Ctrl-C leaves any earlier file intact and no partial file."""
-    folder = os.path.dirname(os.path.abspath(path))
-    suffix = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
+    with _temporary(path) as tmp:
         write(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def write_images(image, exr_path: str) -> tuple[str, str]:
     """Write a rendered RGB(A) tensor as a float EXR and an 8-bit sRGB PNG
-    preview beside it (same name, .png), each atomically. Returns both paths."""
+    preview beside it (same name, .png), atomically and as a pair: both go to
+    temporary files first, then are renamed with Ctrl-C held back, so an
+    interrupt leaves the earlier pair or the new one. Returns both paths."""
     bitmap = mi.Bitmap(image)
     png_path = os.path.splitext(exr_path)[0] + ".png"
     preview = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
-    atomic_write(exr_path, lambda tmp: bitmap.write(tmp, mi.Bitmap.FileFormat.OpenEXR))
-    atomic_write(png_path, lambda tmp: preview.write(tmp, mi.Bitmap.FileFormat.PNG))
+    with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp:
+        bitmap.write(exr_tmp, mi.Bitmap.FileFormat.OpenEXR)
+        preview.write(png_tmp, mi.Bitmap.FileFormat.PNG)
+        with _signals_held():
+            os.replace(exr_tmp, exr_path)
+            os.replace(png_tmp, png_path)
     return exr_path, png_path

@@ -68,11 +68,12 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
                                   "unused -D", "bad -D syntax", "missing output folder",
                                   "output not exr", "output is a folder", "bad spp", "bad seed",
                                   "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
-                                  "unsupported emitter"])
-def test03_bad_input_is_one_line_error(tmp_path, case):
+                                  "unsupported emitter", "environment map"])
+def test03_bad_input_is_one_line_error(mi, tmp_path, case):
     good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
     (tmp_path / "dir.exr").mkdir()
     (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
+    mi.Bitmap(np.ones((4, 8, 3), np.float32)).write(str(tmp_path / "sky.exr"))
     out = tmp_path / "out.exr"
     args, fragment = {
         "missing scene": (["render", tmp_path / "nope.xml", "-o", out], "does not exist"),
@@ -99,6 +100,10 @@ def test03_bad_input_is_one_line_error(tmp_path, case):
         "unsupported emitter": (["render", write(tmp_path / "e.xml", MINIMAL.format(
             body='<shape type="sphere"/><emitter type="directional" id="sun"/>')), "-o", out],
             "course: emitter 'sun' of type DirectionalEmitter is not supported"),
+        "environment map": (["render", write(tmp_path / "v.xml", MINIMAL.replace(
+            '<emitter type="hemisphere"/>', '<emitter type="envmap" id="sky">'
+            '<string name="filename" value="sky.exr"/></emitter>').format(body='<shape type="sphere"/>')),
+            "-o", out], "course: emitter 'sky' of type EnvironmentMapEmitter is not supported"),
         "bad seed": (["render", good, "-o", out, "--seed", "-3"], "--seed must be an integer from 0"),
         "missing mesh": (["render", write(tmp_path / "m.xml", MINIMAL.format(
             body='<shape type="obj"><string name="filename" value="gone.obj"/></shape>')), "-o", out],
@@ -120,16 +125,7 @@ def test03_bad_input_is_one_line_error(tmp_path, case):
     assert not out.exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
-def test04_unwritable_output_folder(tmp_path):
-    scene = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
-    folder = tmp_path / "locked"
-    folder.mkdir(mode=0o555)
-    result = run("render", scene, "-o", folder / "x.exr")
-    assert result.returncode == 1 and "is not writable" in result.stderr
-
-
-def test05_failed_render_keeps_earlier_output(tmp_path):
+def test04_failed_render_keeps_earlier_output(tmp_path):
     """An error leaves an earlier file of that name intact and no partial file."""
     out = tmp_path / "out.exr"
     out.write_bytes(b"earlier render")
@@ -143,7 +139,7 @@ def test05_failed_render_keeps_earlier_output(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["bad.xml", "out.exr", "out.png"]
 
 
-def test06_interrupted_write_leaves_no_partial_file(mi, tmp_path):
+def test05_interrupted_write_leaves_no_partial_file(mi, tmp_path):
     """An exception (as Ctrl-C raises) while a file is written removes the
     temporary and keeps the earlier file."""
     import mitsuba_phong.rendering as rendering
@@ -161,20 +157,20 @@ def test06_interrupted_write_leaves_no_partial_file(mi, tmp_path):
     assert os.listdir(tmp_path) == ["out.exr"]
 
 
-def test07_ctrl_c_during_a_render_writes_nothing(tmp_path):
+def test06_ctrl_c_during_a_render_writes_nothing(tmp_path):
     """SIGINT while the render runs: exit status 130, one line, the earlier
     files of that name intact, no temporary file left."""
     import signal
-    import time
 
     out = tmp_path / "out.exr"
     out.write_bytes(b"earlier render")
     (tmp_path / "out.png").write_bytes(b"earlier preview")
     process = subprocess.Popen(
         [sys.executable, "-m", "mitsuba_phong", "render", str(SCENES / "sphere_on_plane.xml"),
-         "-D", "integrator=path", "-D", "res=384", "--spp", "256", "-o", str(out)],
+         "-D", "integrator=path", "-D", "res=384", "--spp", str(64 * os.cpu_count()), "-o", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(1.5)  # past start-up (about 0.5 s), well inside the render (about 4 s here)
+    # the CLI says when the render starts; it lasts ~2 s of CPU per core here
+    assert process.stdout.readline().startswith("rendering ")
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=300)
     assert process.returncode == 130, stderr
@@ -184,15 +180,25 @@ def test07_ctrl_c_during_a_render_writes_nothing(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may read anything")
-def test08_unreadable_scene(tmp_path):
+def test07_unreadable_scene_and_unwritable_folder(tmp_path, monkeypatch, capsys):
+    """As root every file is readable and writable: os.access is made to
+    answer as it would for another user, and the CLI runs in this process."""
+    from mitsuba_phong import cli
+
     scene = write(tmp_path / "s.xml", MINIMAL.format(body='<shape type="sphere"/>'))
-    scene.chmod(0)
-    result = run("render", scene, "-o", tmp_path / "x.exr")
-    assert result.returncode == 1 and "is not readable" in result.stderr
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda path, mode: False if os.fspath(path) in (
+        str(scene), str(locked)) else real_access(path, mode))
+    assert cli.main(["render", str(scene), "-o", str(tmp_path / "x.exr")]) == 1
+    assert capsys.readouterr().err.strip() == f"mitsuba-phong: error: scene file '{scene}' is not readable"
+    other = write(tmp_path / "t.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    assert cli.main(["render", str(other), "-o", str(locked / "x.exr")]) == 1
+    assert capsys.readouterr().err.strip() == f"mitsuba-phong: error: output folder '{locked}' is not writable"
 
 
-def test09_variant_that_cannot_start_here(tmp_path):
+def test08_variant_that_cannot_start_here(tmp_path):
     """--variant cuda_ad_rgb on a machine without a CUDA device: one line."""
     scene = write(tmp_path / "s.xml", MINIMAL.format(body='<shape type="sphere"/>'))
     result = run("render", scene, "-o", tmp_path / "x.exr", "--variant", "cuda_ad_rgb")
