@@ -202,6 +202,9 @@ def specular_sampling_weight(tex, tint, s, normalization: str, lobe: str, diffus
     the energy one), at most 1 − MIN_COSINE_SHARE."""
     if not specular:
         return mi.Float(0.0)
+    # A sampling heuristic: detached, so that gradients treat the choice of
+    # lobe as fixed (and 1e-30 colours cannot overflow d(a/(a + b)))
+    tex, tint, s = dr.detach(tex), dr.detach(tint), dr.detach(s)
     a_diffuse = mi.luminance(tex) if diffuse else 0.0
     a_specular = mi.luminance(tint)
     if normalization == "course":

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
-from hypothesis.extra.numpy import arrays
 
 import helpers as h
 import reference as ref
@@ -43,29 +42,46 @@ def model_outputs(mi, wi, wo, tex, spec, s, u1, u2, mode, lobe, norm, mode_ad):
     return outputs, grads
 
 
-unit = st.floats(-1, 1, allow_nan=False, width=32)
-directions_strategy = arrays(np.float64, (1000, 3), elements=st.one_of(
-    st.sampled_from([0.0, 1.0, -1.0, 1e-7, -1e-7]), unit))
+LANES = 1024
+SPECIAL_DIRECTIONS = np.array([[0, 0, 1], [1, 0, 0], [0, 0, -1], [0, 0, 0], [0.6, 0, 0.8],
+                               [-0.6, 0, 0.8], [1, 0, 1e-7]], np.float32)
+SPECIAL_COLOURS = [0.0, 1e-30, 1.0, 1e6]
+
+
+def configurations(seed, special):
+    """LANES random configurations; a share ``special`` of each input replaced
+    by a hard value (axis, grazing, below the horizon, zero vectors, the
+    special shininesses, black, tiny and huge colours, samples at 0 and 1)."""
+    rng = np.random.default_rng(seed)
+
+    def mixed(random, specials):
+        pick = rng.random(len(random)) < special
+        chosen = np.asarray(specials)[rng.integers(0, len(specials), len(random))]
+        random[pick] = chosen[pick]
+        return random
+
+    def directions():
+        v = rng.normal(size=(LANES, 3))
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        return mixed(v.astype(np.float32), SPECIAL_DIRECTIONS)
+
+    wi, wo = directions(), directions()
+    wo[::3] = wi[::3] * np.array([-1, -1, 1], np.float32)  # exact mirror: V = R
+    wo[1::7] *= np.float32(1 + 2 ** -22)  # |wo| a few ulps above 1: V·R just outside [-1, 1]
+    s = mixed(10 ** rng.uniform(-6, 6, LANES), SPECIAL_S)
+    colours = mixed(rng.random((LANES, 6)), np.array(SPECIAL_COLOURS)[:, None] * np.ones(6))
+    u = mixed(rng.random((LANES, 3)), np.array([[0, 0, 0], [1 - 2 ** -24] * 3]))
+    return wi, wo, s, colours, u
 
 
 @settings(max_examples=10, derandomize=True, deadline=None)
-@given(wi=directions_strategy, wo=directions_strategy,
-       s=arrays(np.float64, 1000, elements=st.one_of(st.sampled_from(SPECIAL_S),
-                                                     st.floats(0, 1e6, allow_nan=False))),
-       colours=arrays(np.float64, (1000, 6), elements=st.floats(0, 1)),
-       u=arrays(np.float64, (1000, 3), elements=st.floats(0, 1, exclude_max=True)))
-def test01_randomized_sweep_is_finite(mi, wi, wo, s, colours, u):
-    """10 examples × 1000 lanes × 8 models, forward and reverse: no NaN or Inf
-    in eval, pdf, sampled directions, or any of their gradients. A third of
-    the wo lanes are set to the exact mirror of wi, a few more to V·R just
-    outside [−1, 1] from rounding, and zero vectors stay as they come."""
-    def unitize(v):
-        n = np.linalg.norm(v, axis=1, keepdims=True)
-        return np.where(n > 0, v / np.where(n > 0, n, 1), 0)
-    wi = unitize(wi).astype(np.float32)
-    wo = unitize(wo).astype(np.float32)
-    wo[::3] = wi[::3] * np.array([-1, -1, 1], np.float32)  # exact mirror: V = R
-    wo[1::7] *= np.float32(1 + 2 ** -22)  # |wo| a few ulps above 1
+@given(seed=st.integers(0, 2 ** 32 - 1), special=st.floats(0.05, 0.5))
+def test01_randomized_sweep_is_finite(mi, seed, special):
+    """10 examples × 1024 configurations × 8 models, gradients forward and
+    reverse: no NaN or Inf in eval, pdf, sampled directions, or any of their
+    gradients with respect to both directions, both colours and s."""
+    wi, wo, s, colours, u = configurations(seed, special)
+    assert len(np.unique(np.column_stack([wi, wo, s]), axis=0)) > 0.9 * LANES
     for mode, lobe, norm in COMBOS:
         for mode_ad in ["reverse", "forward"]:
             outputs, grads = model_outputs(mi, wi, wo, colours[:, :3], colours[:, 3:], s,
@@ -129,11 +145,12 @@ def render_and_differentiate(mi, scene_dict, forward=True):
     return np.array(image), reverse, forwards
 
 
-def assert_finite_everywhere(mi, make_scene, forward_for=("course",)):
-    """Every integrator gives a finite image and finite gradients."""
+def assert_finite_everywhere(mi, make_scene):
+    """Every integrator gives a finite image and finite gradients, reverse and
+    forward mode."""
     images = {}
     for name in INTEGRATORS:
-        image, reverse, forwards = render_and_differentiate(mi, make_scene(name), name in forward_for)
+        image, reverse, forwards = render_and_differentiate(mi, make_scene(name))
         assert np.all(np.isfinite(image)), (name, "image")
         for k, g in {**reverse, **forwards}.items():
             assert np.all(np.isfinite(g)), (name, k)
@@ -283,21 +300,42 @@ def test07_zero_or_nan_vertex_normals_fall_back_to_the_geometric_normal(mi, tmp_
 
 def test08_far_from_the_origin_shadow_rays_miss_their_own_surface(mi):
     """A plane 1e5 units from the origin (float32 spacing there: 0.008):
-    shadow rays leave it cleanly, so shadows change no pixel."""
+    shadow rays leave it cleanly, so shadows change no pixel; every integrator
+    gives finite values and gradients there."""
     offset = np.array([1e5, 1e5, 1e5])
     to_world = mi.ScalarTransform4f().translate(offset.tolist()).scale(4)
     shapes = {"plane": plane(mi, to_world=to_world)}
-    eye, light = offset + [0.5, -1.0, 3.0], offset + [1.0, 1.0, 2.0]
-    target = offset
-    course = {"type": "course", "falloff": "inverse_square"}
-    shadowed = dict(course, shadows=True)
-    images = []
-    for integrator in [course, shadowed]:
-        d = hard_scene(mi, "course", shapes, list(light), list(eye), target)
-        d["integrator"] = integrator
-        images.append(h.render(mi, d))
-    assert np.all(np.isfinite(images[1])) and np.count_nonzero(images[0]) > 0
-    np.testing.assert_array_equal(images[0], images[1])
+    eye, light = list(offset + [0.5, -1.0, 3.0]), list(offset + [1.0, 1.0, 2.0])
+    images = assert_finite_everywhere(mi, lambda name: hard_scene(mi, name, shapes, light, eye, offset))
+    unshadowed = hard_scene(mi, "course", shapes, light, eye, offset)
+    unshadowed["integrator"] = {"type": "course", "falloff": "inverse_square"}
+    unshadowed = h.render(mi, unshadowed)
+    assert np.count_nonzero(unshadowed) > 0
+    np.testing.assert_array_equal(images["course, inverse_square, shadows"], unshadowed)
+
+
+@pytest.mark.parametrize("height", [1e-2, 1e-6, 1e-10, 1e-13, 1e-17, 1e-30])
+def test08b_light_just_above_the_surface(mi, height):
+    """A light `height` above the point the centre pixel sees: finite values
+    and gradients at every distance. From 2^-20 (~1e-6) up it shines as the
+    formula says; closer than that (below float32's resolution of the point)
+    it adds nothing there."""
+    eye = [0.0, 0.0, 5.0]
+    light = [0.0, 0.0, height]
+    for name in ["course", "course, inverse_square, shadows"]:
+        scene = hard_scene(mi, name, {"plane": {"type": "rectangle", "bsdf": plane(mi)["bsdf"]}},
+                           light, eye, (0, 0, 0))
+        image, reverse, forwards = render_and_differentiate(mi, scene)
+        assert np.all(np.isfinite(image)), name
+        assert all(np.all(np.isfinite(g)) for g in {**reverse, **forwards}.values()), (name, reverse)
+        ambient = np.array(TEX) * 0.5 * (np.array(h.SKY) + np.array(h.GROUND))
+        if height >= 2.0 ** -20:
+            lit = np.array(TEX) * C + np.array(SPEC) * C  # N·L = V·R = 1 at the centre
+            if name != "course":
+                lit = lit / (np.pi * height ** 2)
+            np.testing.assert_allclose(image[4, 4], ambient + lit, rtol=1e-5)
+        else:
+            np.testing.assert_allclose(image[4, 4], ambient, rtol=1e-6)
 
 
 def test09_power_limits_and_the_log0_trap(mi):
@@ -320,9 +358,12 @@ def test09_power_limits_and_the_log0_trap(mi):
         np.testing.assert_allclose(ds, [0, 0, expected[2] * np.log1p(-2.0 ** -24), 0], rtol=1e-5)
 
 
-def test10_gradients_match_central_differences(mi):
+@pytest.mark.parametrize("integrator", ["course", "direct"])
+def test10_gradients_match_central_differences(mi, integrator):
     """Where the image is smooth in a parameter (no shadows, no silhouette
-    moving), AD of the image sum equals central differences.
+    moving), AD of the image sum equals central differences, through `course`
+    and through Mitsuba's `direct` (a point light and no environment: its
+    estimate is then deterministic).
 
     Tolerance: truncation O(h²·f''') with the steps below is under 1e-4
     relative; float32 rounding moves each of the 81 pixels by ~2^-24·0.6, so
@@ -330,7 +371,9 @@ def test10_gradients_match_central_differences(mi):
     import drjit as dr
 
     eye, light = [0.5, -1.0, 3.0], [1.0, 1.0, 2.0]
-    scene_dict = hard_scene(mi, "course", {"plane": plane(mi, 16.0)}, light, eye, (0, 0, 0))
+    scene_dict = hard_scene(mi, integrator, {"plane": plane(mi, 16.0)}, light, eye, (0, 0, 0))
+    if integrator == "direct":
+        del scene_dict["env"]
     scene = mi.load_dict(scene_dict)
     params = mi.traverse(scene)
 
