@@ -48,6 +48,13 @@ def check_color(plugin: str, key: str, value) -> mi.ScalarColor3f:
     return color
 
 
+def is_black(texture: mi.Texture) -> bool:
+    """Whether ``texture`` is a constant colour of exactly 0 (decided in Python
+    when a kernel is traced: a term with a black colour is left out of it)."""
+    params = mi.traverse(texture)
+    return set(params.keys()) == {"value"} and not np.any(np.array(params["value"]))
+
+
 def get_reflectance(plugin: str, props: mi.Properties, key: str, default: float) -> mi.Texture:
     """A colour or texture property, refused when a constant colour in it
     (also a checkerboard's colours) or a bitmap's data has a channel that is

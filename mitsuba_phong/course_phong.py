@@ -6,7 +6,7 @@ import drjit as dr
 import mitsuba as mi
 
 from . import model
-from ._plugin import check_choice, get_reflectance, require_variant
+from ._plugin import check_choice, get_reflectance, is_black, require_variant
 
 require_variant(__name__)
 
@@ -84,6 +84,8 @@ class CoursePhong(mi.BSDF):
     def parameters_changed(self, keys=[]):
         # Keep shininess a kernel input rather than a literal baked into the code
         dr.make_opaque(self.m_shininess)
+        # A constant black specular colour leaves the highlight out of the kernel
+        self.m_has_specular = not is_black(self.m_specular_reflectance)
 
     def traverse(self, callback: mi.TraversalCallback):
         flags = +mi.ParamFlags.Differentiable
@@ -97,7 +99,7 @@ class CoursePhong(mi.BSDF):
         """The maths' arguments at ``si``: reflectances, shininess, options, and
         which terms the context enables (decided in Python: a disabled term
         has no code in the kernel)."""
-        specular = ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
+        specular = self.m_has_specular and ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
         tex = self.m_diffuse_reflectance.eval(si, active)
         spec = self.m_specular_reflectance.eval(si, active) if specular else mi.Color3f(0.0)
         return (tex, spec, self.m_shininess), dict(

@@ -204,3 +204,52 @@ def test08_bad_parameters(mi):
                             ({"shadows": 3}, "'shadows'")]:
         with pytest.raises(Exception, match=fragment):
             mi.load_dict(dict({"type": "course"}, **props))
+
+
+def render_kernel_ops(mi, scene_dict):
+    """Operation count of the largest kernel a 16×16 render launches."""
+    import drjit as dr
+
+    scene = mi.load_dict(scene_dict)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        h.render(mi, scene)
+        return max(k["operation_count"] for k in dr.kernel_history() if "operation_count" in k)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+def test09_terms_a_scene_lacks_are_not_in_the_kernel(mi):
+    """Switching off one term after another shrinks the render kernel each
+    time: shadows, then the texture, then the highlight (specular exactly 0),
+    then the point light, then the ambient (no hemisphere)."""
+    def scene(shadows=True, textured=True, specular=True, light=True, ambient=True):
+        bsdf = bsdf_dict(mi, "plastic", "phong", textured)
+        if not specular:
+            bsdf["specular_reflectance"] = h.rgb([0, 0, 0])
+        return h.scene(mi, [{"type": "sphere", "bsdf": bsdf}], lights=[h.LIGHT] if light else [],
+                       ambient=ambient, integrator={"type": "course", "shadows": shadows},
+                       width=16, height=16)
+
+    steps = [{}, {"shadows": False}, {"textured": False}, {"specular": False},
+             {"light": False}, {"ambient": False}]
+    counts, off = [], {}
+    for step in steps:
+        off.update(step)
+        counts.append(render_kernel_ops(mi, scene(**off)))
+    assert all(a > b for a, b in zip(counts, counts[1:])), counts
+
+
+def test10_a_black_highlight_returns_when_coloured(mi):
+    """The highlight left out for a black specular colour comes back when
+    traverse/update gives it a colour."""
+    sphere = {"type": "sphere", "bsdf": dict(bsdf_dict(mi, "plastic", "phong", False),
+                                             specular_reflectance=h.rgb([0, 0, 0]))}
+    scene = mi.load_dict(h.scene(mi, [sphere]))
+    black = h.render(mi, scene)
+    params = mi.traverse(scene)
+    params["shape0.bsdf.specular_reflectance.value"] = mi.Color3f(0.9, 0.8, 0.7)
+    params.update()
+    coloured = h.render(mi, scene)
+    assert coloured.max() > black.max() + 0.3
