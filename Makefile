@@ -16,7 +16,6 @@ test: setup
 
 # The energy and ambient-occlusion tables and plots in docs/ (about a minute)
 docs: setup
-	$(BIN)/pip install --quiet -e '.[docs]'
 	$(BIN)/python docs/energy.py > /dev/null
 	$(BIN)/python docs/ambient_occlusion.py > /dev/null
 

@@ -1,4 +1,5 @@
 """Command line: ``mitsuba-phong render SCENE.xml -o OUT.exr [options]``,
+``mitsuba-phong sweep SCENE.xml --param P --values A,B,... -o DIR``,
 ``mitsuba-phong llvm`` (the libLLVM drjit will use).
 
 Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
@@ -8,6 +9,7 @@ Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import sys
@@ -33,43 +35,62 @@ def parse_define(text: str) -> tuple[str, str]:
     return name, value
 
 
+def add_scene_options(command) -> None:
+    command.add_argument("scene", help="Mitsuba XML scene file")
+    command.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
+    command.add_argument("--seed", type=int, default=0,
+                         help="sampler seed: the same seed gives the same image, bit for bit "
+                              "(default: 0)")
+    command.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
+                         help="substitute $NAME in the scene file (repeatable)")
+    command.add_argument("--variant",
+                         help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mitsuba-phong", description=__doc__.splitlines()[0])
     commands = p.add_subparsers(dest="command", required=True)
     r = commands.add_parser("render", help="render a Mitsuba XML scene to EXR and a PNG preview")
-    r.add_argument("scene", help="Mitsuba XML scene file")
+    add_scene_options(r)
     r.add_argument("-o", "--output", help="output EXR (default: SCENE name in the working folder)")
-    r.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
-    r.add_argument("--seed", type=int, default=0,
-                   help="sampler seed: the same seed gives the same image, bit for bit (default: 0)")
-    r.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
-                   help="substitute $NAME in the scene file (repeatable)")
-    r.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
     r.add_argument("--pixel-centers", action="store_true",
                    help="one sample at each pixel centre, box filter (rasterizer parity)")
+    w = commands.add_parser("sweep", help="render one scene for several values of a parameter, "
+                                          "one EXR and PNG each and a contact sheet")
+    add_scene_options(w)
+    w.add_argument("--param", required=True,
+                   help="traverse key, or a name that ends keys (shininess: every BSDF's)")
+    w.add_argument("--values", required=True, help="comma-separated numbers, e.g. 1,4,16,64")
+    w.add_argument("-o", "--output", default=".", help="output folder (default: the working folder)")
     commands.add_parser("llvm", help="print the libLLVM drjit will use, or what to install")
     return p
 
 
-def check_paths(scene: str, output: str) -> None:
+def check_scene(scene: str) -> None:
     if not os.path.isfile(scene):
         raise CLIError(f"scene file '{scene}' does not exist")
     if not os.access(scene, os.R_OK):
         raise CLIError(f"scene file '{scene}' is not readable")
-    if os.path.isdir(output):
-        raise CLIError(f"output '{output}' is a folder; give a file name ending in .exr")
-    if not output.endswith(".exr"):
-        raise CLIError(f"output '{output}' must end in .exr (a PNG preview is written beside it)")
-    folder = os.path.dirname(os.path.abspath(output))
+
+
+def check_folder(folder: str) -> None:
     if not os.path.isdir(folder):
         raise CLIError(f"output folder '{folder}' does not exist")
     if not os.access(folder, os.W_OK):
         raise CLIError(f"output folder '{folder}' is not writable")
 
 
-def render_command(args) -> None:
-    output = args.output or os.path.splitext(os.path.basename(args.scene))[0] + ".exr"
-    check_paths(args.scene, output)
+def check_output(output: str) -> None:
+    if os.path.isdir(output):
+        raise CLIError(f"output '{output}' is a folder; give a file name ending in .exr")
+    if not output.endswith(".exr"):
+        raise CLIError(f"output '{output}' must end in .exr (a PNG preview is written beside it)")
+    check_folder(os.path.dirname(os.path.abspath(output)))
+
+
+def load_scene(args):
+    """Check the shared options, set the variant, load and repair the scene."""
+    check_scene(args.scene)
     if args.spp is not None and args.spp < 1:
         raise CLIError(f"--spp must be a positive integer, got {args.spp}")
     if not 0 <= args.seed < 2 ** 32:
@@ -82,27 +103,71 @@ def render_command(args) -> None:
         mi = mitsuba_phong.init(args.variant)
     except (LLVMError, RuntimeError, ValueError) as error:
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
-    from mitsuba_phong import rendering
-
     from mitsuba_phong.meshes import repair_normals
 
-    try:
+    with plugin_errors():
         scene = mi.load_file(args.scene, **defines)
-        for mesh, count in repair_normals(scene).items():
-            print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
-        print(f"rendering {args.scene}", flush=True)
-        image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
-                                 seed=args.seed)
+    for mesh, count in repair_normals(scene).items():
+        print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
+    return mi, scene
+
+
+@contextlib.contextmanager
+def plugin_errors():
+    """Mitsuba's and the plugins' errors as one-line CLIErrors."""
+    try:
+        yield
     except (RuntimeError, ValueError) as error:
         cause = error.__cause__ or error  # errors raised inside a plugin during the render
         if isinstance(cause, KeyboardInterrupt):  # Ctrl-C while Mitsuba ran a Python plugin
             raise cause from None
         raise CLIError(one_line(str(cause))) from None
+
+
+def render_command(args) -> None:
+    output = args.output or os.path.splitext(os.path.basename(args.scene))[0] + ".exr"
+    check_output(output)
+    mi, scene = load_scene(args)
+    from mitsuba_phong import rendering
+
+    print(f"rendering {args.scene}", flush=True)
+    with plugin_errors():
+        image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
+                                 seed=args.seed)
+    write(rendering.write_images, image, output)
+
+
+def sweep_command(args) -> None:
+    check_folder(os.path.abspath(args.output))
     try:
-        paths = rendering.write_images(image, output)
+        values = [float(v) for v in args.values.split(",")]
+    except ValueError:
+        raise CLIError(f"--values expects comma-separated numbers, got '{args.values}'") from None
+    mi, scene = load_scene(args)
+    from mitsuba_phong import rendering
+    from mitsuba_phong.sweep import contact_sheet, sweep
+
+    stem = os.path.join(args.output, f"{os.path.splitext(os.path.basename(args.scene))[0]}_{args.param}")
+    images = []
+    with plugin_errors():
+        try:
+            frames = sweep(scene, args.param, values, spp=args.spp or 1, seed=args.seed, progress=True)
+            for value, image in frames:
+                write(rendering.write_images, image, f"{stem}_{value:g}.exr")
+                images.append(image)
+        except ValueError as error:  # an unknown parameter name
+            raise CLIError(str(error)) from None
+    sheet = f"{stem}_sheet.png"
+    write(contact_sheet, images, sheet, [f"{args.param} = {v:g}" for v in values])
+    print(sheet)
+
+
+def write(writer, *args) -> None:
+    try:
+        paths = writer(*args)
     except OSError as error:
-        raise CLIError(f"cannot write '{output}': {error.strerror or error}") from None
-    for path in paths:
+        raise CLIError(f"cannot write '{args[1]}': {error.strerror or error}") from None
+    for path in paths or []:
         print(path)
 
 
@@ -117,7 +182,7 @@ def llvm_command(args) -> None:
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
-        {"render": render_command, "llvm": llvm_command}[args.command](args)
+        {"render": render_command, "sweep": sweep_command, "llvm": llvm_command}[args.command](args)
     except CLIError as error:
         print(f"mitsuba-phong: error: {error}", file=sys.stderr)
         return 1

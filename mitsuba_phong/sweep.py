@@ -1,0 +1,79 @@
+"""Render many variations of one loaded scene without re-tracing: the frame is
+a ``dr.freeze`` function, recorded on its first call and replayed afterwards
+with new parameter values (they enter as kernel inputs, so the compiled
+kernels are reused as well)."""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+from tqdm import tqdm
+
+
+def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
+    """The traverse keys a sweep parameter means: the key itself, or every key
+    ending in ``.name`` (``shininess`` → all ``*.bsdf.shininess``)."""
+    params = mi.traverse(scene)
+    if name in params.keys():
+        return [name]
+    keys = [k for k in params.keys() if k.endswith("." + name)]
+    if not keys:
+        raise ValueError(f"sweep: the scene has no parameter '{name}'; its parameters: "
+                         f"{', '.join(params.keys())}")
+    return keys
+
+
+def sweep(scene: mi.Scene, name: str, values, spp: int = 1, seed: int = 0, progress: bool = False):
+    """Yield (value, image) for each of ``values`` given to the scene
+    parameter(s) ``name`` (see :func:`parameter_keys`; a number goes to every
+    channel of a colour or vector). The scene is left with its original values.
+    ``progress`` shows a progress bar."""
+    params = mi.traverse(scene)
+    keys = parameter_keys(scene, name)
+    originals = {k: type(params[k])(params[k]) for k in keys}
+    kind = type(params[keys[0]])
+    sampler = scene.sensors()[0].sampler()
+    scene_spp = sampler.sample_count()
+
+    @dr.freeze
+    def frame(value):
+        for k in keys:
+            params[k] = value
+        params.update()
+        return mi.render(scene, spp=spp, seed=seed)
+
+    try:
+        for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
+            yield value, frame(kind(value))
+    finally:
+        for k, v in originals.items():
+            params[k] = v
+        params.update()
+        sampler.set_sample_count(scene_spp)
+
+
+def contact_sheet(images, path: str, labels) -> None:
+    """One labelled row of sRGB previews of ``images``, written atomically as
+    a PNG at ``path`` (matplotlib)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .rendering import atomic_write
+
+    fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 2.9), squeeze=False)
+    for ax, image, label in zip(axes[0], images, labels):
+        rgb = np.array(mi.Bitmap(image).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8,
+                                               srgb_gamma=True))
+        ax.imshow(rgb)
+        ax.set_title(label, fontsize=10)
+        ax.axis("off")
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    atomic_write(path, lambda tmp: open(tmp, "wb").write(png.getvalue()))

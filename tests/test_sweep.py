@@ -1,0 +1,86 @@
+"""Sweeps: one loaded scene, many parameter values, one compiled kernel."""
+
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
+
+
+def test01_sweep_equals_separate_renders(mi):
+    """Each frame equals a render with that value set by traverse/update, and
+    the scene keeps its own value afterwards."""
+    from mitsuba_phong.sweep import sweep
+
+    scene = mi.load_file(str(SCENES / "shininess.xml"), res="24", width="48")
+    params = mi.traverse(scene)
+    keys = [k for k in params.keys() if k.endswith(".shininess")]
+    assert len(keys) == 3
+    before = [params[k][0] for k in keys]
+    values = [1.0, 8.0, 300.0]
+    frames = [(v, np.array(image)) for v, image in sweep(scene, "shininess", values, spp=2, seed=5)]
+    assert [params[k][0] for k in keys] == before
+    for value, image in frames:
+        for k in keys:
+            params[k] = value
+        params.update()
+        expected = np.array(mi.render(scene, spp=2, seed=5))
+        np.testing.assert_allclose(image, expected, rtol=1e-6, atol=1e-7)
+    assert not np.allclose(frames[0][1], frames[2][1])
+
+
+def test02_one_kernel_for_the_whole_sweep(mi):
+    """Every frame runs the same render kernel (its hash does not change)."""
+    import drjit as dr
+    from mitsuba_phong.sweep import sweep
+
+    scene = mi.load_file(str(SCENES / "sphere.xml"), res="32", spp="1")
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()
+        hashes = []
+        for _, image in sweep(scene, "shininess", [2.0, 20.0, 200.0, 2000.0]):
+            dr.eval(image)
+            history = dr.kernel_history()
+            biggest = max(history, key=lambda k: k.get("operation_count", 0))
+            hashes.append(biggest["hash"])
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert len(set(hashes)) == 1
+
+
+def test03_unknown_parameter_is_named(mi):
+    from mitsuba_phong.sweep import sweep
+
+    scene = mi.load_file(str(SCENES / "sphere.xml"), res="8", spp="1")
+    with pytest.raises(ValueError, match="sweep: the scene has no parameter 'gloss'"):
+        next(sweep(scene, "gloss", [1.0]))
+
+
+def test04_cli_writes_frames_and_a_contact_sheet(mi, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "sweep", str(SCENES / "sphere.xml"),
+                             "--param", "shininess", "--values", "2,32", "-D", "res=16", "-o", str(tmp_path)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert sorted(os.listdir(tmp_path)) == ["sphere_shininess_2.exr", "sphere_shininess_2.png",
+                                            "sphere_shininess_32.exr", "sphere_shininess_32.png",
+                                            "sphere_shininess_sheet.png"]
+    a, b = (np.array(mi.Bitmap(str(tmp_path / f"sphere_shininess_{v}.exr"))) for v in (2, 32))
+    assert a.shape == (16, 16, 3) and not np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--param", "gloss", "--values", "1"], "sweep: the scene has no parameter 'gloss'"),
+    (["--param", "shininess", "--values", "1,x"], "--values expects comma-separated numbers, got '1,x'"),
+])
+def test05_cli_errors(tmp_path, args, message):
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "sweep", str(SCENES / "sphere.xml"),
+                             *args, "-D", "res=8", "-o", str(tmp_path)], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
