@@ -133,7 +133,7 @@ def render_command(args) -> None:
     print(f"rendering {args.scene}", flush=True)
     with plugin_errors():
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
-                                 seed=args.seed)
+                                 seed=args.seed, progress=True)
     write(rendering.write_images, image, output)
 
 

@@ -32,6 +32,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
        - |bool|
        - Trace a shadow ray to each light; the course has none. (Default: |false|)
 
+     * - ambient_samples
+       - |int|
+       - 0: the analytic two-tone ambient (no rays); N > 0: Monte Carlo ambient
+         occlusion with N cosine-distributed rays per sample, which sees what
+         hides the environment. (Default: 0)
+
     Reads the scene: the ambient term comes from its ``hemisphere`` emitters
     (tex·mix(ground, sky, 0.5·(N·up + 1)) with tex the BSDF's diffuse
     reflectance; none: no ambient), the lights are its ``point`` emitters (they
@@ -47,6 +53,10 @@ class CourseIntegrator(mi.SamplingIntegrator):
         self.shadows = props.get("shadows", False)
         if not isinstance(self.shadows, bool):
             raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
+        self.ambient_samples = props.get("ambient_samples", 0)
+        if not (isinstance(self.ambient_samples, int) and self.ambient_samples >= 0):
+            raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
+                             f"got {self.ambient_samples!r}")
 
     def lights(self, scene: mi.Scene):
         """(hemisphere emitters, point emitters) of ``scene``; other types are refused."""
@@ -83,9 +93,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # ------------------------------- ambient: tex · mix(ground, sky, ½(N·up + 1))
         if hemispheres:
             tex = bsdf.eval_diffuse_reflectance(si, front)
-            N = si.sh_frame.n
+            if self.ambient_samples:
+                ambient = self.occluded_ambient(scene, sampler, si, front, hemispheres)
+            else:
+                ambient = sum(emitter.ambient(si.sh_frame.n) for emitter in hemispheres)
+            result += dr.select(front, tex * ambient, 0.0)
             for emitter in hemispheres:
-                result += dr.select(front, tex * emitter.ambient(N), 0.0)
                 result += emitter.eval(si, active & ~hit)  # background
 
         # ------------------------------- point lights: π·eval·c (course) or eval·c/d²
@@ -110,5 +123,21 @@ class CourseIntegrator(mi.SamplingIntegrator):
 
         return result, hit, []
 
+    def occluded_ambient(self, scene, sampler, si, active, hemispheres):
+        """Monte Carlo ambient occlusion: the mean of the environment's radiance
+        over ``ambient_samples`` cosine-distributed directions that reach it,
+        which is irradiance/π with occlusion (the analytic term without)."""
+        def body(i, total):
+            d = si.sh_frame.to_world(mi.warp.square_to_cosine_hemisphere(sampler.next_2d(active)))
+            visible = active & ~scene.ray_test(si.spawn_ray(d), active)
+            for emitter in hemispheres:
+                total += dr.select(visible, emitter.radiance(d), 0.0)
+            return i + 1, total
+
+        _, total = dr.while_loop(state=(mi.UInt32(0), dr.zeros(mi.Spectrum)),
+                                 cond=lambda i, total: i < self.ambient_samples, body=body)
+        return total / self.ambient_samples
+
     def to_string(self):
-        return f"CourseIntegrator[falloff=\"{self.falloff}\", shadows={self.shadows}]"
+        return (f"CourseIntegrator[falloff=\"{self.falloff}\", shadows={self.shadows}, "
+                f"ambient_samples={self.ambient_samples}]")

@@ -47,6 +47,12 @@ class CoursePhong(mi.BSDF):
        - ``"phong"``: max(V·R, 0)^s; ``"blinn_phong"``: max(N·H, 0)^s.
          (Default: ``"phong"``)
 
+     * - sampling
+       - |string|
+       - ``"mixture"``: cosine-weighted directions or the highlight's lobe,
+         picked by what each term reflects; ``"cosine"``: cosine-weighted only
+         (for comparisons: noisy for sharp highlights). (Default: ``"mixture"``)
+
      * - normalization
        - |string|
        - ``"course"``: π·eval is the course formula, highlight spec·specPct with
@@ -74,6 +80,7 @@ class CoursePhong(mi.BSDF):
         self.m_specular_mode = check_choice("course_phong", props, "specular_mode", model.SPECULAR_MODES)
         self.m_lobe = check_choice("course_phong", props, "lobe", model.LOBES)
         self.m_normalization = check_choice("course_phong", props, "normalization", model.NORMALIZATIONS)
+        self.m_sampling = check_choice("course_phong", props, "sampling", model.SAMPLINGS)
 
         diffuse = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
         glossy = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
@@ -104,7 +111,7 @@ class CoursePhong(mi.BSDF):
         spec = self.m_specular_reflectance.eval(si, active) if specular else mi.Color3f(0.0)
         return (tex, spec, self.m_shininess), dict(
             specular_mode=self.m_specular_mode, lobe=self.m_lobe,
-            normalization=self.m_normalization, specular=specular,
+            normalization=self.m_normalization, specular=specular, sampling=self.m_sampling,
             diffuse=ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0))
 
     def eval(self, ctx, si, wo, active=True):
@@ -150,4 +157,5 @@ class CoursePhong(mi.BSDF):
         return (f"CoursePhong[\n  diffuse_reflectance = {self.m_diffuse_reflectance},\n"
                 f"  specular_reflectance = {self.m_specular_reflectance},\n"
                 f"  shininess = {self.m_shininess},\n  specular_mode = \"{self.m_specular_mode}\",\n"
-                f"  lobe = \"{self.m_lobe}\",\n  normalization = \"{self.m_normalization}\"\n]")
+                f"  lobe = \"{self.m_lobe}\",\n  normalization = \"{self.m_normalization}\",\n"
+                f"  sampling = \"{self.m_sampling}\"\n]")

@@ -18,6 +18,7 @@ import mitsuba as mi
 SPECULAR_MODES = ("plastic", "metal")
 LOBES = ("phong", "blinn_phong")
 NORMALIZATIONS = ("course", "energy")
+SAMPLINGS = ("mixture", "cosine")
 
 
 # ---------------------------------------------------------------- the hemisphere environment
@@ -223,12 +224,14 @@ def specular_tint(specular_mode: str, tex, spec):
 
 
 def course_phong_eval(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="phong",
-                      normalization="course", diffuse=True, specular=True):
+                      normalization="course", diffuse=True, specular=True, sampling=None):
     """BSDF × cos θo of the course model in the local frame.
 
     ``tex`` and ``spec`` are the diffuse and specular reflectances at the point,
     ``s`` the shininess. ``diffuse``/``specular`` (Python bools, decided when
-    the kernel is traced) leave a term out of the kernel entirely. Zero where
+    the kernel is traced) leave a term out of the kernel entirely; ``sampling``
+    does not change the value (accepted so that all three functions take the
+    same options). Zero where
     the eye or the light is below the surface (diffusePct = 0 ⇒ specPct = 0).
     """
     cos_theta_i, cos_theta_o = wi.z, wo.z
@@ -248,30 +251,37 @@ def course_phong_eval(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="ph
     return dr.select(lit, value, 0.0)
 
 
+def _highlight_share(tex, spec, s, specular_mode, lobe, normalization, diffuse, specular, sampling):
+    if sampling == "cosine":
+        return mi.Float(0.0)
+    return specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
+                                    normalization, lobe, diffuse, specular)
+
+
 def course_phong_pdf(wi, wo, tex, spec, s, *, specular_mode="plastic", lobe="phong",
-                     normalization="course", diffuse=True, specular=True):
+                     normalization="course", diffuse=True, specular=True, sampling="mixture"):
     """Density of :func:`course_phong_sample`'s accepted directions: the
     mixture (1 − p)·cos θo/π + p·(lobe density), p from
-    :func:`specular_sampling_weight`; 0 below either horizon."""
+    :func:`specular_sampling_weight` ("mixture") or 0 ("cosine"); 0 below
+    either horizon."""
     if not (diffuse or specular):
         return dr.zeros(mi.Float, dr.width(wo))
-    p = specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
-                                 normalization, lobe, diffuse, specular)
+    p = _highlight_share(tex, spec, s, specular_mode, lobe, normalization, diffuse, specular, sampling)
     pdf = (1.0 - p) * (wo.z * dr.inv_pi)
-    if specular:
+    if specular and sampling == "mixture":
         pdf += p * specular_lobe_pdf(lobe, wi, wo, s)
     return dr.select((wi.z > 0.0) & (wo.z > 0.0), pdf, 0.0)
 
 
 def course_phong_sample(wi, sample1, sample2, tex, spec, s, *, specular_mode="plastic",
-                        lobe="phong", normalization="course", diffuse=True, specular=True):
+                        lobe="phong", normalization="course", diffuse=True, specular=True,
+                        sampling="mixture"):
     """(wo, picked the highlight) from the mixture of :func:`course_phong_pdf`:
     ``sample1`` picks the lobe, ``sample2`` the direction. Directions below the
     horizon are returned as drawn; the caller gives them zero weight."""
-    p = specular_sampling_weight(tex, specular_tint(specular_mode, tex, spec), s,
-                                 normalization, lobe, diffuse, specular)
+    p = _highlight_share(tex, spec, s, specular_mode, lobe, normalization, diffuse, specular, sampling)
     highlight = sample1 < p
     wo = mi.warp.square_to_cosine_hemisphere(sample2)
-    if specular:
+    if specular and sampling == "mixture":
         wo = dr.select(highlight, specular_lobe_sample(lobe, wi, sample2, s), wo)
     return wo, highlight

@@ -13,6 +13,7 @@ import threading
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+from tqdm import tqdm
 
 
 def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
@@ -71,7 +72,14 @@ def pass_seed(seed: int, k: int) -> int:
     return int.from_bytes(digest, "little")
 
 
-def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0):
+#: Largest wavefront (pixels × samples) one pass renders: a lane of the course
+#: integrator costs a few hundred bytes of drjit memory, so 2^23 lanes stay
+#: within a few GB (benchmarks/memory.py measures it).
+MAX_LANES = 1 << 23
+
+
+def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
+           progress: bool = False, max_lanes: int = MAX_LANES):
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
     ``pixel_centers`` takes one sample at each pixel centre instead).
 
@@ -83,7 +91,11 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     combined in a fixed order. Samplers that round the count (stratified,
     orthogonal, ldsampler) render in one pass: reproducible when that count is
     a power of two. Wider filters spread samples over neighbouring pixels and
-    stay ~1 ulp apart between runs."""
+    stay ~1 ulp apart between runs.
+
+    Large renders are split into passes of at most ``max_lanes`` pixel
+    samples (down to one sample per pixel), so memory stays bounded;
+    ``progress`` shows a progress bar over the passes."""
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
@@ -95,9 +107,14 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         total = spp or scene_spp
         splits = sampler.class_name() == "IndependentSampler"
         parts = power_of_two_parts(total) if splits else [total]
+        if splits:
+            pixels = int(dr.prod(sensor.film().crop_size()))
+            cap = 1 << max(0, (max_lanes // max(pixels, 1)).bit_length() - 1)
+            parts = [min(part, cap) for part in parts for _ in range(max(1, part // cap))]
         image = None
         try:
-            for k, part in enumerate(parts):
+            for k, part in enumerate(tqdm(parts, desc="render", unit="pass",
+                                          disable=not progress or len(parts) == 1)):
                 pass_image = mi.render(scene, sensor=sensor, spp=part, seed=pass_seed(seed, k))
                 weighted = pass_image * (part / total) if len(parts) > 1 else pass_image
                 image = weighted if image is None else image + weighted
