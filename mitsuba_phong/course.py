@@ -127,15 +127,17 @@ class CourseIntegrator(mi.SamplingIntegrator):
         """Monte Carlo ambient occlusion: the mean of the environment's radiance
         over ``ambient_samples`` cosine-distributed directions that reach it,
         which is irradiance/π with occlusion (the analytic term without)."""
-        def body(i, total):
+        def body(i, total, sampler):
             d = si.sh_frame.to_world(mi.warp.square_to_cosine_hemisphere(sampler.next_2d(active)))
             visible = active & ~scene.ray_test(si.spawn_ray(d), active)
             for emitter in hemispheres:
                 total += dr.select(visible, emitter.radiance(d), 0.0)
-            return i + 1, total
+            return i + 1, total, sampler
 
-        _, total = dr.while_loop(state=(mi.UInt32(0), dr.zeros(mi.Spectrum)),
-                                 cond=lambda i, total: i < self.ambient_samples, body=body)
+        # the sampler is loop state: each iteration draws new numbers
+        _, total, _ = dr.while_loop(state=(mi.UInt32(0), dr.zeros(mi.Spectrum), sampler),
+                                    cond=lambda i, total, sampler: i < self.ambient_samples,
+                                    body=body)
         return total / self.ambient_samples
 
     def to_string(self):

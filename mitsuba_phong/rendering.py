@@ -1,5 +1,6 @@
-"""Rendering helpers shared by the command line and by users' scripts: a
-pixel-centre sensor for rasterizer parity and atomic EXR/PNG output."""
+"""Rendering helpers shared by the command line and by users' scripts:
+reproducible renders in passes, pixel-centre renders for rasterizer parity,
+atomic EXR/PNG output."""
 
 from __future__ import annotations
 
@@ -16,34 +17,25 @@ import numpy as np
 from tqdm import tqdm
 
 
-def pixel_center_sensor(sensor: mi.Sensor) -> mi.Sensor:
-    """A copy of a perspective ``sensor`` that takes exactly one sample at each
-    pixel centre into its own pixel (box filter, unjittered 1-spp stratified
-    sampler), as an OpenGL rasterizer shades one fragment per pixel centre."""
-    if sensor.class_name() != "PerspectiveCamera":
-        raise ValueError(f"pixel centres need a 'perspective' sensor, the scene has "
-                         f"{sensor.class_name()}")
-    params = mi.traverse(sensor)
-    width, height = (int(v) for v in sensor.film().size())
-    to_world = np.array(params["to_world"].matrix, dtype=np.float64).reshape(4, 4)
-
-    def scalar(key):  # Python floats or width-1 JIT arrays
-        value = params[key]
-        return float(value if isinstance(value, (int, float)) else dr.ravel(value)[0])
-
-    return mi.load_dict({
-        "type": "perspective",
-        "fov": scalar("x_fov"),
-        "fov_axis": "x",
-        "near_clip": scalar("near_clip"),
-        "far_clip": scalar("far_clip"),
-        "principal_point_offset_x": scalar("principal_point_offset_x"),
-        "principal_point_offset_y": scalar("principal_point_offset_y"),
-        "to_world": mi.ScalarTransform4f(to_world),
-        "film": {"type": "hdrfilm", "width": width, "height": height,
-                 "pixel_format": "rgb", "rfilter": {"type": "box"}},
-        "sampler": {"type": "stratified", "sample_count": 1, "jitter": False},
-    })
+def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrator | None = None):
+    """The scene's image with exactly one sample at each pixel centre, as an
+    OpenGL rasterizer shades one fragment per pixel centre: camera rays
+    through the centres, radiance from the scene's integrator (its own random
+    numbers, e.g. ambient-occlusion rays, from an independent sampler), no
+    reconstruction filter. Returns an RGB tensor (height, width, 3)."""
+    sensor = scene.sensors()[0]
+    width, height = (int(v) for v in sensor.film().crop_size())
+    offset = sensor.film().crop_offset()
+    size = sensor.film().size()
+    index = dr.arange(mi.UInt32, width * height)
+    pixel = mi.Point2f(mi.Float(index % width), mi.Float(index // width)) + 0.5
+    position = (pixel + mi.Point2f(offset)) / mi.Point2f(size)
+    ray, weight = sensor.sample_ray(0.0, 0.5, position, mi.Point2f(0.5))
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(seed, width * height)
+    radiance, _, _ = (integrator or scene.integrator()).sample(scene, sampler, ray)
+    rgb = mi.Color3f(radiance * weight)
+    return mi.TensorXf(dr.ravel(rgb), shape=(height, width, 3))
 
 
 #: Renders of one scene take turns (mi.render(spp=n) sets its sampler to n).
@@ -79,7 +71,8 @@ MAX_LANES = 1 << 23
 
 
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
-           progress: bool = False, max_lanes: int = MAX_LANES):
+           progress: bool = False, max_lanes: int = MAX_LANES,
+           integrator: mi.Integrator | None = None):
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
     ``pixel_centers`` takes one sample at each pixel centre instead).
 
@@ -95,12 +88,13 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
 
     Large renders are split into passes of at most ``max_lanes`` pixel
     samples (down to one sample per pixel), so memory stays bounded;
-    ``progress`` shows a progress bar over the passes."""
+    ``progress`` shows a progress bar over the passes. ``integrator``
+    replaces the scene's."""
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
     if pixel_centers:
-        return mi.render(scene, sensor=pixel_center_sensor(sensor), spp=1, seed=seed)
+        return render_pixel_centers(scene, seed, integrator)
     with _scene_lock(scene):
         sampler = sensor.sampler()
         scene_spp = sampler.sample_count()
@@ -115,7 +109,8 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         try:
             for k, part in enumerate(tqdm(parts, desc="render", unit="pass",
                                           disable=not progress or len(parts) == 1)):
-                pass_image = mi.render(scene, sensor=sensor, spp=part, seed=pass_seed(seed, k))
+                pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=part,
+                                       seed=pass_seed(seed, k))
                 weighted = pass_image * (part / total) if len(parts) > 1 else pass_image
                 image = weighted if image is None else image + weighted
         finally:

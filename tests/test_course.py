@@ -253,3 +253,32 @@ def test10_a_black_highlight_returns_when_coloured(mi):
     params.update()
     coloured = h.render(mi, scene)
     assert coloured.max() > black.max() + 0.3
+
+
+def test11_ambient_occlusion_converges_to_path_tracing(mi):
+    """ambient_samples = N: Monte Carlo ambient occlusion at the pixel centres
+    of a sphere resting on a plane converges to Mitsuba's path integrator
+    (max_depth 2: the environment light that is not occluded) within Z
+    standard errors, while the analytic ambient, which ignores the plane,
+    does not; more rays, less noise."""
+    import pathlib
+
+    from mitsuba_phong.rendering import render
+
+    path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
+    scene = mi.load_file(str(path), res="12")
+
+    def runs(integrator, n):
+        return np.stack([np.array(render(scene, pixel_centers=True, seed=k, integrator=integrator),
+                                  dtype=np.float64) for k in range(n)])
+
+    reference = runs(mi.load_dict({"type": "path", "max_depth": 2}), 256)
+    one = runs(mi.load_dict({"type": "course", "ambient_samples": 1}), 256)
+    many = runs(mi.load_dict({"type": "course", "ambient_samples": 16}), 16)
+    analytic = np.array(render(scene, pixel_centers=True), dtype=np.float64)
+    error = np.sqrt(reference.var(0, ddof=1) / len(reference) + one.var(0, ddof=1) / len(one))
+    assert np.all(np.abs(reference.mean(0) - one.mean(0)) <= h.Z * error + 1e-6)
+    assert np.abs(analytic - reference.mean(0)).max() > 10 * error.max()
+    # 16 rays: the variance of one frame falls ~16× (on pixels that have any)
+    noisy = one.std(0) > 1e-3
+    assert np.median(many.std(0)[noisy] / one.std(0)[noisy]) < 0.4

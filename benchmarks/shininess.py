@@ -1,0 +1,112 @@
+"""Shininess: s = 1, 2, 4, …, 4096.
+
+(a) Time per frame of the course integrator (should be flat: s is a kernel
+    input, x^s costs the same for every s).
+(b) Monte Carlo: Mitsuba's path integrator on a glossy sphere (energy
+    normalization, so the highlight keeps its energy as it sharpens) under the
+    hemisphere emitter, RMSE against a converged reference, at a fixed sample
+    count and at a fixed time, for cosine-only sampling and for the lobe
+    mixture.
+
+    .venv/bin/python benchmarks/shininess.py [--smoke]
+"""
+
+import time
+
+import drjit as dr
+import numpy as np
+
+import common
+import mitsuba_phong
+
+
+def sphere_scene(mi, s, sampling, res, integrator):
+    return mi.load_dict({
+        "type": "scene", "integrator": integrator,
+        "sensor": {"type": "perspective", "fov": 30,
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0],
+                                                              up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
+                   "sampler": {"type": "independent"}},
+        "env": {"type": "hemisphere", "sky": [1.0, 0.95, 0.9], "ground": [0.05, 0.05, 0.08]},
+        "light": {"type": "point", "position": [3, 4, 5]},
+        "sphere": {"type": "sphere", "bsdf": {
+            "type": "course_phong", "shininess": float(s), "normalization": "energy",
+            "sampling": sampling, "diffuse_reflectance": {"type": "rgb", "value": [0.2, 0.2, 0.25]},
+            "specular_reflectance": {"type": "rgb", "value": [0.7, 0.7, 0.7]}}}})
+
+
+def main():
+    args = common.arguments(__doc__)
+    mi = mitsuba_phong.init()
+    exponents = [2 ** k for k in range(0, 13, 4 if args.smoke else 1)]
+    res_time, res_mc = (64, 16) if args.smoke else (512, 64)
+    spp, ref_spp = (4, 64) if args.smoke else (16, 4096)
+    path = {"type": "path", "max_depth": 2}
+
+    # (a) course integrator, one scene, shininess through traverse/update
+    scene = sphere_scene(mi, 1, "mixture", res_time, {"type": "course"})
+    params = mi.traverse(scene)
+    frame_times = {}
+    for s in exponents:
+        params["sphere.bsdf.shininess"] = float(s)
+        params.update()
+        frame_times[s] = common.timed(lambda: (dr.eval(mi.render(scene, spp=1)), dr.sync_thread()),
+                                      args.repeats)
+
+    # (b) Monte Carlo error of path tracing, cosine against mixture sampling
+    mc = {}
+    for s in exponents:
+        reference = np.array(mi.render(sphere_scene(mi, s, "mixture", res_mc, path), spp=ref_spp, seed=99))
+        mc[s] = {}
+        for sampling in ["cosine", "mixture"]:
+            scene_s = sphere_scene(mi, s, sampling, res_mc, path)
+            mi.render(scene_s, spp=1)  # compile
+            start = time.perf_counter()
+            image = np.array(mi.render(scene_s, spp=spp, seed=1))
+            per_spp = (time.perf_counter() - start) / spp
+            mc[s][sampling] = {"rmse_fixed_spp": float(np.sqrt(np.mean((image - reference) ** 2))),
+                               "seconds_per_spp": per_spp}
+        # fixed time: both get the time the mixture takes for `spp` samples
+        budget = mc[s]["mixture"]["seconds_per_spp"] * spp
+        for sampling in ["cosine", "mixture"]:
+            n = max(1, int(round(budget / mc[s][sampling]["seconds_per_spp"])))
+            image = np.array(mi.render(sphere_scene(mi, s, sampling, res_mc, path), spp=n, seed=2))
+            mc[s][sampling]["rmse_fixed_time"] = float(np.sqrt(np.mean((image - reference) ** 2)))
+            mc[s][sampling]["spp_fixed_time"] = n
+
+    base = frame_times[exponents[0]]["median"]
+    rows = []
+    for s in exponents:
+        t = frame_times[s]
+        rows.append([s, f"{t['median'] * 1e3:.2f}", f"{t['median'] / base:.2f}",
+                     f"{mc[s]['cosine']['rmse_fixed_spp']:.4f}", f"{mc[s]['mixture']['rmse_fixed_spp']:.4f}",
+                     f"{mc[s]['cosine']['rmse_fixed_time']:.4f}", f"{mc[s]['mixture']['rmse_fixed_time']:.4f}"])
+    table = (f"(a) course integrator, {res_time}², 1 spp: ms per frame (median of {args.repeats}) and "
+             f"ratio to s = 1. (b) path integrator, {res_mc}², RMSE against {ref_spp} spp, at "
+             f"{spp} spp and at the time the mixture takes for {spp} spp\n\n"
+             + common.markdown_table(["s", "course ms", "/ s=1", "cosine RMSE", "mixture RMSE",
+                                      "cosine RMSE, same time", "mixture RMSE, same time"], rows))
+    plt = common.pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.5))
+    a.plot(exponents, [frame_times[s]["median"] * 1e3 for s in exponents], "o-")
+    a.set_xscale("log", base=2)
+    a.set_ylim(bottom=0)
+    a.set_xlabel("shininess s")
+    a.set_ylabel("course ms per frame")
+    for sampling in ["cosine", "mixture"]:
+        b.plot(exponents, [mc[s][sampling]["rmse_fixed_spp"] for s in exponents], "o-",
+               label=f"{sampling}, {spp} spp")
+        b.plot(exponents, [mc[s][sampling]["rmse_fixed_time"] for s in exponents], "s--",
+               label=f"{sampling}, same time")
+    b.set_xscale("log", base=2)
+    b.set_yscale("log")
+    b.set_xlabel("shininess s")
+    b.set_ylabel("RMSE against the reference")
+    b.legend(fontsize=8)
+    fig.tight_layout()
+    common.write_results(args, "shininess", {"frame_times": frame_times, "monte_carlo": mc}, table, fig)
+
+
+if __name__ == "__main__":
+    main()
