@@ -51,7 +51,7 @@ def main():
     for s in exponents:
         params["sphere.bsdf.shininess"] = float(s)
         params.update()
-        frame_times[s] = common.timed(lambda: (dr.eval(mi.render(scene, spp=1)), dr.sync_thread()),
+        frame_times[s] = common.timed(lambda: (dr.eval(mi.render(scene, spp=16)), dr.sync_thread()),
                                       args.repeats)
 
     # (b) Monte Carlo error of path tracing, cosine against mixture sampling
@@ -82,7 +82,7 @@ def main():
         rows.append([s, f"{t['median'] * 1e3:.2f}", f"{t['median'] / base:.2f}",
                      f"{mc[s]['cosine']['rmse_fixed_spp']:.4f}", f"{mc[s]['mixture']['rmse_fixed_spp']:.4f}",
                      f"{mc[s]['cosine']['rmse_fixed_time']:.4f}", f"{mc[s]['mixture']['rmse_fixed_time']:.4f}"])
-    table = (f"(a) course integrator, {res_time}², 1 spp: ms per frame (median of {args.repeats}) and "
+    table = (f"(a) course integrator, {res_time}², 16 spp: ms per frame (median of {args.repeats}) and "
              f"ratio to s = 1. (b) path integrator, {res_mc}², RMSE against {ref_spp} spp, at "
              f"{spp} spp and at the time the mixture takes for {spp} spp\n\n"
              + common.markdown_table(["s", "course ms", "/ s=1", "cosine RMSE", "mixture RMSE",

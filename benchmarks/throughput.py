@@ -62,11 +62,24 @@ def main():
 
     sweep_time = common.timed(run_sweep, args.repeats)
     per_frame = {k: v / frames for k, v in sweep_time.items() if k != "runs"}
+    # Re-tracing overhead: wall time of a whole sweep / the kernels' execution time
+    overheads = []
+    for _ in range(args.repeats):
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        dr.kernel_history()
+        wall = common.timed(run_sweep, 1, warmup=0)["median"]
+        kernels = sum(k.get("execution_time", 0.0) for k in dr.kernel_history()) / 1e3
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+        overheads.append(wall / kernels)
+    overhead = {"median": sorted(overheads)[len(overheads) // 2], "min": min(overheads),
+                "max": max(overheads)}
 
     course = timings["course"]["median"]
     rows = [[name, f"{t['median'] * 1e3:.1f}", f"{t['min'] * 1e3:.1f}–{t['max'] * 1e3:.1f}",
              f"{course / t['median']:.2f}"] for name, t in timings.items()]
-    rows.append(["course, sweep mode, 1 spp, per frame", f"{per_frame['median'] * 1e3:.2f}",
+    rows.append([f"course, sweep mode, 1 spp, per frame (wall / kernel time over {frames} frames: "
+                 f"{overhead['median']:.3f}, {overhead['min']:.3f}–{overhead['max']:.3f})",
+                 f"{per_frame['median'] * 1e3:.2f}",
                  f"{per_frame['min'] * 1e3:.2f}–{per_frame['max'] * 1e3:.2f}", "—"])
     table = (f"Throughput at {res}², {spp} spp (median of {args.repeats} after a warm-up)\n\n"
              + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this"], rows))
@@ -76,7 +89,8 @@ def main():
     ax.set_xlabel(f"ms per frame, {res}², {spp} spp")
     fig.tight_layout()
     common.write_results(args, "throughput", {"resolution": res, "spp": spp, "timings": timings,
-                                              "sweep_per_frame": per_frame}, table, fig)
+                                              "sweep_per_frame": per_frame,
+                                              "sweep_wall_over_kernels": overhead}, table, fig)
 
 
 if __name__ == "__main__":

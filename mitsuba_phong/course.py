@@ -78,7 +78,9 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # without ambient or lights has no code for them in the kernel.
         hemispheres, points = self.lights(scene)
         ray = mi.Ray3f(ray)
-        si = scene.ray_intersect(ray, active)
+        # primary rays: coherent, and only what shading needs (uv, shading frame)
+        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.UV | mi.RayFlags.ShadingFrame,
+                                 coherent=True, active=active)
         hit = active & si.is_valid()
         if any(shape.is_mesh() and shape.has_vertex_normals() for shape in scene.shapes()):
             # Zero or NaN vertex normals leave a mesh point without a shading

@@ -113,6 +113,9 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
                                        seed=pass_seed(seed, k))
                 weighted = pass_image * (part / total) if len(parts) > 1 else pass_image
                 image = weighted if image is None else image + weighted
+                # evaluate now: a lazy sum would keep every pass's image alive
+                # (3840×2160 in 32 passes: 6.5 GB peak instead of ~2)
+                dr.eval(image)
         finally:
             sampler.set_sample_count(scene_spp)
     return image
