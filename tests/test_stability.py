@@ -429,3 +429,22 @@ def test11_same_seed_same_image_and_threads_agree(mi):
         np.testing.assert_array_equal(first, third)
     assert not np.array_equal(one_at_a_time[0], one_at_a_time[1])  # seeds do differ
     assert scenes[0].sensors()[0].sampler().sample_count() == 12  # the scene is left as it was
+
+
+def test12_split_render_equals_one_pass_up_to_noise(mi):
+    """A render split into passes (here 16 passes of 1 spp) is another sample
+    of the same image: it differs from a single 16-spp pass no more than two
+    single passes with different seeds differ from each other (their RMS
+    difference estimates the noise; 4096 pixels make it precise to ~2%)."""
+    import pathlib
+
+    from mitsuba_phong.rendering import render
+
+    path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
+    scene = mi.load_file(str(path), integrator="path", res="64", spp="16")
+    single = [np.array(render(scene, seed=s), dtype=np.float64) for s in (1, 2)]
+    split = np.array(render(scene, seed=3, max_lanes=64 * 64), dtype=np.float64)
+    noise = np.sqrt(np.mean((single[0] - single[1]) ** 2))
+    assert noise > 0
+    assert np.sqrt(np.mean((split - single[0]) ** 2)) < 1.2 * noise
+    assert abs(split.mean() - single[0].mean()) < 3 * noise / 64  # the mean over 4096 pixels
