@@ -95,11 +95,7 @@ def main():
                 label=name)
     analytic = series["ambient occlusion"][0]
     ax.annotate("analytic ambient (no rays)", (analytic["seconds"] * 1e3, analytic["rmse"]), fontsize=8)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time per frame (ms)")
-    ax.set_ylabel("RMSE")
-    ax.legend(fontsize=8)
+    common.log_axes(ax, "wall time per frame (ms)", "RMSE")
     fig.tight_layout()
     common.write_results(args, "accuracy", {"resolution": res, "series": series}, table, fig)
 

@@ -56,6 +56,15 @@ def machine():
             "mitsuba": mi.__version__, "drjit": dr.__version__, "python": platform.python_version()}
 
 
+def sensor(mi, res, fov=35):
+    """The benchmarks' camera: the default scene's view, a res² film with a box
+    filter, an independent sampler."""
+    return {"type": "perspective", "fov": fov,
+            "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0], up=[0, 1, 0]),
+            "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
+            "sampler": {"type": "independent"}}
+
+
 def markdown_table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
@@ -79,6 +88,15 @@ def write_results(args, name, data, table, fig=None):
         fig.savefig(png, dpi=80)
         atomic_write(str(out / f"{name}.png"), lambda t: pathlib.Path(t).write_bytes(png.getvalue()))
     print(text)
+
+
+def log_axes(ax, xlabel, ylabel, xbase=10):
+    """Log-log axes with labels and a legend."""
+    ax.set_xscale("log", base=xbase)
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
 
 
 def pyplot():

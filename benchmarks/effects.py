@@ -23,11 +23,7 @@ def scene_dict(mi, on, res):
     if on["texture"]:
         bsdf["diffuse_reflectance"] = {"type": "checkerboard", "to_uv": mi.ScalarTransform4f().scale([8, 8, 1])}
     d = {"type": "scene", "integrator": {"type": "course", "shadows": on["shadows"]},
-         "sensor": {"type": "perspective", "fov": 35,
-                    "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0],
-                                                               up=[0, 1, 0]),
-                    "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
-                    "sampler": {"type": "independent"}},
+         "sensor": common.sensor(mi, res),
          "sphere": {"type": "sphere", "bsdf": bsdf}}
     if on["point light"]:
         d["light"] = {"type": "point", "position": [3, 4, 5]}

@@ -23,11 +23,7 @@ import mitsuba_phong
 def sphere_scene(mi, s, sampling, res, integrator):
     return mi.load_dict({
         "type": "scene", "integrator": integrator,
-        "sensor": {"type": "perspective", "fov": 30,
-                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0],
-                                                              up=[0, 1, 0]),
-                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
-                   "sampler": {"type": "independent"}},
+        "sensor": common.sensor(mi, res, fov=30),
         "env": {"type": "hemisphere", "sky": [1.0, 0.95, 0.9], "ground": [0.05, 0.05, 0.08]},
         "light": {"type": "point", "position": [3, 4, 5]},
         "sphere": {"type": "sphere", "bsdf": {
@@ -99,11 +95,7 @@ def main():
                label=f"{sampling}, {spp} spp")
         b.plot(exponents, [mc[s][sampling]["rmse_fixed_time"] for s in exponents], "s--",
                label=f"{sampling}, same time")
-    b.set_xscale("log", base=2)
-    b.set_yscale("log")
-    b.set_xlabel("shininess s")
-    b.set_ylabel("RMSE against the reference")
-    b.legend(fontsize=8)
+    common.log_axes(b, "shininess s", "RMSE against the reference", xbase=2)
     fig.tight_layout()
     common.write_results(args, "shininess", {"frame_times": frame_times, "monte_carlo": mc}, table, fig)
 

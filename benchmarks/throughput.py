@@ -15,11 +15,7 @@ import mitsuba_phong
 
 def scene_dict(mi, bsdf, res):
     return {"type": "scene", "integrator": {"type": "course"},
-            "sensor": {"type": "perspective", "fov": 35,
-                       "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0],
-                                                                  up=[0, 1, 0]),
-                       "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
-                       "sampler": {"type": "independent"}},
+            "sensor": common.sensor(mi, res),
             "env": {"type": "hemisphere", "sky": [0.3, 0.36, 0.48], "ground": [0.12, 0.09, 0.06]},
             "light": {"type": "point", "position": [3, 4, 5]},
             "sphere": {"type": "sphere", "bsdf": bsdf}}
