@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import drjit as dr
 import mitsuba as mi
 import numpy as np
 
@@ -49,10 +50,13 @@ def check_color(plugin: str, key: str, value) -> mi.ScalarColor3f:
 
 
 def is_black(texture: mi.Texture) -> bool:
-    """Whether ``texture`` is a constant colour of exactly 0 (decided in Python
-    when a kernel is traced: a term with a black colour is left out of it)."""
+    """Whether ``texture`` is a constant colour of exactly 0 that nobody
+    differentiates (decided in Python when a kernel is traced: a term with a
+    black colour is left out of it)."""
     params = mi.traverse(texture)
-    return set(params.keys()) == {"value"} and not np.any(np.array(params["value"]))
+    if set(params.keys()) != {"value"} or dr.grad_enabled(params["value"]):
+        return False
+    return not np.any(np.array(params["value"]))
 
 
 def get_reflectance(plugin: str, props: mi.Properties, key: str, default: float) -> mi.Texture:

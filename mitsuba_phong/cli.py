@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
+import threading
 import re
 import sys
 
@@ -60,7 +62,8 @@ def parser() -> argparse.ArgumentParser:
     add_scene_options(w)
     w.add_argument("--param", required=True,
                    help="traverse key, or a name that ends keys (shininess: every BSDF's)")
-    w.add_argument("--values", required=True, help="comma-separated numbers, e.g. 1,4,16,64")
+    w.add_argument("--values", required=True,
+                   help="comma-separated numbers, e.g. 1,4,16,64, or vectors: '0 4 5,2 4 5'")
     w.add_argument("-o", "--output", default=".", help="output folder (default: the working folder)")
     commands.add_parser("llvm", help="print the libLLVM drjit will use, or what to install")
     return p
@@ -139,10 +142,15 @@ def render_command(args) -> None:
 
 def sweep_command(args) -> None:
     check_folder(os.path.abspath(args.output))
-    try:
-        values = [float(v) for v in args.values.split(",")]
+    try:  # "1,4,16" or vectors "0 4 5,1 4 5"
+        values = [[float(x) for x in v.split()] for v in args.values.split(",")]
     except ValueError:
-        raise CLIError(f"--values expects comma-separated numbers, got '{args.values}'") from None
+        raise CLIError(f"--values expects comma-separated numbers (or space-separated vectors), "
+                       f"got '{args.values}'") from None
+    values = [v[0] if len(v) == 1 else v for v in values]
+    names = [" ".join(f"{x:.10g}" for x in (v if isinstance(v, list) else [v])) for v in values]
+    if len(set(names)) != len(names) or not all(names):
+        raise CLIError(f"--values must be distinct and non-empty, got '{args.values}'")
     mi, scene = load_scene(args)
     from mitsuba_phong import rendering
     from mitsuba_phong.sweep import contact_sheet, sweep
@@ -151,18 +159,20 @@ def sweep_command(args) -> None:
     images = []
     with plugin_errors():
         try:
-            frames = sweep(scene, args.param, values, spp=args.spp or 1, seed=args.seed, progress=True)
-            for value, image in frames:
-                write(rendering.write_images, image, f"{stem}_{value:g}.exr")
+            frames = sweep(scene, args.param, values, spp=args.spp, seed=args.seed, progress=True)
+            for name, (_, image) in zip(names, frames):
+                write(rendering.write_images, image, f"{stem}_{name.replace(' ', '_')}.exr")
                 images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None
     sheet = f"{stem}_sheet.png"
-    write(contact_sheet, images, sheet, [f"{args.param} = {v:g}" for v in values])
+    write(contact_sheet, images, sheet, [f"{args.param} = {name}" for name in names])
     print(sheet)
 
 
 def write(writer, *args) -> None:
+    if _interrupted.is_set():
+        raise KeyboardInterrupt
     try:
         paths = writer(*args)
     except OSError as error:
@@ -179,8 +189,20 @@ def llvm_command(args) -> None:
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
 
 
+_interrupted = threading.Event()
+
+
+def _on_sigint(signum, frame):
+    # remember it: a Ctrl-C that lands while drjit runs a kernel may not come
+    # back as KeyboardInterrupt, and then must still keep the outputs unwritten
+    _interrupted.set()
+    raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _on_sigint)
     try:
         {"render": render_command, "sweep": sweep_command, "llvm": llvm_command}[args.command](args)
     except CLIError as error:

@@ -114,11 +114,16 @@ class CourseIntegrator(mi.SamplingIntegrator):
             lit = front & (ds.pdf > 0.0) & ~near
             if self.shadows:
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
-            L = si.to_local(dr.select(lit, ds.d, si.n))
-            f = bsdf.eval(ctx, si, L, lit)
+            d = dr.select(lit, ds.d, si.n)
+            f = bsdf.eval(ctx, si, si.to_local(d), lit)
             if self.falloff == "none":
-                # the light's colour itself, not (c/d²)·d²: no 1/d² in the graph
-                f *= dr.pi * mi.traverse(emitter)["intensity.value"]
+                # the light's colour c itself, seen from one unit away (not
+                # (c/d²)·d², whose derivative overflows near the light)
+                unit = dr.zeros(mi.Interaction3f)
+                unit.p = ds.p - d
+                unit.time = si.time
+                _, c = emitter.sample_direction(unit, mi.Point2f(0.5), lit)
+                f *= dr.pi * c
             else:
                 f *= radiance
             result += dr.select(lit, f, 0.0)

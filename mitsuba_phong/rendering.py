@@ -22,20 +22,22 @@ def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrat
     OpenGL rasterizer shades one fragment per pixel centre: camera rays
     through the centres, radiance from the scene's integrator (its own random
     numbers, e.g. ambient-occlusion rays, from an independent sampler), no
-    reconstruction filter. Returns an RGB tensor (height, width, 3)."""
+    reconstruction filter. Returns an RGB tensor (height, width, 3) of the
+    film's crop window (no alpha channel, no AOVs)."""
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
-    offset = sensor.film().crop_offset()
-    size = sensor.film().size()
     index = dr.arange(mi.UInt32, width * height)
     pixel = mi.Point2f(mi.Float(index % width), mi.Float(index // width)) + 0.5
-    position = (pixel + mi.Point2f(offset)) / mi.Point2f(size)
+    # the sensor maps [0, 1]² onto the crop window, as in Mitsuba's own render loop
+    position = pixel / mi.Point2f(width, height)
     ray, weight = sensor.sample_ray(0.0, 0.5, position, mi.Point2f(0.5))
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, width * height)
     radiance, _, _ = (integrator or scene.integrator()).sample(scene, sampler, ray)
     rgb = mi.Color3f(radiance * weight)
-    return mi.TensorXf(dr.ravel(rgb), shape=(height, width, 3))
+    image = mi.TensorXf(dr.ravel(rgb), shape=(height, width, 3))
+    dr.eval(image)  # now, while the scene it was traced from is alive
+    return image
 
 
 #: Renders of one scene take turns (mi.render(spp=n) sets its sampler to n).
@@ -64,9 +66,10 @@ def pass_seed(seed: int, k: int) -> int:
     return int.from_bytes(digest, "little")
 
 
-#: Largest wavefront (pixels × samples) one pass renders: a lane of the course
-#: integrator costs a few hundred bytes of drjit memory, so 2^23 lanes stay
-#: within a few GB (benchmarks/memory.py measures it).
+#: Largest wavefront (pixels × samples) one pass renders. A single pass of
+#: 33.5M lanes peaked at 0.33 GB of RSS (about 10 bytes a lane,
+#: benchmarks/memory.py), so 2^23 lanes leave room for the film and the
+#: image being summed.
 MAX_LANES = 1 << 23
 
 

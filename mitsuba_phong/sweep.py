@@ -1,9 +1,11 @@
 """Render many variations of one loaded scene without re-tracing: the frame is
-a ``dr.freeze`` function, recorded on its first call and replayed afterwards
+a ``dr.freeze`` function, recorded on its first calls and replayed afterwards
 with new parameter values (they enter as kernel inputs, so the compiled
 kernels are reused as well)."""
 
 from __future__ import annotations
+
+import math
 
 import drjit as dr
 import mitsuba as mi
@@ -23,28 +25,70 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     return keys
 
 
-def sweep(scene: mi.Scene, name: str, values, spp: int = 1, seed: int = 0, progress: bool = False):
+def check_value(name: str, value) -> None:
+    """Numbers must be finite; shininess and colours also >= 0."""
+    numbers = [float(v) for v in (value if isinstance(value, (list, tuple)) else [value])]
+    if not all(math.isfinite(v) for v in numbers):
+        raise ValueError(f"sweep: values of '{name}' must be finite, got {value!r}")
+    if name.endswith(("shininess", "reflectance.value", "intensity.value", "sky", "ground")) \
+            and min(numbers) < 0:
+        raise ValueError(f"sweep: values of '{name}' must be >= 0, got {value!r}")
+
+
+def structure(scene: mi.Scene) -> tuple:
+    """What the kernel's code depends on besides parameter values: whether each
+    BSDF has its highlight (a black specular colour leaves it out; only
+    specular colours change this). A frozen frame is reused only while this
+    stays the same."""
+    return tuple(getattr(shape.bsdf(), "has_highlight", lambda: None)() for shape in scene.shapes())
+
+
+def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int = 0,
+          progress: bool = False):
     """Yield (value, image) for each of ``values`` given to the scene
-    parameter(s) ``name`` (see :func:`parameter_keys`; a number goes to every
-    channel of a colour or vector). The scene is left with its original values.
-    ``progress`` shows a progress bar."""
+    parameter(s) ``name`` (see :func:`parameter_keys`): numbers, or anything
+    the parameter's type takes (a colour, a point, a transform); a number goes
+    to every channel of a colour or vector. ``spp`` defaults to the scene's
+    sampler. The scene is left with its original values. ``progress`` shows a
+    progress bar. Parameters whose updates cannot be recorded (positions,
+    transforms: Mitsuba reads them back while updating) are swept frame by
+    frame, without freezing: their values are kernel inputs all the same."""
     params = mi.traverse(scene)
     keys = parameter_keys(scene, name)
+    values = list(values)
+    for value in values:  # all of them before the first frame
+        if not isinstance(value, (mi.ScalarTransform4f, mi.Transform4f)):
+            check_value(keys[0], value)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
     sampler = scene.sensors()[0].sampler()
     scene_spp = sampler.sample_count()
 
-    @dr.freeze
     def frame(value):
         for k in keys:
             params[k] = value
         params.update()
-        return mi.render(scene, spp=spp, seed=seed)
+        return mi.render(scene, spp=spp or scene_spp, seed=seed)
 
+    frozen = {}  # structure -> frozen frame
+    changes_structure = any("specular_reflectance" in k for k in keys)
     try:
         for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
-            yield value, frame(kind(value))
+            given, value = value, kind(value)
+            if frozen is not None:
+                if changes_structure:
+                    # a replay keeps the code it recorded: set the value first
+                    # (in Python) to learn the structure it needs
+                    for k in keys:
+                        params[k] = value
+                    params.update()
+                try:
+                    image = frozen.setdefault(structure(scene), dr.freeze(frame))(value)
+                except RuntimeError:
+                    frozen = None  # not recordable: plain frames from here on
+            if frozen is None:
+                image = frame(value)
+            yield given, image
     finally:
         for k, v in originals.items():
             params[k] = v

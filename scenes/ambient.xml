@@ -10,7 +10,7 @@
 
     <integrator type="course"/>
 
-    <sensor type="perspective">
+    <sensor type="perspective" id="camera">
         <float name="fov" value="35"/>
         <transform name="to_world">
             <lookat origin="0, 1.0, 4.5" target="0, 0, 0" up="0, 1, 0"/>
@@ -26,7 +26,7 @@
         </film>
     </sensor>
 
-    <emitter type="hemisphere">
+    <emitter type="hemisphere" id="environment">
         <rgb name="sky" value="$sky"/>
         <rgb name="ground" value="$ground"/>
     </emitter>

@@ -7,7 +7,7 @@
 
     <integrator type="course"/>
 
-    <sensor type="perspective">
+    <sensor type="perspective" id="camera">
         <float name="fov" value="40"/>
         <transform name="to_world">
             <lookat origin="0, 0.5, 6" target="0, 0, 0" up="0, 1, 0"/>
@@ -23,12 +23,12 @@
         </film>
     </sensor>
 
-    <emitter type="hemisphere">
+    <emitter type="hemisphere" id="environment">
         <rgb name="sky" value="0.3, 0.3, 0.32"/>
         <rgb name="ground" value="0.1, 0.08, 0.05"/>
     </emitter>
 
-    <emitter type="point">
+    <emitter type="point" id="light">
         <point name="position" x="2" y="4" z="6"/>
         <rgb name="intensity" value="0.6, 0.6, 0.6"/>
     </emitter>

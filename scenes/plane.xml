@@ -7,7 +7,7 @@
 
     <integrator type="course"/>
 
-    <sensor type="perspective">
+    <sensor type="perspective" id="camera">
         <float name="fov" value="45"/>
         <transform name="to_world">
             <lookat origin="0, 3, 4" target="0, 0, 0" up="0, 1, 0"/>
@@ -23,12 +23,12 @@
         </film>
     </sensor>
 
-    <emitter type="hemisphere">
+    <emitter type="hemisphere" id="environment">
         <rgb name="sky" value="0.25, 0.3, 0.4"/>
         <rgb name="ground" value="0.1, 0.08, 0.06"/>
     </emitter>
 
-    <emitter type="point">
+    <emitter type="point" id="light">
         <point name="position" x="-1" y="2" z="-0.5"/>
         <rgb name="intensity" value="0.7, 0.67, 0.63"/>
     </emitter>

@@ -7,7 +7,7 @@
 
     <integrator type="course"/>
 
-    <sensor type="perspective">
+    <sensor type="perspective" id="camera">
         <float name="fov" value="35"/>
         <transform name="to_world">
             <lookat origin="0, 0.6, 4.5" target="0, 0, 0" up="0, 1, 0"/>
@@ -23,12 +23,12 @@
         </film>
     </sensor>
 
-    <emitter type="hemisphere">
+    <emitter type="hemisphere" id="environment">
         <rgb name="sky" value="0.30, 0.36, 0.48"/>
         <rgb name="ground" value="0.12, 0.09, 0.06"/>
     </emitter>
 
-    <emitter type="point">
+    <emitter type="point" id="light">
         <point name="position" x="3" y="4" z="5"/>
         <rgb name="intensity" value="1, 1, 1"/>
     </emitter>

@@ -9,7 +9,7 @@
 
     <integrator type="$integrator"/>
 
-    <sensor type="perspective">
+    <sensor type="perspective" id="camera">
         <float name="fov" value="40"/>
         <transform name="to_world">
             <lookat origin="3, 2.2, 4" target="0, 0.8, 0" up="0, 1, 0"/>
@@ -25,7 +25,7 @@
         </film>
     </sensor>
 
-    <emitter type="hemisphere">
+    <emitter type="hemisphere" id="environment">
         <rgb name="sky" value="0.3, 0.4, 0.6"/>
         <rgb name="ground" value="0.2, 0.1, 0.0"/>
     </emitter>

@@ -58,3 +58,23 @@ def test04_default_scene_at_pixel_centres_is_the_closed_form(mi):
     mask = hit & ~ref.silhouette_band(hit)
     # float32 geometry and x^32: well inside the pixel tests' 5e-5 (test_course.py)
     assert np.abs(image - expected)[mask].max() <= 5e-5
+
+
+def test05_pixel_centres_of_a_crop_window(mi):
+    """With a film crop, the pixel-centre render is that block of the full one."""
+    from mitsuba_phong.rendering import render
+
+    def scene(crop):
+        film = {"type": "hdrfilm", "width": 32, "height": 24}
+        if crop:
+            film.update(crop_offset_x=8, crop_offset_y=4, crop_width=12, crop_height=10)
+        return mi.load_dict({"type": "scene", "integrator": {"type": "course"},
+                             "sensor": {"type": "perspective", "film": film,
+                                        "to_world": mi.ScalarTransform4f().look_at(
+                                            origin=[0, 0, 4], target=[0, 0, 0], up=[0, 1, 0])},
+                             "env": {"type": "hemisphere"}, "sphere": {"type": "sphere"}})
+
+    full = np.array(render(scene(False), pixel_centers=True))
+    block = np.array(render(scene(True), pixel_centers=True))
+    assert block.shape == (10, 12, 3)
+    np.testing.assert_allclose(block, full[4:14, 8:20], atol=1e-6)

@@ -33,17 +33,25 @@ def test01_sweep_equals_separate_renders(mi):
     assert not np.allclose(frames[0][1], frames[2][1])
 
 
-def test02_one_kernel_for_the_whole_sweep(mi):
-    """Every frame runs the same render kernel (its hash does not change)."""
+def test02_one_kernel_for_the_whole_sweep(mi, monkeypatch):
+    """Every frame runs the same render kernel (its hash does not change), and
+    the integrator's Python code is not traced per frame: dr.freeze replays
+    the recording (it records on its first calls, here at most 3 of 8)."""
     import drjit as dr
     from mitsuba_phong.sweep import sweep
 
+    from mitsuba_phong import course
+
+    traced = []
+    sample = course.CourseIntegrator.sample
+    monkeypatch.setattr(course.CourseIntegrator, "sample",
+                        lambda self, *a, **k: traced.append(1) or sample(self, *a, **k))
     scene = mi.load_file(str(SCENES / "sphere.xml"), res="32", spp="1")
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         dr.kernel_history()
         hashes = []
-        for _, image in sweep(scene, "shininess", [2.0, 20.0, 200.0, 2000.0]):
+        for _, image in sweep(scene, "shininess", [2.0, 20.0, 200.0, 2000.0, 3.0, 30.0, 300.0, 1.0]):
             dr.eval(image)
             history = dr.kernel_history()
             biggest = max(history, key=lambda k: k.get("operation_count", 0))
@@ -51,6 +59,7 @@ def test02_one_kernel_for_the_whole_sweep(mi):
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert len(set(hashes)) == 1
+    assert len(traced) <= 3, len(traced)
 
 
 def test03_unknown_parameter_is_named(mi):
@@ -75,7 +84,11 @@ def test04_cli_writes_frames_and_a_contact_sheet(mi, tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["--param", "gloss", "--values", "1"], "sweep: the scene has no parameter 'gloss'"),
-    (["--param", "shininess", "--values", "1,x"], "--values expects comma-separated numbers, got '1,x'"),
+    (["--param", "shininess", "--values", "1,x"], "--values expects comma-separated numbers (or "
+                                                   "space-separated vectors), got '1,x'"),
+    (["--param", "shininess", "--values", "1,nan"], "values of 'sphere.bsdf.shininess' must be finite"),
+    (["--param", "shininess", "--values", "2,-1"], "values of 'sphere.bsdf.shininess' must be >= 0"),
+    (["--param", "shininess", "--values", "1,1.0"], "--values must be distinct and non-empty"),
 ])
 def test05_cli_errors(tmp_path, args, message):
     result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "sweep", str(SCENES / "sphere.xml"),
@@ -84,3 +97,29 @@ def test05_cli_errors(tmp_path, args, message):
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+@pytest.mark.parametrize("name, values", [
+    ("light.position", [[3.0, 4.0, 5.0], [-3.0, 4.0, 5.0], [0.0, 1.0, 4.0]]),
+    ("sphere.bsdf.diffuse_reflectance.value", [[0.9, 0.1, 0.1], [0.1, 0.9, 0.1]]),
+    ("camera.to_world", "camera"),
+    ("specular_reflectance.value", [0.5, 0.0, 0.0, 0.8]),  # crosses black: the highlight leaves and returns
+])
+def test06_sweeps_of_colours_positions_cameras(mi, name, values):
+    """Any parameter type sweeps, and every frame equals a render with that
+    value set by traverse/update (a light position or a camera cannot be
+    recorded by dr.freeze: those sweeps run frame by frame)."""
+    from mitsuba_phong.sweep import sweep
+
+    scene = mi.load_file(str(SCENES / "sphere.xml"), res="16", spp="2")
+    params = mi.traverse(scene)
+    if values == "camera":
+        values = [mi.ScalarTransform4f().look_at(origin=[x, 0.6, 4.5], target=[0, 0, 0], up=[0, 1, 0])
+                  for x in (0.0, 1.5)]
+    keys = [k for k in params.keys() if k == name or k.endswith("." + name)]
+    for value, image in sweep(scene, name, values, seed=3):
+        for k in keys:
+            params[k] = type(params[k])(value)
+        params.update()
+        expected = np.array(mi.render(scene, spp=2, seed=3))
+        np.testing.assert_allclose(np.array(image), expected, rtol=1e-6, atol=1e-7)
