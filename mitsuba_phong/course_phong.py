@@ -92,14 +92,11 @@ class CoursePhong(mi.BSDF):
         # Keep shininess a kernel input rather than a literal baked into the code
         dr.make_opaque(self.m_shininess)
         # A constant black specular colour leaves the highlight out of the kernel
-        self.m_has_highlight = not is_black(self.m_specular_reflectance)
+        # (reading the colour only when it may have changed: not while a
+        # frozen sweep of another parameter records)
+        if not keys or any(k.startswith("specular_reflectance") for k in keys):
+            self.m_has_highlight = not is_black(self.m_specular_reflectance)
 
-
-    def has_highlight(self) -> bool:
-        """Whether the highlight is in the kernel: not for a constant black
-        specular colour (unless it is being differentiated); updated by
-        parameters_changed, read when a kernel is traced."""
-        return self.m_has_highlight
 
     def traverse(self, callback: mi.TraversalCallback):
         flags = +mi.ParamFlags.Differentiable
@@ -113,7 +110,7 @@ class CoursePhong(mi.BSDF):
         """The maths' arguments at ``si``: reflectances, shininess, options, and
         which terms the context enables (decided in Python: a disabled term
         has no code in the kernel)."""
-        specular = self.has_highlight() and ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
+        specular = self.m_has_highlight and ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
         tex = self.m_diffuse_reflectance.eval(si, active)
         spec = self.m_specular_reflectance.eval(si, active) if specular else mi.Color3f(0.0)
         return (tex, spec, self.m_shininess), dict(

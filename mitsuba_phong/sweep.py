@@ -35,14 +35,6 @@ def check_value(name: str, value) -> None:
         raise ValueError(f"sweep: values of '{name}' must be >= 0, got {value!r}")
 
 
-def structure(scene: mi.Scene) -> tuple:
-    """What the kernel's code depends on besides parameter values: whether each
-    BSDF has its highlight (a black specular colour leaves it out; only
-    specular colours change this). A frozen frame is reused only while this
-    stays the same."""
-    return tuple(getattr(shape.bsdf(), "has_highlight", lambda: None)() for shape in scene.shapes())
-
-
 def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int = 0,
           progress: bool = False):
     """Yield (value, image) for each of ``values`` given to the scene
@@ -51,8 +43,10 @@ def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int 
     to every channel of a colour or vector. ``spp`` defaults to the scene's
     sampler. The scene is left with its original values. ``progress`` shows a
     progress bar. Parameters whose updates cannot be recorded (positions,
-    transforms: Mitsuba reads them back while updating) are swept frame by
-    frame, without freezing: their values are kernel inputs all the same."""
+    transforms: Mitsuba reads them back while updating) and specular colours
+    (black switches the highlight's code off, which a replay would not see)
+    are swept frame by frame, without freezing: values are kernel inputs all
+    the same, so the compiled kernels are still reused."""
     params = mi.traverse(scene)
     keys = parameter_keys(scene, name)
     values = list(values)
@@ -70,20 +64,16 @@ def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int 
         params.update()
         return mi.render(scene, spp=spp or scene_spp, seed=seed)
 
-    frozen = {}  # structure -> frozen frame
+    # A specular colour can switch the highlight's code on or off, which a
+    # frozen replay would not notice: such sweeps run frame by frame
     changes_structure = any("specular_reflectance" in k for k in keys)
+    frozen = None if changes_structure else dr.freeze(frame)
     try:
         for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
             given, value = value, kind(value)
             if frozen is not None:
-                if changes_structure:
-                    # a replay keeps the code it recorded: set the value first
-                    # (in Python) to learn the structure it needs
-                    for k in keys:
-                        params[k] = value
-                    params.update()
                 try:
-                    image = frozen.setdefault(structure(scene), dr.freeze(frame))(value)
+                    image = frozen(value)
                 except RuntimeError:
                     frozen = None  # not recordable: plain frames from here on
             if frozen is None:
