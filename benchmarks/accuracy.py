@@ -58,7 +58,7 @@ def main():
     # (b) analytic ambient against Monte Carlo ambient occlusion, at pixel centres
     scene = mi.load_file(str(SCENES / "sphere_on_plane.xml"), res=str(res))
     path = mi.load_dict({"type": "path", "max_depth": 2})
-    runs = 16 if args.smoke else 512
+    runs = 16 if args.smoke else 4096  # its noise: ~7e-2/sqrt(runs), 1.1e-3 at 4096
     reference_ao = sum(np.array(render(scene, pixel_centers=True, seed=1000 + k, integrator=path),
                                 dtype=np.float64) for k in range(runs)) / runs
     series["ambient occlusion"] = []

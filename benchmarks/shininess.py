@@ -11,8 +11,6 @@
     .venv/bin/python benchmarks/shininess.py [--smoke]
 """
 
-import time
-
 import drjit as dr
 import numpy as np
 
@@ -57,10 +55,10 @@ def main():
         mc[s] = {}
         for sampling in ["cosine", "mixture"]:
             scene_s = sphere_scene(mi, s, sampling, res_mc, path)
-            mi.render(scene_s, spp=1)  # compile
-            start = time.perf_counter()
             image = np.array(mi.render(scene_s, spp=spp, seed=1))
-            per_spp = (time.perf_counter() - start) / spp
+            cost = common.timed(lambda: (dr.eval(mi.render(scene_s, spp=spp, seed=1)), dr.sync_thread()),
+                                args.repeats)
+            per_spp = cost["median"] / spp
             mc[s][sampling] = {"rmse_fixed_spp": float(np.sqrt(np.mean((image - reference) ** 2))),
                                "seconds_per_spp": per_spp}
         # fixed time: both get the time the mixture takes for `spp` samples

@@ -52,7 +52,7 @@ def main():
     values = [float(v) for v in range(1, frames + 1)]
 
     def run_sweep():
-        for _, image in sweep(scene, "shininess", values):
+        for _, image in sweep(scene, "shininess", values, spp=1):
             dr.eval(image)
         dr.sync_thread()
 

@@ -443,3 +443,15 @@ def test17_sampled_albedo_matches_an_independent_estimate(mi, lobe, normalizatio
         uniform_error = 2 * np.pi * value.std(axis=1, ddof=1) / np.sqrt(n)
         assert np.all(np.abs(sampled - uniform) <= h.Z * np.hypot(sampled_error, uniform_error)), \
             (s, sampled[:, 0], uniform[:, 0])
+
+
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+def test18_chi2_cosine_only_sampling(mi, lobe, tmp_path, monkeypatch):
+    """sampling = "cosine" (for comparisons) samples cos θo/π and says so."""
+    bsdf = {"type": "course_phong", "shininess": 16.0, "lobe": lobe, "sampling": "cosine"}
+    test = chi2_test(mi, bsdf, [0.5, 0.0, 0.866], 16.0, 30, tmp_path, monkeypatch)
+    assert test.run(), test.messages
+    si = interaction(mi, [[0.5, 0.0, 0.866]] * 3)
+    wo = mi.Vector3f([0.0, 0.6, -0.6], [0.0, 0.0, 0.0], [1.0, 0.8, 0.8])
+    pdf = np.array(mi.load_dict(bsdf).pdf(mi.BSDFContext(), si, wo))
+    np.testing.assert_allclose(pdf, np.array([1.0, 0.8, 0.8]) / np.pi, rtol=1e-6)
