@@ -137,7 +137,8 @@ def render_command(args) -> None:
     with plugin_errors():
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
                                  seed=args.seed, progress=True)
-    write(rendering.write_images, image, output)
+    aovs = [] if args.pixel_centers else scene.integrator().aov_names()
+    write(rendering.write_images, image, output, aovs)
 
 
 def sweep_command(args) -> None:

@@ -8,6 +8,8 @@ from ._plugin import check_choice, require_variant
 require_variant(__name__)
 
 FALLOFFS = ("none", "inverse_square")
+#: Terms the integrator can output as extra channels.
+AOVS = ("ambient", "diffuse", "specular", "normal", "position", "albedo")
 #: Relative distance (to 1 + |p|) below which a light counts as at the point.
 NEAR = 2.0 ** -20
 
@@ -32,6 +34,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
        - |bool|
        - Trace a shadow ray to each light; the course has none. (Default: |false|)
 
+     * - aovs
+       - |string|
+       - Extra output channels: a comma-separated list of ``ambient`` (with
+         the background), ``diffuse``, ``specular`` (colour = their sum),
+         ``normal``, ``position``, ``albedo``, or ``all``. Channels not asked
+         for are not computed. (Default: none)
+
      * - ambient_samples
        - |int|
        - 0: the analytic two-tone ambient (no rays); N > 0: Monte Carlo ambient
@@ -53,6 +62,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
         self.shadows = props.get("shadows", False)
         if not isinstance(self.shadows, bool):
             raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
+        aovs = props.get("aovs", "")
+        self.aovs = list(AOVS) if aovs == "all" else [a.strip() for a in aovs.split(",") if a.strip()]
+        unknown = [a for a in self.aovs if a not in AOVS]
+        if unknown:
+            raise ValueError(f"course: 'aovs' must be \"all\" or a comma-separated list of "
+                             f"{', '.join(AOVS)}, got \"{aovs}\"")
         self.ambient_samples = props.get("ambient_samples", 0)
         if not (isinstance(self.ambient_samples, int) and self.ambient_samples >= 0):
             raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
@@ -90,21 +105,27 @@ class CourseIntegrator(mi.SamplingIntegrator):
             si.wi = dr.select(no_frame, si.to_local(-ray.d), si.wi)
         front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
         bsdf = si.bsdf(ray)
-        result = dr.zeros(mi.Spectrum)
+        wanted = set(self.aovs)
 
         # ------------------------------- ambient: tex · mix(ground, sky, ½(N·up + 1))
+        ambient_term = dr.zeros(mi.Spectrum)
+        tex = bsdf.eval_diffuse_reflectance(si, front) if hemispheres or "albedo" in wanted else None
         if hemispheres:
-            tex = bsdf.eval_diffuse_reflectance(si, front)
             if self.ambient_samples:
                 ambient = self.occluded_ambient(scene, sampler, si, front, hemispheres)
             else:
                 ambient = sum(emitter.ambient(si.sh_frame.n) for emitter in hemispheres)
-            result += dr.select(front, tex * ambient, 0.0)
+            ambient_term = dr.select(front, tex * ambient, 0.0)
             for emitter in hemispheres:
-                result += emitter.eval(si, active & ~hit)  # background
+                ambient_term += emitter.eval(si, active & ~hit)  # background
 
         # ------------------------------- point lights: π·eval·c (course) or eval·c/d²
-        ctx = mi.BSDFContext()
+        # one evaluation, or two (diffuse, glossy component) when AOVs split them
+        contexts = [mi.BSDFContext()]
+        if wanted & {"diffuse", "specular"}:
+            contexts = [mi.BSDFContext(), mi.BSDFContext()]
+            contexts[0].component, contexts[1].component = 0, 1
+        light_terms = [dr.zeros(mi.Spectrum) for _ in contexts]
         for emitter in points:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²
             # A light within a few float32 ulps of the point (2^-20·(1 + |p|))
@@ -115,7 +136,6 @@ class CourseIntegrator(mi.SamplingIntegrator):
             if self.shadows:
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
             d = dr.select(lit, ds.d, si.n)
-            f = bsdf.eval(ctx, si, si.to_local(d), lit)
             if self.falloff == "none":
                 # the light's colour c itself, seen from one unit away (not
                 # (c/d²)·d², whose derivative overflows near the light)
@@ -123,12 +143,28 @@ class CourseIntegrator(mi.SamplingIntegrator):
                 unit.p = ds.p - d
                 unit.time = si.time
                 _, c = emitter.sample_direction(unit, mi.Point2f(0.5), lit)
-                f *= dr.pi * c
+                scale = dr.pi * c
             else:
-                f *= radiance
-            result += dr.select(lit, f, 0.0)
+                scale = radiance
+            for k, ctx in enumerate(contexts):
+                f = bsdf.eval(ctx, si, si.to_local(d), lit)
+                light_terms[k] += dr.select(lit, f * scale, 0.0)
 
-        return result, hit, []
+        result = ambient_term + sum(light_terms)
+
+        # ------------------------------- AOVs: only those asked for are computed
+        channels = {"ambient": ambient_term, "normal": dr.select(hit, si.sh_frame.n, 0.0),
+                    "position": dr.select(hit, si.p, 0.0)}
+        if tex is not None:
+            channels["albedo"] = dr.select(hit, tex, 0.0)
+        if len(light_terms) == 2:
+            channels["diffuse"], channels["specular"] = light_terms
+        aovs = [channel for name in self.aovs for channel in channels[name]]
+        return result, hit, aovs
+
+    def aov_names(self):
+        return [f"{name}.{axis}" for name in self.aovs
+                for axis in ("XYZ" if name in ("normal", "position") else "RGB")]
 
     def occluded_ambient(self, scene, sampler, si, active, hemispheres):
         """Monte Carlo ambient occlusion: the mean of the environment's radiance

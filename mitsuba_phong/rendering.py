@@ -169,16 +169,33 @@ def atomic_write(path: str, write) -> None:
         os.replace(tmp, path)
 
 
-def write_images(image, exr_path: str) -> tuple[str, str]:
-    """Write a rendered RGB(A) tensor as a float EXR and an 8-bit sRGB PNG
-    preview beside it (same name, .png), atomically and as a pair: both go to
-    temporary files first, then are renamed with Ctrl-C held back, so an
-    interrupt leaves the earlier pair or the new one. Returns both paths."""
-    bitmap = mi.Bitmap(image)
+def write_exr(path: str, image, channel_names) -> None:
+    """A float32 EXR with one named channel per last-axis entry of ``image``
+    (``ambient.R`` and so on: layers that standard tools read), via OpenEXR."""
+    import OpenEXR
+
+    pixels = np.asarray(image, dtype=np.float32)
+    channels = {name: np.ascontiguousarray(pixels[..., k]) for k, name in enumerate(channel_names)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, channels) as exr:
+        exr.write(path)
+
+
+def write_images(image, exr_path: str, aov_names=()) -> tuple[str, str]:
+    """Write a rendered tensor as a float EXR — R, G, B and, after them, the
+    integrator's AOV channels named ``aov_names`` as layers — and an 8-bit
+    sRGB PNG preview of the colour beside it (same name, .png), atomically and
+    as a pair: both go to temporary files first, then are renamed with Ctrl-C
+    held back, so an interrupt leaves the earlier pair or the new one."""
+    pixels = np.array(image, dtype=np.float32)
+    names = ["R", "G", "B", *aov_names]
+    if pixels.shape[-1] < len(names):
+        raise ValueError(f"the image has {pixels.shape[-1]} channels, {len(names)} names given")
     png_path = os.path.splitext(exr_path)[0] + ".png"
-    preview = bitmap.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
+    preview = mi.Bitmap(np.ascontiguousarray(pixels[..., :3])).convert(
+        mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
     with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp:
-        bitmap.write(exr_tmp, mi.Bitmap.FileFormat.OpenEXR)
+        write_exr(exr_tmp, pixels[..., :len(names)], names)
         preview.write(png_tmp, mi.Bitmap.FileFormat.PNG)
         with _signals_held():
             os.replace(exr_tmp, exr_path)

@@ -206,3 +206,27 @@ def test08_variant_that_cannot_start_here(tmp_path):
         pytest.skip("a CUDA device is present")
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "cannot use variant 'cuda_ad_rgb'" in lines[0]
+
+
+def test09_aovs_are_layers_of_one_exr(tmp_path):
+    """With aovs the EXR carries ambient.R, …, albedo.B beside R, G, B, readable
+    by OpenEXR, and the colour is the sum of the three terms channel by channel."""
+    import OpenEXR
+
+    scene = write(tmp_path / "a.xml", MINIMAL.replace('<integrator type="course"/>',
+                                                      '<integrator type="course"><string name="aovs" '
+                                                      'value="all"/></integrator>').format(
+        body='<emitter type="point"><point name="position" x="1" y="1" z="-2"/></emitter>'
+             '<shape type="sphere"><point name="center" x="0" y="0" z="3"/></shape>'))
+    out = tmp_path / "a.exr"
+    result = run("render", scene, "-o", out, "--spp", "4")
+    assert result.returncode == 0, result.stderr
+    with OpenEXR.File(str(out), separate_channels=True) as exr:
+        channels = {name: c.pixels.astype(np.float64) for name, c in exr.channels().items()}
+    layers = ["ambient", "diffuse", "specular", "normal", "position", "albedo"]
+    axes = {"normal": "XYZ", "position": "XYZ"}
+    assert set(channels) == {"R", "G", "B"} | {f"{l}.{a}" for l in layers for a in axes.get(l, "RGB")}
+    for c in "RGB":
+        total = channels[f"ambient.{c}"] + channels[f"diffuse.{c}"] + channels[f"specular.{c}"]
+        np.testing.assert_allclose(channels[c], total, rtol=4 * 2.0 ** -24, atol=1e-7)
+    assert channels["diffuse.R"].max() > 0.05

@@ -282,3 +282,24 @@ def test11_ambient_occlusion_converges_to_path_tracing(mi):
     # 16 rays: the variance of one frame falls ~16× (on pixels that have any)
     noisy = one.std(0) > 1e-3
     assert np.median(many.std(0)[noisy] / one.std(0)[noisy]) < 0.4
+
+
+def test12_aovs_sum_to_the_colour_and_cost_nothing_when_off(mi):
+    """aovs="all": ambient (with the background) + diffuse + specular = colour
+    to float32 rounding; normal, position and albedo as asked; channels not
+    asked for are not computed (the kernel grows with each)."""
+    base = h.scene(mi, [{"type": "sphere", "bsdf": bsdf_dict(mi, "metal", "phong", True)}],
+                   width=16, height=16)
+    image = h.render(mi, dict(base, integrator={"type": "course", "aovs": "all"}))
+    colour, ambient, diffuse, specular = (image[..., 3 * k:3 * k + 3] for k in range(4))
+    np.testing.assert_allclose(colour, ambient + diffuse + specular, rtol=4 * 2.0 ** -24, atol=1e-7)
+    assert specular.max() > 0.1 and diffuse.max() > 0.1
+    normal, position = image[..., 12:15], image[..., 15:18]
+    hit = np.linalg.norm(normal, axis=-1) > 0.5
+    np.testing.assert_allclose(normal[hit], position[hit], atol=1e-5)  # unit sphere at the origin
+    plain = render_kernel_ops(mi, base)
+    counts = [render_kernel_ops(mi, dict(base, integrator={"type": "course", "aovs": aovs}))
+              for aovs in ["", "normal", "normal,diffuse,specular"]]
+    assert counts[0] == plain and counts[0] < counts[1] < counts[2], (plain, counts)
+    with pytest.raises(Exception, match="course: 'aovs' must be \"all\" or a comma-separated list"):
+        mi.load_dict({"type": "course", "aovs": "depth"})
