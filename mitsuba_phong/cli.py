@@ -65,6 +65,12 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--values", required=True,
                    help="comma-separated numbers, e.g. 1,4,16,64, or vectors: '0 4 5,2 4 5'")
     w.add_argument("-o", "--output", default=".", help="output folder (default: the working folder)")
+    g = commands.add_parser("gallery", help="render the lecture's figures into a folder, with a "
+                                            "labelled contact sheet gallery.png")
+    g.add_argument("output", help="output folder")
+    g.add_argument("--res", type=int, default=256, help="image size in pixels (default: 256)")
+    g.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
+    g.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
     commands.add_parser("llvm", help="print the libLLVM drjit will use, or what to install")
     return p
 
@@ -171,6 +177,22 @@ def sweep_command(args) -> None:
     print(sheet)
 
 
+def gallery_command(args) -> None:
+    check_folder(os.path.abspath(args.output))
+    if args.res < 1 or args.spp < 1:
+        raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
+    import mitsuba_phong
+    from mitsuba_phong.llvm import LLVMError
+    try:
+        mitsuba_phong.init(args.variant)
+    except (LLVMError, RuntimeError, ValueError) as error:
+        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+    from mitsuba_phong.gallery import gallery
+
+    with plugin_errors():
+        write(lambda *_: gallery(args.output, args.res, args.spp), None, args.output)
+
+
 def write(writer, *args) -> None:
     if _interrupted.is_set():
         raise KeyboardInterrupt
@@ -205,7 +227,8 @@ def main(argv=None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, _on_sigint)
     try:
-        {"render": render_command, "sweep": sweep_command, "llvm": llvm_command}[args.command](args)
+        {"render": render_command, "sweep": sweep_command, "gallery": gallery_command,
+         "llvm": llvm_command}[args.command](args)
     except CLIError as error:
         print(f"mitsuba-phong: error: {error}", file=sys.stderr)
         return 1

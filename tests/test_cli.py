@@ -230,3 +230,13 @@ def test09_aovs_are_layers_of_one_exr(tmp_path):
         total = channels[f"ambient.{c}"] + channels[f"diffuse.{c}"] + channels[f"specular.{c}"]
         np.testing.assert_allclose(channels[c], total, rtol=4 * 2.0 ** -24, atol=1e-7)
     assert channels["diffuse.R"].max() > 0.05
+
+
+def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
+    result = run("gallery", tmp_path, "--res", "16", "--spp", "1")
+    assert result.returncode == 0, result.stderr
+    exrs = sorted(p.name for p in tmp_path.glob("*.exr"))
+    assert len(exrs) == 12 and "ellipsoid_wrong.exr" in exrs and "gold_metal.exr" in exrs
+    assert (tmp_path / "gallery.png").stat().st_size > 10000
+    result = run("gallery", tmp_path / "missing")
+    assert result.returncode == 1 and "output folder" in result.stderr and "does not exist" in result.stderr

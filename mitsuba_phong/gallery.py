@@ -1,0 +1,92 @@
+"""The lecture's figures: ``mitsuba-phong gallery OUT_DIR`` renders each into
+an EXR and all into one labelled contact sheet, ``OUT_DIR/gallery.png``."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+import mitsuba as mi
+import numpy as np
+import trimesh
+from tqdm import tqdm
+
+from . import rendering
+from .scenes import mesh_from_trimesh
+
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
+GOLD = [1.0, 0.71, 0.29]
+#: Non-uniform scale of the ellipsoid figures.
+SQUASH = np.diag([1.3, 0.6, 1.0])
+
+
+def _scene(res, shapes, ambient=True, light=True):
+    d = {"type": "scene", "integrator": {"type": "course"},
+         "camera": {"type": "perspective", "fov": 35,
+                    "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0],
+                                                               up=[0, 1, 0]),
+                    "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"}},
+                    "sampler": {"type": "independent"}}}
+    if ambient:
+        d["environment"] = {"type": "hemisphere", "sky": [0.30, 0.36, 0.48], "ground": [0.12, 0.09, 0.06]}
+    if light:
+        d["light"] = {"type": "point", "position": [3, 4, 5]}
+    d.update(shapes)
+    return mi.load_dict(d)
+
+
+def _sphere(**bsdf):
+    return {"sphere": {"type": "sphere", "bsdf": dict({
+        "type": "course_phong", "diffuse_reflectance": {"type": "rgb", "value": [0.75, 0.22, 0.12]},
+        "specular_reflectance": {"type": "rgb", "value": [0.6, 0.6, 0.6]}, "shininess": 32.0}, **bsdf)}}
+
+
+def _ellipsoid(inverse_transpose: bool):
+    """An icosphere squashed by SQUASH, its normals transformed by the inverse
+    transpose (right) or by the matrix itself (the classic mistake)."""
+    sphere = trimesh.creation.icosphere(subdivisions=5)
+    normal_matrix = np.linalg.inv(SQUASH).T if inverse_transpose else SQUASH
+    normals = sphere.vertices @ normal_matrix.T
+    mesh = trimesh.Trimesh(sphere.vertices @ SQUASH.T, sphere.faces,
+                           vertex_normals=normals / np.linalg.norm(normals, axis=1, keepdims=True),
+                           process=False)
+    bsdf = mi.load_dict(_sphere()["sphere"]["bsdf"])
+    return {"ellipsoid": mesh_from_trimesh(mesh, "ellipsoid", bsdf)}
+
+
+def figures(res: int):
+    """(title, file stem, scene) for each figure, built lazily."""
+    ambient = str(SCENES / "ambient.xml")
+    yield "flat ambient", "ambient_flat", lambda: mi.load_file(
+        ambient, res=str(res), ground="0.85, 0.9, 1.0")
+    yield "two-tone ambient", "ambient_two_tone", lambda: mi.load_file(ambient, res=str(res))
+    yield "diffuse only", "diffuse_only", lambda: _scene(
+        res, _sphere(specular_reflectance={"type": "rgb", "value": [0, 0, 0]}), ambient=False)
+    for s in (4, 16, 64):
+        yield f"shininess {s}", f"shininess_{s}", lambda s=s: _scene(res, _sphere(shininess=float(s)))
+    for mode in ("plastic", "metal"):
+        yield f"{mode} highlight, gold", f"gold_{mode}", lambda mode=mode: _scene(res, _sphere(
+            specular_mode=mode, diffuse_reflectance={"type": "rgb", "value": GOLD},
+            specular_reflectance={"type": "rgb", "value": [0.5, 0.5, 0.5]}))
+    yield "normals by the world matrix (wrong)", "ellipsoid_wrong", lambda: _scene(res, _ellipsoid(False))
+    yield "normals by the inverse transpose", "ellipsoid_right", lambda: _scene(res, _ellipsoid(True))
+    for norm in ("course", "energy"):
+        yield f"{norm} normalization, s = 64", f"normalization_{norm}", lambda norm=norm: _scene(
+            res, _sphere(normalization=norm, shininess=64.0))
+
+
+def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True) -> list[str]:
+    """Render every figure to OUT_DIR/STEM.exr (and .png) and the contact sheet
+    OUT_DIR/gallery.png; returns the paths written."""
+    from .sweep import contact_sheet
+
+    written, images, titles = [], [], []
+    for title, stem, make in tqdm(list(figures(res)), desc="gallery", unit="figure",
+                                  disable=not progress):
+        image = rendering.render(make(), spp=spp)
+        written += rendering.write_images(image, os.path.join(out_dir, f"{stem}.exr"))
+        images.append(np.array(image)[..., :3])
+        titles.append(title)
+    sheet = os.path.join(out_dir, "gallery.png")
+    contact_sheet(images, sheet, titles, columns=4)
+    return written + [sheet]
