@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import signal
-import threading
 import re
+import signal
 import sys
+import threading
 
 
 class CLIError(Exception):
@@ -97,6 +97,16 @@ def check_output(output: str) -> None:
     check_folder(os.path.dirname(os.path.abspath(output)))
 
 
+def init_variant(variant):
+    """mitsuba_phong.init(variant), its errors as one-line CLIErrors."""
+    import mitsuba_phong
+    from mitsuba_phong.llvm import LLVMError
+    try:
+        return mitsuba_phong.init(variant)
+    except (LLVMError, RuntimeError, ValueError) as error:
+        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+
+
 def load_scene(args):
     """Check the shared options, set the variant, load and repair the scene."""
     check_scene(args.scene)
@@ -106,12 +116,7 @@ def load_scene(args):
         raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
     defines = dict(parse_define(d) for d in args.defines)
 
-    import mitsuba_phong
-    from mitsuba_phong.llvm import LLVMError
-    try:
-        mi = mitsuba_phong.init(args.variant)
-    except (LLVMError, RuntimeError, ValueError) as error:
-        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+    mi = init_variant(args.variant)
     from mitsuba_phong.meshes import repair_normals
 
     with plugin_errors():
@@ -181,12 +186,7 @@ def gallery_command(args) -> None:
     check_folder(os.path.abspath(args.output))
     if args.res < 1 or args.spp < 1:
         raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
-    import mitsuba_phong
-    from mitsuba_phong.llvm import LLVMError
-    try:
-        mitsuba_phong.init(args.variant)
-    except (LLVMError, RuntimeError, ValueError) as error:
-        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+    init_variant(args.variant)
     from mitsuba_phong.gallery import gallery
 
     with plugin_errors():
