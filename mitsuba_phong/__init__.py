@@ -24,6 +24,7 @@ PLUGINS = {
     "course_phong": ("course_phong", "CoursePhong", "register_bsdf"),
     "hemisphere": ("hemisphere", "Hemisphere", "register_emitter"),
     "course": ("course", "CourseIntegrator", "register_integrator"),
+    "shading_model": ("shading_model", "ShadingModelBSDF", "register_bsdf"),
 }
 
 _registered_variants: set[str] = set()

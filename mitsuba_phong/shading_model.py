@@ -1,0 +1,99 @@
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from . import models
+from ._plugin import get_reflectance, require_variant
+
+require_variant(__name__)
+
+_RESERVED = ("model", "diffuse_reflectance", "specular_reflectance")
+
+
+class ShadingModelBSDF(mi.BSDF):
+    r"""
+    .. _bsdf-shading_model:
+
+    A registered shading model (:monosp:`shading_model`)
+    ----------------------------------------------------
+
+    .. pluginparameters::
+
+     * - model
+       - |string|
+       - Name given to :func:`mitsuba_phong.models.register_model` (built in:
+         ``"toon"``, ``"oren_nayar"``). (Required)
+
+     * - diffuse_reflectance
+       - |spectrum| or |texture|
+       - tex. (Default: 0.5)
+       - |exposed|, |differentiable|
+
+     * - specular_reflectance
+       - |spectrum| or |texture|
+       - spec. (Default: 1.0)
+       - |exposed|, |differentiable|
+
+     * - (any other float)
+       - |float|
+       - passed to the model's constructor (e.g. ``roughness``, ``bands``)
+
+    Evaluation, sampling and pdf come from the model (cosine-weighted sampling
+    unless it overrides it); zero below either horizon.
+    """
+
+    def __init__(self, props: mi.Properties):
+        mi.BSDF.__init__(self, props)
+        name = props.get("model", "")
+        if name not in models.MODELS:
+            raise ValueError(f"shading_model: 'model' must be one of "
+                             f"{', '.join(sorted(models.MODELS))}, got \"{name}\"")
+        self.m_name = name
+        self.m_diffuse_reflectance = get_reflectance("shading_model", props, "diffuse_reflectance", 0.5)
+        self.m_specular_reflectance = get_reflectance("shading_model", props, "specular_reflectance", 1.0)
+        extra = {key: props.get(key) for key in props.keys() if key not in _RESERVED}
+        self.m_model = models.MODELS[name](**extra)
+        flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
+        self.m_components = [flags]
+        self.m_flags = flags
+
+    def traverse(self, callback: mi.TraversalCallback):
+        callback.put("diffuse_reflectance", self.m_diffuse_reflectance, +mi.ParamFlags.Differentiable)
+        callback.put("specular_reflectance", self.m_specular_reflectance, +mi.ParamFlags.Differentiable)
+
+    def _colours(self, si, active):
+        return (self.m_diffuse_reflectance.eval(si, active),
+                self.m_specular_reflectance.eval(si, active))
+
+    def eval(self, ctx, si, wo, active=True):
+        tex, spec = self._colours(si, active)
+        valid = active & (si.wi.z > 0.0) & (wo.z > 0.0)
+        return dr.select(valid, self.m_model.eval(si.wi, wo, tex, spec), 0.0)
+
+    def pdf(self, ctx, si, wo, active=True):
+        tex, spec = self._colours(si, active)
+        valid = active & (si.wi.z > 0.0) & (wo.z > 0.0)
+        return dr.select(valid, self.m_model.pdf(si.wi, wo, tex, spec), 0.0)
+
+    def eval_pdf(self, ctx, si, wo, active=True):
+        return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+
+    def sample(self, ctx, si, sample1, sample2, active=True):
+        tex, spec = self._colours(si, active)
+        wo = self.m_model.sample(si.wi, sample1, sample2, tex, spec)
+        bs = mi.BSDFSample3f()
+        bs.wo = wo
+        bs.pdf = self.pdf(ctx, si, wo, active)
+        bs.eta = 1.0
+        bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+        bs.sampled_component = mi.UInt32(0)
+        valid = active & (bs.pdf > 0.0)
+        value = self.eval(ctx, si, wo, valid)
+        return bs, dr.select(valid, value / dr.select(valid, bs.pdf, 1.0), 0.0)
+
+    def eval_diffuse_reflectance(self, si, active=True):
+        return self.m_diffuse_reflectance.eval(si, active)
+
+    def to_string(self):
+        return f"ShadingModel[model = \"{self.m_name}\"]"
