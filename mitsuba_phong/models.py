@@ -26,10 +26,21 @@ import mitsuba as mi
 MODELS: dict[str, type] = {}
 
 
-def register_model(name: str, model: type) -> None:
-    """Make ``model`` (a ShadingModel subclass) available as ``"model": name``."""
+def register_model(name: str, model=None, *, diffuse=None, specular=None) -> None:
+    """Make a model available as ``"model": name``. Either ``model``: a
+    ShadingModel subclass, or a function eval(wi, wo, tex, spec) for a whole
+    model; or terms: ``diffuse(wi, wo, tex)`` and/or ``specular(wi, wo, spec)``
+    (each BSDF × cos θo), the missing one being the course's (Lambert, or the
+    course Phong highlight with the ``shininess`` property, default 16)."""
+    if model is None:
+        if diffuse is None and specular is None:
+            raise TypeError(f"register_model: '{name}' needs a model, or diffuse= and/or specular=")
+        model = _from_terms(diffuse, specular)
+    elif not isinstance(model, type) and callable(model):
+        model = _from_function(model)
     if not (isinstance(model, type) and issubclass(model, ShadingModel)):
-        raise TypeError(f"register_model: '{name}' must be a ShadingModel subclass, got {model!r}")
+        raise TypeError(f"register_model: '{name}' must be a ShadingModel subclass or a function, "
+                        f"got {model!r}")
     MODELS[name] = model
 
 
@@ -52,6 +63,31 @@ class ShadingModel:
 
     def pdf(self, wi, wo, tex, spec):
         return dr.select(wo.z > 0.0, wo.z * dr.inv_pi, 0.0)
+
+
+def _from_function(eval_function):
+    class FunctionModel(ShadingModel):
+        def eval(self, wi, wo, tex, spec):
+            return eval_function(wi, wo, tex, spec)
+
+    return FunctionModel
+
+
+def _from_terms(diffuse, specular):
+    from . import model as course
+
+    class TermsModel(ShadingModel):
+        def __init__(self, shininess=16.0, **params):
+            super().__init__(**params)
+            self.shininess = float(shininess)
+
+        def eval(self, wi, wo, tex, spec):
+            d = diffuse(wi, wo, tex) if diffuse else tex * dr.inv_pi * wo.z
+            if specular:
+                return d + specular(wi, wo, spec)
+            return d + course.course_phong_eval(wi, wo, tex, spec, self.shininess, diffuse=False)
+
+    return TermsModel
 
 
 class Toon(ShadingModel):

@@ -101,6 +101,8 @@ def check_energy(bsdf: mi.BSDF, claims_conservation: bool, incidence_degrees=(0,
     value = np.array(bsdf.eval(mi.BSDFContext(), si, wo), dtype=np.float64).T.reshape(len(theta), -1, 3)
     uniform = 2 * np.pi * value.mean(axis=1)
     uniform_error = 2 * np.pi * value.std(axis=1, ddof=1) / np.sqrt(sample_count)
+    if not (np.all(np.isfinite(sampled)) and np.all(np.isfinite(uniform))):
+        raise AssertionError(f"albedo is not finite: {sampled[:, 0]} (sampled), {uniform[:, 0]} (uniform)")
     gap = np.abs(sampled - uniform) - Z * np.hypot(sampled_error, uniform_error)
     if np.any(gap > 1e-6):
         raise AssertionError(f"sampled albedo {sampled[:, 0]} disagrees with the uniform estimate "
@@ -112,15 +114,16 @@ def check_energy(bsdf: mi.BSDF, claims_conservation: bool, incidence_degrees=(0,
 
 def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0):
     """eval, pdf and sample give finite values for random directions mixed
-    with the hard ones: the normal, grazing (z = 0), below the horizon, and
-    wo = wi and its mirror."""
+    with the hard ones: the normal, grazing (z = 0 and z = 1e-5), below the
+    horizon, and wo = wi and its mirror."""
     rng = np.random.default_rng(seed)
 
     def directions():
         v = rng.normal(size=(sample_count, 3))
         v /= np.linalg.norm(v, axis=1, keepdims=True)
         v[::5] = [0, 0, 1]
-        v[1::5] = [1, 0, 0]
+        v[1::10] = [1, 0, 0]  # exactly grazing
+        v[6::10] = [0.99999999995, 0, 1e-5]  # just above the horizon
         v[2::5, 2] = -np.abs(v[2::5, 2])
         return v
 
@@ -171,8 +174,9 @@ def check_closed_form(bsdf_dict: dict, expected, res: int = 32, tolerance: float
     L /= np.linalg.norm(L, axis=1, keepdims=True)
     facing = hit & (np.sum(N * V, axis=1) > 0.05)  # away from the silhouette
     error = np.abs(image[facing] - np.asarray(expected(N[facing], V[facing], L[facing])))
-    if error.max() > tolerance:
-        raise AssertionError(f"rendered colour differs from the closed form by up to {error.max():.3g}")
+    if error.size == 0 or not np.all(error <= tolerance):  # NaN fails too
+        raise AssertionError(f"rendered colour differs from the closed form by up to "
+                             f"{np.nanmax(error) if error.size else 'nan'} (or is not finite)")
 
 
 try:  # a pytest fixture for users' tests: `pytest_plugins = ["mitsuba_phong.testing"]`

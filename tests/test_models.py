@@ -67,8 +67,9 @@ def test04_the_harness_rejects_broken_models(lab):
             return dr.select(wo.z > 0, 0.5 * dr.inv_pi, 0.0)
 
     class NanAtGrazing(ShadingModel):
-        def eval(self, wi, wo, tex, spec):
-            return tex * dr.inv_pi * wo.z / wi.x  # wi.x = 0 at normal incidence... and 0/0
+        def eval(self, wi, wo, tex, spec):  # NaN for an eye within 1e-3 of the horizon
+            g = dr.sqrt(wi.z - 1e-3)
+            return tex * dr.inv_pi * wo.z * g / g
 
     class Brightener(ShadingModel):
         energy_conserving = True
@@ -94,3 +95,29 @@ def test05_unknown_model_and_parameters_are_named(lab):
         lab.load_dict({"type": "shading_model", "model": "oren_nayar", "roughness": 3.0})
     with pytest.raises(Exception, match="unknown parameters \\['bands'\\]"):
         lab.load_dict({"type": "shading_model", "model": "oren_nayar", "bands": 3.0})
+
+
+def test06_functions_and_single_terms_register_too(lab):
+    """A whole model as a function, or only a diffuse term (the course
+    highlight completes it), selected by name like a class."""
+    from mitsuba_phong import testing
+    from mitsuba_phong.models import register_model
+
+    register_model("half_lambert_function",
+                   lambda wi, wo, tex, spec: tex * dr.inv_pi * dr.square(0.5 * wo.z + 0.5))
+    register_model("wrap_diffuse", diffuse=lambda wi, wo, tex: tex * dr.inv_pi * 0.5 * (wo.z + 1) * wo.z)
+    half = lambda N, V, L: (0.5 * np.square(0.5 * np.sum(N * L, 1) + 0.5) * (np.sum(N * L, 1) > 0))[:, None]
+    testing.check_closed_form({"type": "shading_model", "model": "half_lambert_function"},
+                              lambda N, V, L: half(N, V, L) * np.ones(3))
+
+    def wrap_with_course_highlight(N, V, L):
+        n_dot_l = np.sum(N * L, 1)
+        R = 2 * n_dot_l[:, None] * N - L
+        highlight = np.clip(np.sum(V * R, 1), 0, 1) ** 16
+        lit = n_dot_l > 0
+        return ((0.5 * 0.5 * (n_dot_l + 1) * n_dot_l + highlight) * lit)[:, None] * np.ones(3)
+
+    bsdf = {"type": "shading_model", "model": "wrap_diffuse", "shininess": 16.0}
+    # highlight x^16 from float32 directions: s·2^-22 relative on top of 5e-5
+    testing.check_closed_form(bsdf, wrap_with_course_highlight, tolerance=5e-5 + 16 * 2.0 ** -22)
+    testing.check_stability(lab.load_dict(bsdf))
