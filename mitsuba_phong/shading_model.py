@@ -62,35 +62,36 @@ class ShadingModelBSDF(mi.BSDF):
         callback.put("diffuse_reflectance", self.m_diffuse_reflectance, +mi.ParamFlags.Differentiable)
         callback.put("specular_reflectance", self.m_specular_reflectance, +mi.ParamFlags.Differentiable)
 
+    def _eval_pdf(self, si, wo, active, tex, spec):
+        valid = active & (si.wi.z > 0.0) & (wo.z > 0.0)
+        return (dr.select(valid, self.m_model.eval(si.wi, wo, tex, spec), 0.0),
+                dr.select(valid, self.m_model.pdf(si.wi, wo, tex, spec), 0.0))
+
     def _colours(self, si, active):
         return (self.m_diffuse_reflectance.eval(si, active),
                 self.m_specular_reflectance.eval(si, active))
 
     def eval(self, ctx, si, wo, active=True):
-        tex, spec = self._colours(si, active)
-        valid = active & (si.wi.z > 0.0) & (wo.z > 0.0)
-        return dr.select(valid, self.m_model.eval(si.wi, wo, tex, spec), 0.0)
+        return self.eval_pdf(ctx, si, wo, active)[0]
 
     def pdf(self, ctx, si, wo, active=True):
-        tex, spec = self._colours(si, active)
-        valid = active & (si.wi.z > 0.0) & (wo.z > 0.0)
-        return dr.select(valid, self.m_model.pdf(si.wi, wo, tex, spec), 0.0)
+        return self.eval_pdf(ctx, si, wo, active)[1]
 
     def eval_pdf(self, ctx, si, wo, active=True):
-        return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+        return self._eval_pdf(si, wo, active, *self._colours(si, active))
 
     def sample(self, ctx, si, sample1, sample2, active=True):
         tex, spec = self._colours(si, active)
         wo = self.m_model.sample(si.wi, sample1, sample2, tex, spec)
+        value, pdf = self._eval_pdf(si, wo, active, tex, spec)  # the colours once
         bs = mi.BSDFSample3f()
         bs.wo = wo
-        bs.pdf = self.pdf(ctx, si, wo, active)
+        bs.pdf = pdf
         bs.eta = 1.0
         bs.sampled_type = mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
         bs.sampled_component = mi.UInt32(0)
-        valid = active & (bs.pdf > 0.0)
-        value = self.eval(ctx, si, wo, valid)
-        return bs, dr.select(valid, value / dr.select(valid, bs.pdf, 1.0), 0.0)
+        valid = active & (pdf > 0.0)
+        return bs, dr.select(valid, value / dr.select(valid, pdf, 1.0), 0.0)
 
     def eval_diffuse_reflectance(self, si, active=True):
         return self.m_diffuse_reflectance.eval(si, active)

@@ -7,6 +7,21 @@ import mitsuba as mi
 import numpy as np
 
 
+def _interaction(directions):
+    """A local-frame SurfaceInteraction with these ``wi`` (shape (n, 3))."""
+    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    si = dr.zeros(mi.SurfaceInteraction3f, len(directions))
+    si.wi = mi.Vector3f(directions.T.astype(np.float32))
+    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    return si
+
+
+def _incidences(theta, count):
+    """Each incidence angle (φ = 0 plane) repeated ``count`` times, as (n, 3)."""
+    lane_theta = np.repeat(theta, count)
+    return np.stack([np.sin(lane_theta), 0 * lane_theta, np.cos(lane_theta)], axis=1)
+
+
 def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed: int = 0,
                        ctx: mi.BSDFContext | None = None):
     """White-furnace albedo ∫ eval(wi, wo) dωo for incidence angles ``theta_i``
@@ -16,10 +31,7 @@ def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed
     standard error), each of shape (len(theta_i), 3)."""
     theta_i = np.atleast_1d(np.asarray(theta_i, dtype=np.float64))
     n = len(theta_i) * sample_count
-    lane_theta = np.repeat(theta_i, sample_count)
-    si = dr.zeros(mi.SurfaceInteraction3f, n)
-    si.wi = mi.Vector3f(np.sin(lane_theta), 0.0, np.cos(lane_theta))
-    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
+    si = _interaction(_incidences(theta_i, sample_count))
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, n)
     _, weight = bsdf.sample(ctx or mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
@@ -45,16 +57,10 @@ def radiance_samples(scene: mi.Scene, integrator: mi.Integrator, origins, direct
 
 # ---------------------------------------------------------------- a harness for shading models
 
-#: Two-sided z bound for Monte Carlo comparisons (see tests/helpers.py: Z).
+#: Two-sided z bound for Monte Carlo means against expected values: Bonferroni
+#: over a check's m comparisons (m <= 1000) keeps the chance of any false
+#: failure below 1e-3 (P(|z| > 5) = 5.7e-7 per comparison).
 Z = 5.0
-
-
-def _interaction(directions):
-    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
-    si = dr.zeros(mi.SurfaceInteraction3f, len(directions))
-    si.wi = mi.Vector3f(directions.T.astype(np.float32))
-    si.sh_frame = mi.Frame3f(mi.Vector3f(0, 0, 1))
-    return si
 
 
 def check_sampling(bsdf_dict: dict, incidence_degrees=(0, 45, 80), res: int = 101, ires: int = 16):
@@ -84,21 +90,20 @@ def check_sampling(bsdf_dict: dict, incidence_degrees=(0, 45, 80), res: int = 10
 
 
 def check_energy(bsdf: mi.BSDF, claims_conservation: bool, incidence_degrees=(0, 30, 60, 85),
-                 sample_count: int = 1 << 17):
+                 sample_count: int = 1 << 17, ctx: mi.BSDFContext | None = None):
     """White furnace. The albedo from the BSDF's own sampler must equal an
     independent estimate (2π·eval over uniform directions) within Z standard
     errors — a sampler that misses part of eval or mis-weights shows here —
     and, where the model claims conservation, stay <= 1 + Z standard errors.
-    Returns the albedo per incidence (RGB)."""
+    ``ctx`` selects components. Returns the albedo per incidence (RGB)."""
+    ctx = ctx or mi.BSDFContext()
     theta = np.radians(incidence_degrees)
-    sampled, sampled_error = directional_albedo(bsdf, theta, sample_count)
-    n = len(theta) * sample_count
+    sampled, sampled_error = directional_albedo(bsdf, theta, sample_count, ctx=ctx)
     sampler = mi.load_dict({"type": "independent"})
-    sampler.seed(11, n)
+    sampler.seed(11, len(theta) * sample_count)
     wo = mi.warp.square_to_uniform_hemisphere(sampler.next_2d())
-    lane_theta = np.repeat(theta, sample_count)
-    si = _interaction(np.stack([np.sin(lane_theta), 0 * lane_theta, np.cos(lane_theta)], axis=1))
-    value = np.array(bsdf.eval(mi.BSDFContext(), si, wo), dtype=np.float64).T.reshape(len(theta), -1, 3)
+    si = _interaction(_incidences(theta, sample_count))
+    value = np.array(bsdf.eval(ctx, si, wo), dtype=np.float64).T.reshape(len(theta), -1, 3)
     uniform = 2 * np.pi * value.mean(axis=1)
     uniform_error = 2 * np.pi * value.std(axis=1, ddof=1) / np.sqrt(sample_count)
     if not (np.all(np.isfinite(sampled)) and np.all(np.isfinite(uniform))):

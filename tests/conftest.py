@@ -1,5 +1,8 @@
 import pytest
 
+# the `lab` fixture of the reusable harness (as a user's tests would take it)
+pytest_plugins = ["mitsuba_phong.testing"]
+
 
 @pytest.fixture(scope="session")
 def variant():

@@ -3,6 +3,7 @@
 import numpy as np
 
 import reference as ref
+from mitsuba_phong.testing import Z  # the lab's z bound for Monte Carlo comparisons  # noqa: F401
 
 WIDTH, HEIGHT, FOV = 64, 48, 40
 EYE = np.array([0.0, 0.5, 5.0])
@@ -10,10 +11,6 @@ TARGET, UP = [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]
 LIGHT = ([2.0, 3.0, 4.0], [1.0, 0.9, 0.8])
 SKY, GROUND = [0.3, 0.4, 0.6], [0.2, 0.1, 0.0]
 
-#: Two-sided z bound for Monte Carlo means against expected values: Bonferroni
-#: over a test's m comparisons (m <= 1000) keeps the chance of any false
-#: failure below 1e-3 (P(|z| > 5) = 5.7e-7 per comparison).
-Z = 5.0
 
 
 def sensor(mi, eye=EYE, width=WIDTH, height=HEIGHT, target=TARGET):

@@ -423,26 +423,15 @@ def test17_sampled_albedo_matches_an_independent_estimate(mi, lobe, normalizatio
     it with the mean of 2π·eval over uniformly drawn directions, for broad
     lobes where that estimate is precise, also at s = 0 and with the diffuse
     term switched off by the context."""
-    import drjit as dr
-    from mitsuba_phong.testing import directional_albedo
+    from mitsuba_phong.testing import check_energy
 
     ctx = mi.BSDFContext()
     if glossy_only:
         ctx.component = 1
-    theta = np.radians([0.0, 45.0, 80.0])
-    n = 1 << 18
     for s in [0.0, 1.0, 4.0, 16.0]:
         bsdf = make_bsdf(mi, shininess=s, lobe=lobe, normalization=normalization)
-        sampled, sampled_error = directional_albedo(bsdf, theta, n, ctx=ctx)
-        sampler = mi.load_dict({"type": "independent"})
-        sampler.seed(7, len(theta) * n)
-        wo = mi.warp.square_to_uniform_hemisphere(sampler.next_2d())
-        si = interaction(mi, directions(np.repeat(theta, n), 0.0))
-        value = np.array(bsdf.eval(ctx, si, wo), dtype=np.float64).T.reshape(len(theta), n, 3)
-        uniform = 2 * np.pi * value.mean(axis=1)
-        uniform_error = 2 * np.pi * value.std(axis=1, ddof=1) / np.sqrt(n)
-        assert np.all(np.abs(sampled - uniform) <= h.Z * np.hypot(sampled_error, uniform_error)), \
-            (s, sampled[:, 0], uniform[:, 0])
+        check_energy(bsdf, claims_conservation=False, incidence_degrees=(0, 45, 80),
+                     sample_count=1 << 18, ctx=ctx)
 
 
 @pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])

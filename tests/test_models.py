@@ -4,7 +4,6 @@ import drjit as dr
 import numpy as np
 import pytest
 
-pytest_plugins = ["mitsuba_phong.testing"]
 
 
 def white(model, **extra):
