@@ -41,6 +41,8 @@ def init(variant: str | None = None):
     """Select a variant and register the plugins for it; returns the ``mitsuba``
     module. ``variant`` defaults to $MITSUBA_PHONG_VARIANT, then llvm_ad_rgb."""
     variant = variant or os.environ.get("MITSUBA_PHONG_VARIANT") or DEFAULT_VARIANT
+    # $MITSUBA_PHONG_LLVM_TARGET=avx2 makes drjit generate AVX2 code on an
+    # AVX-512 machine (see llvm.TARGETS): how the tests cover both.
     if variant.startswith("llvm_"):
         llvm.configure()  # raises LLVMError with the install command
     import mitsuba as mi
@@ -52,6 +54,8 @@ def init(variant: str | None = None):
         mi.set_variant(variant)
     except ImportError as error:  # e.g. a CUDA variant on a machine without a GPU
         raise RuntimeError(f"mitsuba_phong: cannot use variant '{variant}': {error}") from None
+    if variant.startswith("llvm_") and os.environ.get("MITSUBA_PHONG_LLVM_TARGET"):
+        llvm.set_target(os.environ["MITSUBA_PHONG_LLVM_TARGET"])
     register()
     return mi
 

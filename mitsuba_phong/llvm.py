@@ -131,3 +131,69 @@ def check_loaded() -> None:
         raise LLVMError(f"mitsuba_phong: drjit loaded {broken[0]} (LLVM "
                         f"{major_version(broken[0])}), which aborts renders; import "
                         f"mitsuba_phong before setting the variant, or {install_hint()}")
+
+
+# ---------------------------------------------------------------- instruction-set target
+
+#: Instruction sets drjit's LLVM backend can be told to generate instead of the
+#: host's own, by $MITSUBA_PHONG_LLVM_TARGET: float32 results of intersections
+#: and of drjit's reciprocal/rsqrt approximations differ between them, so the
+#: test suite runs its hard cases under each (name -> LLVM cpu, features,
+#: vector width, the /proc/cpuinfo flag the host needs).
+TARGETS = {
+    "avx2": ("haswell", "+avx2,+fma,+avx,+sse4.2,-avx512f", 8, "avx2"),
+}
+
+
+def _core_library():
+    import ctypes
+
+    import drjit
+
+    return ctypes.CDLL(os.path.join(os.path.dirname(drjit.__file__), "libdrjit-core.so"))
+
+
+def host_flags() -> set[str]:
+    """The CPU flags of this machine (Linux; empty elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("flags"):
+                    return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
+def target() -> tuple[str, str, int]:
+    """(cpu, features, vector width) drjit's LLVM backend generates code for."""
+    import ctypes
+
+    core = _core_library()
+    cpu, features = core._Z19jit_llvm_target_cpuv, core._Z24jit_llvm_target_featuresv
+    cpu.restype = features.restype = ctypes.c_char_p
+    width = core._Z21jit_llvm_vector_widthv
+    width.restype = ctypes.c_uint32
+    return cpu().decode(), features().decode(), int(width())
+
+
+def set_target(name: str) -> None:
+    """Make drjit generate code for the instruction set ``name`` (a key of
+    :data:`TARGETS`) instead of the host's. Call after an llvm variant is set
+    and before the first kernel runs; kernels cached for other targets are not
+    reused (the target is part of the kernel's IR). Raises :class:`LLVMError`
+    for an unknown name, or one this CPU cannot run (asking for instructions
+    the CPU lacks would crash the process)."""
+    import ctypes
+
+    if name not in TARGETS:
+        raise LLVMError(f"mitsuba_phong: MITSUBA_PHONG_LLVM_TARGET must be one of "
+                        f"{', '.join(TARGETS)}, got '{name}'")
+    cpu, features, width, flag = TARGETS[name]
+    if flag not in host_flags():
+        raise LLVMError(f"mitsuba_phong: MITSUBA_PHONG_LLVM_TARGET={name} needs a CPU with "
+                        f"'{flag}', which this one lacks")
+    set_target_fn = _core_library()._Z19jit_llvm_set_targetPKcS0_j
+    set_target_fn.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32]
+    set_target_fn.restype = None
+    set_target_fn(cpu.encode(), features.encode(), width)

@@ -197,37 +197,60 @@ def test03_grazing_light_and_grazing_view(mi):
         mi, name, {"plane": plane(mi)}, [1.0, 2.0, 1.0], [0.0, -3.9, 1e-3], (0, 0, 0)))
 
 
-def light_on_surface_scene(mi, integrator, bsdf, ambient=True):
-    """The centre pixel's ray hits the unit rectangle exactly at the origin,
-    where the light is: |l − p| = 0 (and N·L = 0 on the rest of the plane)."""
+#: Where the centre pixel's ray (0, 0, 5) -> (0, 0, -1) hits the plane depends
+#: on the CPU: (2^-25, -2^-25, 0) on an AMD EPYC (AVX2), the exact origin on
+#: AVX-512 Intel machines. So the tests below put the light where Mitsuba says
+#: the point is, and also run with the camera moved by 2^-20 (the rectangle
+#: rounds smaller offsets of its hit point away here): every CPU then sees an
+#: off-origin hit, as the AMD machine did.
+EYE_OFFSETS = {"at the origin": [0.0, 0.0, 0.0], "off the origin": [2.0 ** -20, -2.0 ** -20, 0.0]}
+
+
+def centre_point(mi, scene_dict, size=9):
+    """The point the centre pixel sees, as Mitsuba computes it on this CPU
+    (the `course` integrator's position AOV of the same sensor)."""
+    image = h.render(mi, dict(scene_dict, integrator={"type": "course", "aovs": "position"}))
+    return image[size // 2, size // 2, 3:6]
+
+
+def light_on_surface_scene(mi, integrator, bsdf, eye_offset):
+    """The centre pixel sees the unit rectangle at the point p, where the light
+    is: |l − p| = 0 (and N·L = 0 on the rest of the plane)."""
+    eye = list(np.add([0.0, 0.0, 5.0], eye_offset))
     d = hard_scene(mi, integrator, {"plane": {"type": "rectangle", "bsdf": bsdf}},
-                   [0.0, 0.0, 0.0], [0.0, 0.0, 5.0], (0, 0, 0))
-    if not ambient:
-        del d["env"]  # the point light is then the only light direct/path can sample
+                   [0.0, 0.0, 0.0], eye, eye_offset)
+    d["light"] = h.point_light(centre_point(mi, d), C)
     return d
 
 
-def test04_light_on_the_surface_adds_nothing_there(mi):
+@pytest.mark.parametrize("eye_offset", EYE_OFFSETS.values(), ids=EYE_OFFSETS.keys())
+def test04_light_on_the_surface_adds_nothing_there(mi, eye_offset):
     """The `course` integrator shows the ambient term only, with finite gradients."""
     bsdf = plane(mi)["bsdf"]
-    scene = mi.load_dict(light_on_surface_scene(mi, "course", bsdf))
-    centre_ray = mi.Ray3f(mi.Point3f(0, 0, 5), mi.Vector3f(0, 0, -1))
-    assert np.array_equal(np.array(scene.ray_intersect(centre_ray).p).ravel(), [0, 0, 0])
     for name in ["course", "course, inverse_square, shadows"]:
-        image, reverse, forwards = render_and_differentiate(mi, light_on_surface_scene(mi, name, bsdf))
+        scene = light_on_surface_scene(mi, name, bsdf, eye_offset)
+        image, reverse, forwards = render_and_differentiate(mi, scene)
         ambient = np.array(TEX) * 0.5 * (np.array(h.SKY) + np.array(h.GROUND))
         assert np.all(np.abs(image[4, 4] - ambient) <= 4 * 2.0 ** -24), name
         assert np.all(np.isfinite(image)), name
         assert all(np.all(np.isfinite(g)) for g in {**reverse, **forwards}.values()), name
 
 
-@pytest.mark.xfail(strict=True, reason="Mitsuba's point light returns I/d² = inf at d = 0 and "
-                   "direct/path multiply it by eval = 0: NaN with any BSDF, Mitsuba's diffuse too")
-@pytest.mark.parametrize("integrator", ["direct", "path"])
-@pytest.mark.parametrize("bsdf", ["course_phong", "diffuse"])
-def test05_light_on_the_surface_in_mitsubas_integrators(mi, integrator, bsdf):
-    image = h.render(mi, light_on_surface_scene(mi, integrator, {"type": bsdf}, ambient=False))
-    assert np.all(np.isfinite(image))
+def test05_mitsubas_point_light_is_infinite_on_the_surface(mi):
+    """Why `direct` and `path` render NaN with a light on the surface, with any
+    BSDF (Mitsuba's `diffuse` too): the point light returns I/d² = inf at
+    d = 0, which they multiply by eval = 0 (N·L = 0). Checked on the emitter
+    itself, at a point exactly at the light, so on every CPU."""
+    import drjit as dr
+
+    light = mi.load_dict(h.point_light([0.25, -0.5, 1.0], C))
+    it = dr.zeros(mi.Interaction3f)
+    it.p = mi.Point3f(0.25, -0.5, 1.0)
+    ds, radiance = light.sample_direction(it, mi.Point2f(0.5))
+    assert float(ds.dist[0]) == 0.0
+    assert not np.any(np.isfinite(np.array(radiance)))
+    eval_at_grazing = dr.opaque(mi.Float, 0.0)  # a literal 0 would be folded away
+    assert np.all(np.isnan(np.array(radiance * eval_at_grazing)))
 
 
 def test06_eye_on_the_surface_and_light_inside_a_closed_object(mi):
@@ -314,26 +337,33 @@ def test08_far_from_the_origin_shadow_rays_miss_their_own_surface(mi):
     np.testing.assert_array_equal(images["course, inverse_square, shadows"], unshadowed)
 
 
+@pytest.mark.parametrize("eye_offset", EYE_OFFSETS.values(), ids=EYE_OFFSETS.keys())
 @pytest.mark.parametrize("height", [1e-2, 1e-6, 1e-10, 1e-13, 1e-17, 1e-30])
-def test08b_light_just_above_the_surface(mi, height):
-    """A light `height` above the point the centre pixel sees: finite values
-    and gradients at every distance. From 2^-20 (~1e-6) up it shines as the
-    formula says; closer than that (below float32's resolution of the point)
-    it adds nothing there."""
-    eye = [0.0, 0.0, 5.0]
-    light = [0.0, 0.0, height]
+def test08b_light_just_above_the_surface(mi, height, eye_offset):
+    """A light `height` above the point the centre pixel sees (as Mitsuba
+    computes it): finite values and gradients at every distance. From 2^-20
+    (~1e-6) up it shines as the float64 closed form at that point says;
+    closer than that (below float32's resolution of the point) it adds
+    nothing there."""
+    eye = list(np.add([0.0, 0.0, 5.0], eye_offset))
     for name in ["course", "course, inverse_square, shadows"]:
         scene = hard_scene(mi, name, {"plane": {"type": "rectangle", "bsdf": plane(mi)["bsdf"]}},
-                           light, eye, (0, 0, 0))
+                           [0.0, 0.0, height], eye, eye_offset)
+        p = centre_point(mi, scene)
+        light = (p + [0.0, 0.0, height]).astype(np.float32)
+        scene["light"] = h.point_light(light.tolist(), C)
         image, reverse, forwards = render_and_differentiate(mi, scene)
         assert np.all(np.isfinite(image)), name
         assert all(np.all(np.isfinite(g)) for g in {**reverse, **forwards}.values()), (name, reverse)
         ambient = np.array(TEX) * 0.5 * (np.array(h.SKY) + np.array(h.GROUND))
         if height >= 2.0 ** -20:
-            lit = np.array(TEX) * C + np.array(SPEC) * C  # N·L = V·R = 1 at the centre
-            if name != "course":
-                lit = lit / (np.pi * height ** 2)
-            np.testing.assert_allclose(image[4, 4], ambient + lit, rtol=1e-5)
+            material = ref.Material(tex=np.array(TEX), spec=np.array(SPEC), shininess=16.0)
+            falloff = "none" if name == "course" else "inverse_square"
+            expected = ref.shade(p[None], np.array([[0.0, 0.0, 1.0]]), np.array(eye), material,
+                                 [(light.astype(float), C)], h.SKY, h.GROUND, falloff=falloff)[0]
+            # 1e-5: the float32 light height (relative 2^-24) and the shading
+            # of a point 5 units away leave far less; c/d² is formed in float32
+            np.testing.assert_allclose(image[4, 4], expected, rtol=1e-5)
         else:
             np.testing.assert_allclose(image[4, 4], ambient, rtol=1e-6)
 
