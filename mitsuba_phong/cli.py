@@ -119,8 +119,11 @@ def load_scene(args):
     mi = init_variant(args.variant)
     from mitsuba_phong.meshes import repair_normals
 
+    from mitsuba_phong import validate
+
     with plugin_errors():
         scene = mi.load_file(args.scene, **defines)
+        validate.check_scene(scene)  # whichever integrator renders it
     for mesh, count in repair_normals(scene).items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
     return mi, scene
@@ -150,6 +153,19 @@ def render_command(args) -> None:
                                  seed=args.seed, progress=True)
     aovs = [] if args.pixel_centers else scene.integrator().aov_names()
     write(rendering.write_images, image, output, aovs)
+    check_finite(image, output)
+
+
+def check_finite(image, output: str) -> None:
+    """A CLIError when any pixel of the written image is NaN or infinite:
+    how many, and where the first one is (the file is kept, to look at)."""
+    import numpy as np
+
+    bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
+    if bad.any():
+        y, x = np.argwhere(bad)[0]
+        raise CLIError(f"{output}: {int(bad.sum())} of {bad.size} pixels are not finite (NaN or "
+                       f"infinite), the first at x={x}, y={y}; the file was written for inspection")
 
 
 def sweep_command(args) -> None:
@@ -173,7 +189,9 @@ def sweep_command(args) -> None:
         try:
             frames = sweep(scene, args.param, values, spp=args.spp, seed=args.seed, progress=True)
             for name, (_, image) in zip(names, frames):
-                write(rendering.write_images, image, f"{stem}_{name.replace(' ', '_')}.exr")
+                path = f"{stem}_{name.replace(' ', '_')}.exr"
+                write(rendering.write_images, image, path)
+                check_finite(image, path)
                 images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None

@@ -3,7 +3,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from ._plugin import check_choice, require_variant
+from . import validate
+from ._plugin import require_variant
 
 require_variant(__name__)
 
@@ -58,7 +59,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
 
     def __init__(self, props: mi.Properties):
         mi.SamplingIntegrator.__init__(self, props)
-        self.falloff = check_choice("course", props, "falloff", FALLOFFS)
+        self.falloff = validate.choice("course", props, "falloff", FALLOFFS)
         self.shadows = props.get("shadows", False)
         if not isinstance(self.shadows, bool):
             raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
@@ -91,6 +92,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
     def sample(self, scene, sampler, ray, medium=None, active=True):
         # Which terms exist is decided here, in Python, once per trace: a scene
         # without ambient or lights has no code for them in the kernel.
+        validate.check_scene(scene)  # Mitsuba's point lights and sensor accept NaN
         hemispheres, points = self.lights(scene)
         ray = mi.Ray3f(ray)
         # primary rays: coherent, and only what shading needs (uv, shading frame)

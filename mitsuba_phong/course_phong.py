@@ -1,12 +1,10 @@
 from __future__ import annotations
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 
-from . import model
-from ._plugin import check_choice, get_reflectance, is_black, require_variant
+from . import model, validate
+from ._plugin import is_black, require_variant
 
 require_variant(__name__)
 
@@ -32,7 +30,7 @@ class CoursePhong(mi.BSDF):
 
      * - shininess
        - |float|
-       - Phong exponent s ≥ 0. Stored opaque: a new value does not compile a
+       - Phong exponent 0 ≤ s ≤ 1e6. Stored opaque: a new value does not compile a
          new kernel. (Default: 16)
        - |exposed|, |differentiable|
 
@@ -69,18 +67,18 @@ class CoursePhong(mi.BSDF):
 
     def __init__(self, props: mi.Properties):
         mi.BSDF.__init__(self, props)
-        self.m_diffuse_reflectance = get_reflectance("course_phong", props, "diffuse_reflectance", 0.5)
-        self.m_specular_reflectance = get_reflectance("course_phong", props, "specular_reflectance", 1.0)
-
-        shininess = props.get("shininess", 16.0)
-        if not (isinstance(shininess, (int, float)) and math.isfinite(shininess) and shininess >= 0):
-            raise ValueError(f"course_phong: 'shininess' must be a finite number >= 0, got {shininess!r}")
-        self.m_shininess = dr.opaque(mi.Float, shininess)
-
-        self.m_specular_mode = check_choice("course_phong", props, "specular_mode", model.SPECULAR_MODES)
-        self.m_lobe = check_choice("course_phong", props, "lobe", model.LOBES)
-        self.m_normalization = check_choice("course_phong", props, "normalization", model.NORMALIZATIONS)
-        self.m_sampling = check_choice("course_phong", props, "sampling", model.SAMPLINGS)
+        name = "course_phong"
+        self.m_diffuse_reflectance = validate.texture(name, props, "diffuse_reflectance", 0.5)
+        self.m_specular_reflectance = validate.texture(name, props, "specular_reflectance", 1.0)
+        self.m_shininess = dr.opaque(mi.Float, validate.number(name, props, "shininess", 16.0,
+                                                               validate.SHININESS))
+        self.m_specular_mode = validate.choice(name, props, "specular_mode", model.SPECULAR_MODES)
+        self.m_lobe = validate.choice(name, props, "lobe", model.LOBES)
+        self.m_normalization = validate.choice(name, props, "normalization", model.NORMALIZATIONS)
+        self.m_sampling = validate.choice(name, props, "sampling", model.SAMPLINGS)
+        self.m_gate = validate.Gate(name, {"diffuse_reflectance": validate.REFLECTANCE,
+                                           "specular_reflectance": validate.REFLECTANCE,
+                                           "shininess": validate.SHININESS})
 
         diffuse = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
         glossy = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
@@ -89,6 +87,7 @@ class CoursePhong(mi.BSDF):
         self.parameters_changed()
 
     def parameters_changed(self, keys=[]):
+        self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
         # Keep shininess a kernel input rather than a literal baked into the code
         dr.make_opaque(self.m_shininess)
         # A constant black specular colour leaves the highlight out of the kernel
@@ -96,7 +95,6 @@ class CoursePhong(mi.BSDF):
         # frozen sweep of another parameter records)
         if not keys or any(k.startswith("specular_reflectance") for k in keys):
             self.m_has_highlight = not is_black(self.m_specular_reflectance)
-
 
     def traverse(self, callback: mi.TraversalCallback):
         flags = +mi.ParamFlags.Differentiable

@@ -3,8 +3,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import model
-from ._plugin import check_color, require_variant
+from . import model, validate
+from ._plugin import require_variant
 
 require_variant(__name__)
 
@@ -25,12 +25,12 @@ class Hemisphere(mi.Emitter):
 
      * - sky
        - |rgb|
-       - Radiance of directions d with d·up > 0. (Default: 1.0)
+       - Radiance of directions d with d·up > 0; channels in [0, 1e9]. (Default: 1.0)
        - |exposed|, |differentiable|
 
      * - ground
        - |rgb|
-       - Radiance of the other directions. (Default: 0.0)
+       - Radiance of the other directions; channels in [0, 1e9]. (Default: 0.0)
        - |exposed|, |differentiable|
 
      * - up
@@ -50,16 +50,18 @@ class Hemisphere(mi.Emitter):
 
     def __init__(self, props: mi.Properties):
         mi.Emitter.__init__(self, props)
-        self.m_sky = mi.Color3f(check_color("hemisphere", "sky", props.get("sky", 1.0)))
-        self.m_ground = mi.Color3f(check_color("hemisphere", "ground", props.get("ground", 0.0)))
+        self.m_sky = mi.Color3f(validate.colour("hemisphere", props, "sky", 1.0))
+        self.m_ground = mi.Color3f(validate.colour("hemisphere", props, "ground", 0.0))
         up = mi.ScalarVector3f(props.get("up", mi.ScalarVector3f(0, 1, 0)))
-        if not dr.all(dr.isfinite(up)) or dr.norm(up) == 0:
-            raise ValueError(f"hemisphere: 'up' must be a finite non-zero vector, got {list(up)}")
+        validate.UP.check("hemisphere", "up", list(up))
         self.m_up = mi.Vector3f(up)
+        self.m_gate = validate.Gate("hemisphere", {"sky": validate.RADIANCE,
+                                                   "ground": validate.RADIANCE, "up": validate.UP})
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
         self.parameters_changed()
 
     def parameters_changed(self, keys=[]):
+        self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
         # Derived state: the unit up vector and the share of sky samples
         self.m_up_unit = dr.normalize(self.m_up)
         self.m_sky_weight = model.sky_sampling_weight(self.m_sky, self.m_ground)

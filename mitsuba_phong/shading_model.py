@@ -3,8 +3,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import models
-from ._plugin import get_reflectance, require_variant
+from . import models, validate
+from ._plugin import require_variant
 
 require_variant(__name__)
 
@@ -50,13 +50,19 @@ class ShadingModelBSDF(mi.BSDF):
             raise ValueError(f"shading_model: 'model' must be one of "
                              f"{', '.join(sorted(models.MODELS))}, got \"{name}\"")
         self.m_name = name
-        self.m_diffuse_reflectance = get_reflectance("shading_model", props, "diffuse_reflectance", 0.5)
-        self.m_specular_reflectance = get_reflectance("shading_model", props, "specular_reflectance", 1.0)
-        extra = {key: props.get(key) for key in props.keys() if key not in _RESERVED}
+        self.m_diffuse_reflectance = validate.texture("shading_model", props, "diffuse_reflectance", 0.5)
+        self.m_specular_reflectance = validate.texture("shading_model", props, "specular_reflectance", 1.0)
+        extra = {key: validate.number("shading_model", props, key, 0.0, validate.FINITE)
+                 for key in props.keys() if key not in _RESERVED}
         self.m_model = models.MODELS[name](**extra)
         flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
         self.m_components = [flags]
         self.m_flags = flags
+        self.m_gate = validate.Gate("shading_model", {"diffuse_reflectance": validate.REFLECTANCE,
+                                                      "specular_reflectance": validate.REFLECTANCE})
+
+    def parameters_changed(self, keys=[]):
+        self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
 
     def traverse(self, callback: mi.TraversalCallback):
         callback.put("diffuse_reflectance", self.m_diffuse_reflectance, +mi.ParamFlags.Differentiable)

@@ -5,11 +5,11 @@ kernels are reused as well)."""
 
 from __future__ import annotations
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
+
+from . import validate
 
 
 def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
@@ -23,16 +23,6 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
         raise ValueError(f"sweep: the scene has no parameter '{name}'; its parameters: "
                          f"{', '.join(params.keys())}")
     return keys
-
-
-def check_value(name: str, value) -> None:
-    """Numbers must be finite; shininess and colours also >= 0."""
-    numbers = [float(v) for v in (value if isinstance(value, (list, tuple)) else [value])]
-    if not all(math.isfinite(v) for v in numbers):
-        raise ValueError(f"sweep: values of '{name}' must be finite, got {value!r}")
-    if name.endswith(("shininess", "reflectance.value", "intensity.value", "sky", "ground")) \
-            and min(numbers) < 0:
-        raise ValueError(f"sweep: values of '{name}' must be >= 0, got {value!r}")
 
 
 def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int = 0,
@@ -50,11 +40,20 @@ def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int 
     params = mi.traverse(scene)
     keys = parameter_keys(scene, name)
     values = list(values)
-    for value in values:  # all of them before the first frame
-        if not isinstance(value, (mi.ScalarTransform4f, mi.Transform4f)):
-            check_value(keys[0], value)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
+    try:  # every value through the validation gate before the first frame
+        for value in values:
+            for k in keys:
+                params[k] = kind(value)
+            params.update()
+            validate.check_scene(scene)
+    except ValueError as error:
+        raise ValueError(f"sweep: {error}") from None
+    finally:
+        for k, v in originals.items():
+            params[k] = v
+        params.update()
     sampler = scene.sensors()[0].sampler()
     scene_spp = sampler.sample_count()
 

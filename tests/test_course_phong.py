@@ -198,17 +198,17 @@ def test06_traverse_update_colours(mi):
 
 
 @pytest.mark.parametrize("props, message", [
-    ({"shininess": -1.0}, "'shininess' must be a finite number >= 0, got -1.0"),
-    ({"shininess": float("nan")}, "'shininess' must be a finite number >= 0, got nan"),
-    ({"shininess": float("inf")}, "'shininess' must be a finite number >= 0, got inf"),
+    ({"shininess": -1.0}, "'shininess' must be a finite number >= 0 and <= 1e+06, got -1.0"),
+    ({"shininess": float("nan")}, "'shininess' must be a finite number >= 0 and <= 1e+06, got nan"),
+    ({"shininess": float("inf")}, "'shininess' must be a finite number >= 0 and <= 1e+06, got inf"),
     ({"specular_mode": "gold"}, "'specular_mode' must be one of \"plastic\", \"metal\", got \"gold\""),
     ({"lobe": "cook"}, "'lobe' must be one of \"phong\", \"blinn_phong\", got \"cook\""),
     ({"normalization": "none"}, "'normalization' must be one of \"course\", \"energy\""),
     ({"diffuse_reflectance": -0.5}, "'diffuse_reflectance' must be a colour with finite channels >= 0 "
-                                    "and <= 1e+06, got [-0.5]"),
+                                    "and <= 1e+06, got -0.5"),
     ({"specular_reflectance": float("inf")}, "'specular_reflectance' must be a colour with finite channels"),
     ({"specular_reflectance": 1e20}, "'specular_reflectance' must be a colour with finite channels >= 0 "
-                                     "and <= 1e+06, got [1.0000000200408773e+20]"),
+                                     "and <= 1e+06, got 1.0000000200408773e+20"),
     ({"diffuse_reflectance": {"type": "rgb", "value": [float("nan"), 0, 0]}},
      "'diffuse_reflectance' must be a colour with finite channels >= 0 and <= 1e+06, got [nan, 0.0, 0.0]"),
     ({"diffuse_reflectance": {"type": "checkerboard", "color1": {"type": "rgb", "value": [0, np.nan, 0]}}},

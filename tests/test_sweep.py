@@ -86,8 +86,8 @@ def test04_cli_writes_frames_and_a_contact_sheet(mi, tmp_path):
     (["--param", "gloss", "--values", "1"], "sweep: the scene has no parameter 'gloss'"),
     (["--param", "shininess", "--values", "1,x"], "--values expects comma-separated numbers (or "
                                                    "space-separated vectors), got '1,x'"),
-    (["--param", "shininess", "--values", "1,nan"], "values of 'sphere.bsdf.shininess' must be finite"),
-    (["--param", "shininess", "--values", "2,-1"], "values of 'sphere.bsdf.shininess' must be >= 0"),
+    (["--param", "shininess", "--values", "1,nan"], "sweep: course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06, got nan"),
+    (["--param", "shininess", "--values", "2,-1"], "sweep: course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06, got -1"),
     (["--param", "shininess", "--values", "1,1.0"], "--values must be distinct and non-empty"),
 ])
 def test05_cli_errors(tmp_path, args, message):

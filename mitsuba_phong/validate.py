@@ -1,0 +1,203 @@
+"""The one validation gate: every value that reaches a kernel passes here,
+whichever way it came — XML, a dict, ``-D``, a sweep, ``params.update()``.
+
+- The plugins' constructors read their properties through :func:`number`,
+  :func:`colour`, :func:`texture` and :func:`choice`.
+- Their ``parameters_changed`` (which ``params.update()`` calls, and so does
+  a sweep before its first frame) runs a :class:`Gate` over the exposed
+  parameters: a bad value is refused and the last accepted one put back, so
+  it never reaches an image.
+- Mitsuba's own plugins that the lab reads (point lights, sensors) pass
+  :func:`check_scene`: the ``course`` integrator calls it whenever it traces,
+  the command line after loading a scene and the sweep for every value.
+
+Every refusal is one line, ``plugin: 'key' must be …, got …``, naming the
+plugin, the parameter, the value and what is allowed.
+
+The upper bounds keep the model's products inside float32 (3.4e38): a
+reflectance (≤ 1e6) times a light (≤ 1e9) times the energy normalization of
+the sharpest lobe ((s + 2)/2π ≤ 1.6e5 for s ≤ 1e6) times the inverse square
+of the nearest distance a light still counts at (2^-20: ≤ 1.1e12) is
+1.8e32; positions up to 1e15 keep squared distances finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+#: Largest reflectance channel (constant, checkerboard colour, bitmap texel).
+MAX_REFLECTANCE = 1e6
+#: Largest radiance or intensity channel (point lights, the hemisphere's sky and ground).
+MAX_RADIANCE = 1e9
+#: Largest Phong exponent.
+MAX_SHININESS = 1e6
+#: Largest coordinate of a light's position.
+MAX_COORDINATE = 1e15
+
+
+def _shown(values: np.ndarray):
+    if values.size == 1:
+        return float(values[0])
+    return [float(v) for v in values] if values.size <= 3 else "a texture"
+
+
+class Bounds:
+    """Allowed values of a number, or of every channel of a colour, vector or
+    texture: finite, within [minimum, maximum] (``exclusive`` leaves the
+    minimum out)."""
+
+    def __init__(self, minimum: float = -math.inf, maximum: float = math.inf, *,
+                 exclusive: bool = False, what: str = "a finite number"):
+        self.minimum, self.maximum, self.exclusive, self.what = minimum, maximum, exclusive, what
+
+    def describe(self) -> str:
+        parts = []
+        if math.isfinite(self.minimum):
+            parts.append(f"{'>' if self.exclusive else '>='} {self.minimum:g}")
+        if math.isfinite(self.maximum):
+            parts.append(f"<= {self.maximum:g}")
+        return " ".join([self.what, " and ".join(parts)]).strip()
+
+    def check(self, plugin: str, key: str, value) -> None:
+        values = np.asarray(value, dtype=np.float64).ravel()
+        above = values > self.minimum if self.exclusive else values >= self.minimum
+        if not np.all(np.isfinite(values) & above & (values <= self.maximum)):
+            shown = repr(value) if isinstance(value, (int, float)) else str(_shown(values))
+            raise ValueError(f"{plugin}: '{key}' must be {self.describe()}, got {shown}")
+
+
+class Direction(Bounds):
+    """A finite vector of non-zero length (it gets normalized)."""
+
+    def __init__(self):
+        super().__init__(what="a finite non-zero vector")
+
+    def check(self, plugin: str, key: str, value) -> None:
+        values = np.asarray(value, dtype=np.float64).ravel()
+        if not (np.all(np.isfinite(values)) and np.any(values != 0)):
+            raise ValueError(f"{plugin}: '{key}' must be {self.what}, got {_shown(values)}")
+
+
+SHININESS = Bounds(0.0, MAX_SHININESS)
+REFLECTANCE = Bounds(0.0, MAX_REFLECTANCE, what="a colour with finite channels")
+RADIANCE = Bounds(0.0, MAX_RADIANCE, what="a colour with finite channels")
+POSITION = Bounds(-MAX_COORDINATE, MAX_COORDINATE, what="a point with finite coordinates")
+FOV = Bounds(0.0, 180.0, exclusive=True, what="a field of view in degrees")
+FINITE = Bounds()
+UP = Direction()
+TRANSFORM = Bounds(what="a transform with finite entries")
+
+
+# ---------------------------------------------------------------- properties
+
+def choice(plugin: str, props: mi.Properties, key: str, choices: tuple[str, ...]) -> str:
+    """The string property ``key`` (default: the first choice), refused unless
+    it is one of ``choices``."""
+    value = props.get(key, choices[0])
+    if value not in choices:
+        allowed = ", ".join(f'"{c}"' for c in choices)
+        raise ValueError(f'{plugin}: \'{key}\' must be one of {allowed}, got "{value}"')
+    return value
+
+
+def number(plugin: str, props: mi.Properties, key: str, default: float, bounds: Bounds) -> float:
+    """The float property ``key``, refused outside ``bounds``."""
+    value = props.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{plugin}: '{key}' must be {bounds.describe()}, got {value!r}")
+    bounds.check(plugin, key, value)
+    return float(value)
+
+
+def colour(plugin: str, props: mi.Properties, key: str, default: float,
+           bounds: Bounds = RADIANCE) -> mi.ScalarColor3f:
+    """The RGB property ``key`` as a colour, refused outside ``bounds``."""
+    value = mi.ScalarColor3f(props.get(key, default))
+    bounds.check(plugin, key, list(value))
+    return value
+
+
+def check_texture(plugin: str, key: str, texture: mi.Texture, bounds: Bounds = REFLECTANCE) -> None:
+    """Every constant colour in ``texture`` (also a checkerboard's colours) and
+    a bitmap's data, against ``bounds``."""
+    params = mi.traverse(texture)
+    for name in params.keys():
+        if name.split(".")[-1] in ("value", "data"):
+            bounds.check(plugin, key, np.array(params[name]))
+
+
+def texture(plugin: str, props: mi.Properties, key: str, default: float,
+            bounds: Bounds = REFLECTANCE) -> mi.Texture:
+    """A colour or texture property, refused when a value in it is outside
+    ``bounds`` (Mitsuba itself refuses rgb values outside [0, 1] but lets NaN
+    through)."""
+    try:
+        result = props.get_texture(key, default)
+    except RuntimeError as error:
+        raise ValueError(f"{plugin}: '{key}': {str(error).split('] ')[-1]}") from None
+    check_texture(plugin, key, result, bounds)
+    return result
+
+
+# ---------------------------------------------------------------- params.update()
+
+class Gate:
+    """The checks of one plugin object's exposed parameters, for its
+    ``parameters_changed``: ``bounds`` maps a parameter name (the first part
+    of its traverse key) to its :class:`Bounds`."""
+
+    def __init__(self, plugin: str, bounds: dict[str, Bounds]):
+        self.plugin, self.bounds = plugin, bounds
+        self.accepted: dict[str, object] = {}
+
+    def check(self, obj, keys=()) -> None:
+        """Check the parameters of ``obj`` that ``keys`` names (all when
+        empty). A refused value is replaced by the last accepted one before
+        the error is raised. Inside a ``dr.freeze`` recording values cannot be
+        read: the sweep checks every value before it records."""
+        if dr.flag(dr.JitFlag.FreezingScope):
+            return
+        params = mi.traverse(obj)
+        for key in params.keys():
+            name = key.split(".")[0]
+            if name not in self.bounds or (keys and not any(k.split(".")[0] == name for k in keys)):
+                continue
+            if "." in key and key.split(".")[-1] not in ("value", "data"):
+                continue  # a texture's other parameters (its uv transform, ...)
+            try:
+                self.bounds[name].check(self.plugin, name, np.array(params[key]))
+            except ValueError:
+                if key in self.accepted:
+                    params[key] = self.accepted[key]
+                    params.update()
+                raise
+            self.accepted[key] = type(params[key])(params[key])
+
+
+# ---------------------------------------------------------------- Mitsuba's own plugins
+
+def check_scene(scene: mi.Scene) -> None:
+    """The values the lab reads from Mitsuba's own plugins: each point light's
+    intensity and position, each sensor's field of view and transform. (Not
+    inside a ``dr.freeze`` recording, where values cannot be read.)"""
+    if dr.flag(dr.JitFlag.FreezingScope):
+        return
+    for emitter in scene.emitters():
+        if emitter.class_name() == "PointLight":
+            plugin = f"point light '{emitter.id()}'"
+            params = mi.traverse(emitter)
+            for key in params.keys():
+                if key.startswith("intensity.") and key.split(".")[-1] in ("value", "data"):
+                    RADIANCE.check(plugin, "intensity", np.array(params[key]))
+            POSITION.check(plugin, "position", np.array(params["position"]))
+    for sensor in scene.sensors():
+        plugin = f"sensor '{sensor.id()}'"
+        params = mi.traverse(sensor)
+        if "x_fov" in params.keys():
+            FOV.check(plugin, "fov", np.array(params["x_fov"]))
+        if "to_world" in params.keys():
+            TRANSFORM.check(plugin, "to_world", np.array(params["to_world"].matrix))

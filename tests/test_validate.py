@@ -1,0 +1,177 @@
+"""The validation gate: the same one-line refusal whichever way a value comes
+(XML, dict, -D, sweep, params.update), and no bad value reaches an image."""
+
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
+NAN, INF = float("nan"), float("inf")
+
+
+def sphere_scene(mi, res=8):
+    return mi.load_file(str(SCENES / "sphere.xml"), res=str(res), spp="1")
+
+
+def render(mi, scene):
+    return np.array(mi.render(scene, spp=1))
+
+
+def cause(error):
+    """Errors raised inside mi.render arrive wrapped: the plugin's is the cause."""
+    return str(error.__cause__ or error)
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("sphere.bsdf.shininess", NAN, "course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06, got nan"),
+    ("sphere.bsdf.shininess", -1.0, "course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06, got -1.0"),
+    ("sphere.bsdf.shininess", 1e7, "course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06"),
+    ("sphere.bsdf.diffuse_reflectance.value", [NAN, 0, 0],
+     "course_phong: 'diffuse_reflectance' must be a colour with finite channels >= 0 and <= 1e+06, got [nan, 0.0, 0.0]"),
+    ("sphere.bsdf.specular_reflectance.value", [0, -1, 0], "course_phong: 'specular_reflectance' must be a colour"),
+    ("environment.sky", [INF, 0, 0], "hemisphere: 'sky' must be a colour with finite channels >= 0 and <= 1e+09, got [inf, 0.0, 0.0]"),
+    ("environment.ground", [-1, 0, 0], "hemisphere: 'ground' must be a colour with finite channels"),
+    ("environment.up", [0, 0, 0], "hemisphere: 'up' must be a finite non-zero vector, got [0.0, 0.0, 0.0]"),
+])
+def test01_params_update_refuses_and_keeps_the_previous_value(mi, key, value, message):
+    """params.update() passes the constructor's checks; a refused value is
+    replaced by the last accepted one, so the next render is the same image."""
+    scene = sphere_scene(mi)
+    before = render(mi, scene)
+    params = mi.traverse(scene)
+    params[key] = type(params[key])(value)
+    with pytest.raises(ValueError) as info:
+        params.update()
+    assert message in str(info.value) and "\n" not in str(info.value)
+    np.testing.assert_array_equal(render(mi, scene), before)
+
+
+def test02_shading_model_parameters_pass_the_gate(mi):
+    bsdf = mi.load_dict({"type": "shading_model", "model": "oren_nayar"})
+    params = mi.traverse(bsdf)
+    params["diffuse_reflectance.value"] = mi.Float(NAN)
+    with pytest.raises(ValueError, match="shading_model: 'diffuse_reflectance' must be a colour"):
+        params.update()
+    with pytest.raises(Exception, match="shading_model: 'threshold' must be a finite number, got nan"):
+        mi.load_dict({"type": "shading_model", "model": "toon", "threshold": NAN})
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("light.intensity.value", [NAN, 1, 1], "point light 'light': 'intensity' must be a colour with finite channels"),
+    ("light.intensity.value", [INF, 1, 1], "point light 'light': 'intensity' must be a colour"),
+    ("light.intensity.value", [-1, 1, 1], "point light 'light': 'intensity' must be a colour with finite channels >= 0"),
+    ("light.intensity.value", [2e9, 1, 1], "and <= 1e+09, got [2000000000.0, 1.0, 1.0]"),
+    ("light.position", [NAN, 4, 5], "point light 'light': 'position' must be a point with finite coordinates"),
+    ("light.position", [1e20, 4, 5], "point light 'light': 'position' must be a point with finite coordinates >= -1e+15 and <= 1e+15"),
+    ("camera.x_fov", NAN, "sensor 'camera': 'fov' must be a field of view in degrees > 0 and <= 180, got nan"),
+])
+def test03_course_checks_mitsubas_lights_and_sensor_when_it_traces(mi, key, value, message):
+    """Mitsuba's point light and perspective sensor take NaN, infinite and
+    negative values; the course integrator refuses them at render time."""
+    scene = sphere_scene(mi)
+    params = mi.traverse(scene)
+    params[key] = type(params[key])(value)
+    params.update()
+    with pytest.raises(Exception) as info:
+        mi.render(scene, spp=1)
+    assert message in cause(info.value)
+
+
+CLI_SCENE = """<scene version="3.0.0">
+    <default name="intensity" value="1"/>
+    <default name="fov" value="40"/>
+    <default name="x" value="3"/>
+    <integrator type="direct"/>
+    <sensor type="perspective" id="camera">
+        <float name="fov" value="$fov"/>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film>
+        <sampler type="independent"><integer name="sample_count" value="1"/></sampler>
+    </sensor>
+    <emitter type="point" id="light">
+        <point name="position" x="$x" y="4" z="5"/><rgb name="intensity" value="$intensity"/>
+    </emitter>
+    <shape type="sphere"><transform name="to_world"><translate z="4"/></transform>
+        <bsdf type="{bsdf}"/></shape>
+</scene>
+"""
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "mitsuba_phong", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("define, message", [
+    ("intensity=nan", "point light 'light': 'intensity' must be a colour with finite channels"),
+    ("intensity=-1", "point light 'light': 'intensity' must be a colour with finite channels >= 0"),
+    ("x=inf", "point light 'light': 'position' must be a point with finite coordinates"),
+    ("fov=nan", "sensor 'camera': 'fov' must be a field of view in degrees > 0 and <= 180, got nan"),
+])
+def test04_cli_checks_mitsubas_plugins_for_any_integrator(tmp_path, define, message):
+    """-D values reach Mitsuba's own plugins unchecked; the command line
+    checks them after loading, whichever integrator renders (here `direct`)."""
+    scene = tmp_path / "s.xml"
+    scene.write_text(CLI_SCENE.format(bsdf="course_phong"))
+    result = run("render", scene, "-o", tmp_path / "s.exr", "-D", define)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 1 and len(lines) == 1 and message in lines[0], result.stderr
+    assert not (tmp_path / "s.exr").exists()
+
+
+def test05_cli_reports_non_finite_pixels_and_exits_1(tmp_path):
+    """Mitsuba's own `diffuse` takes a NaN reflectance (the gate covers the
+    lab's plugins and the lights and sensor it reads): the image is written,
+    and the command says how many pixels are bad and where the first is."""
+    scene = tmp_path / "s.xml"
+    scene.write_text(CLI_SCENE.format(bsdf="diffuse").replace(
+        '<bsdf type="diffuse"/>', '<bsdf type="diffuse"><rgb name="reflectance" value="nan"/></bsdf>'))
+    result = run("render", scene, "-o", tmp_path / "s.exr")
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 1 and len(lines) == 1, result.stderr
+    assert "pixels are not finite (NaN or infinite), the first at x=" in lines[0]
+    assert (tmp_path / "s.exr").exists() and (tmp_path / "s.png").exists()
+
+
+def test06_sweep_values_pass_the_gate_before_the_first_frame(mi):
+    """A bad value anywhere in a sweep is refused before anything renders, for
+    the lab's plugins and for Mitsuba's light alike; the scene is left as it was."""
+    from mitsuba_phong.sweep import sweep
+
+    scene = sphere_scene(mi)
+    before = render(mi, scene)
+    for name, values, message in [
+            ("shininess", [4.0, NAN], "sweep: course_phong: 'shininess' must be a finite number"),
+            ("light.position", [[0, 4, 5], [0, NAN, 5]], "sweep: point light 'light': 'position'"),
+            ("light.intensity.value", [1.0, -2.0], "sweep: point light 'light': 'intensity'")]:
+        frames = sweep(scene, name, values)
+        with pytest.raises(ValueError, match=message):
+            next(frames)
+    np.testing.assert_array_equal(render(mi, scene), before)
+
+
+def test07_the_largest_allowed_values_stay_finite(mi):
+    """The bounds are what keeps the model's products inside float32: the
+    largest reflectances, light and shininess, with the energy normalization
+    and the inverse square of a light close to the surface, give finite
+    pixels (the bounds' arithmetic is in mitsuba_phong.validate)."""
+    from mitsuba_phong import validate
+
+    top = validate.MAX_REFLECTANCE
+    for falloff in ["none", "inverse_square"]:
+        scene = mi.load_dict({
+            "type": "scene", "integrator": {"type": "course", "falloff": falloff},
+            "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 16, "height": 16},
+                       "to_world": mi.ScalarTransform4f().look_at([0, 0, 3], [0, 0, 0], [0, 1, 0])},
+            "sphere": {"type": "sphere", "bsdf": {
+                "type": "course_phong", "normalization": "energy", "shininess": validate.MAX_SHININESS,
+                "diffuse_reflectance": {"type": "uniform", "value": top},
+                "specular_reflectance": {"type": "uniform", "value": top}}},
+            "light": {"type": "point", "position": [0, 0, 1 + 2e-6],
+                      "intensity": {"type": "rgb", "value": [validate.MAX_RADIANCE] * 3}},
+            "env": {"type": "hemisphere", "sky": [validate.MAX_RADIANCE] * 3,
+                    "ground": [validate.MAX_RADIANCE] * 3}})
+        image = render(mi, scene)
+        assert np.all(np.isfinite(image)) and image.max() > validate.MAX_RADIANCE, falloff
