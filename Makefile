@@ -4,6 +4,9 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
+# tests whose float32 results depend on the instruction set
+CPU_SENSITIVE := tests/test_stability.py tests/test_course.py tests/test_course_phong.py \
+                 tests/test_hemisphere.py tests/test_validate.py
 
 .PHONY: demo test docs setup llvm clean
 
@@ -13,6 +16,10 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest
+	@# the hard cases again as code for an AVX2 CPU: float32 results differ
+	@# between instruction sets (where this CPU has AVX-512; see llvm.TARGETS)
+	@if grep -qw avx512f /proc/cpuinfo; then \
+	    MITSUBA_PHONG_LLVM_TARGET=avx2 $(BIN)/python -m pytest $(CPU_SENSITIVE); fi
 
 # The energy and ambient-occlusion tables and plots in docs/ (about a minute)
 docs: setup

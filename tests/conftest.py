@@ -1,3 +1,5 @@
+import os
+
 import pytest
 
 # the `lab` fixture of the reusable harness (as a user's tests would take it)
@@ -20,3 +22,8 @@ def mi(variant):
 
     mitsuba.set_variant(variant)
     return mitsuba
+
+
+def pytest_report_header(config):
+    """Which code drjit generates: the host's, or $MITSUBA_PHONG_LLVM_TARGET's."""
+    return f"LLVM target: {os.environ.get('MITSUBA_PHONG_LLVM_TARGET') or 'this CPU'}"

@@ -101,3 +101,23 @@ def test07_another_librarys_old_llvm_is_not_drjits():
             f"ctypes.CDLL({OLD[0]!r}); mitsuba_phong.llvm.check_loaded(); mitsuba_phong.register(); print('ok')")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert result.stdout.strip() == "ok", result.stderr
+
+
+@pytest.mark.skipif("avx2" not in llvm.host_flags(), reason="this CPU has no AVX2")
+def test09_target_makes_drjit_generate_avx2_code():
+    """$MITSUBA_PHONG_LLVM_TARGET=avx2: init() has drjit generate 8-wide AVX2
+    code, which is how the suite covers AVX2 machines on an AVX-512 one."""
+    code = "import mitsuba_phong; mitsuba_phong.init(); print(mitsuba_phong.llvm.target())"
+    env = dict(os.environ, MITSUBA_PHONG_LLVM_TARGET="avx2")
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                            timeout=120)
+    assert result.stdout.strip() == str(("haswell", "+avx2,+fma,+avx,+sse4.2,-avx512f", 8)), result.stderr
+
+
+def test10_unknown_target_is_a_clear_error():
+    code = "import mitsuba_phong; mitsuba_phong.init()"
+    env = dict(os.environ, MITSUBA_PHONG_LLVM_TARGET="sse9")
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode != 0
+    assert "MITSUBA_PHONG_LLVM_TARGET must be one of avx2, got 'sse9'" in result.stderr
