@@ -152,20 +152,27 @@ def render_command(args) -> None:
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
                                  seed=args.seed, progress=True)
     aovs = [] if args.pixel_centers else scene.integrator().aov_names()
-    write(rendering.write_images, image, output, aovs)
-    check_finite(image, output)
+    write_finite(image, output, aovs)
 
 
-def check_finite(image, output: str) -> None:
-    """A CLIError when any pixel of the written image is NaN or infinite:
-    how many, and where the first one is (the file is kept, to look at)."""
+def write_finite(image, output: str, aovs=()) -> None:
+    """Write the EXR/PNG pair of a render at ``output`` — unless a pixel is NaN
+    or infinite: then the pair goes to ``STEM.nonfinite.exr`` for inspection,
+    ``output`` is left as it was, and a CLIError says how many pixels are bad
+    and where the first one is."""
     import numpy as np
 
+    from mitsuba_phong import rendering
+
     bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
-    if bad.any():
-        y, x = np.argwhere(bad)[0]
-        raise CLIError(f"{output}: {int(bad.sum())} of {bad.size} pixels are not finite (NaN or "
-                       f"infinite), the first at x={x}, y={y}; the file was written for inspection")
+    if not bad.any():
+        write(rendering.write_images, image, output, aovs)
+        return
+    inspect = os.path.splitext(output)[0] + ".nonfinite.exr"
+    write(rendering.write_images, image, inspect, aovs)
+    y, x = np.argwhere(bad)[0]
+    raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
+                   f"first at x={x}, y={y}; written to {inspect} for inspection, {output} left as it was")
 
 
 def sweep_command(args) -> None:
@@ -189,9 +196,7 @@ def sweep_command(args) -> None:
         try:
             frames = sweep(scene, args.param, values, spp=args.spp, seed=args.seed, progress=True)
             for name, (_, image) in zip(names, frames):
-                path = f"{stem}_{name.replace(' ', '_')}.exr"
-                write(rendering.write_images, image, path)
-                check_finite(image, path)
+                write_finite(image, f"{stem}_{name.replace(' ', '_')}.exr")
                 images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None

@@ -123,16 +123,20 @@ def test04_cli_checks_mitsubas_plugins_for_any_integrator(tmp_path, define, mess
 
 def test05_cli_reports_non_finite_pixels_and_exits_1(tmp_path):
     """Mitsuba's own `diffuse` takes a NaN reflectance (the gate covers the
-    lab's plugins and the lights and sensor it reads): the image is written,
-    and the command says how many pixels are bad and where the first is."""
+    lab's plugins and the lights and sensor it reads): the command says how
+    many pixels are bad and where the first is, writes the image beside the
+    output for inspection and leaves an earlier output as it was."""
     scene = tmp_path / "s.xml"
     scene.write_text(CLI_SCENE.format(bsdf="diffuse").replace(
         '<bsdf type="diffuse"/>', '<bsdf type="diffuse"><rgb name="reflectance" value="nan"/></bsdf>'))
+    (tmp_path / "s.exr").write_bytes(b"earlier render")
     result = run("render", scene, "-o", tmp_path / "s.exr")
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 1 and len(lines) == 1, result.stderr
     assert "pixels are not finite (NaN or infinite), the first at x=" in lines[0]
-    assert (tmp_path / "s.exr").exists() and (tmp_path / "s.png").exists()
+    assert f"written to {tmp_path / 's.nonfinite.exr'} for inspection" in lines[0]
+    assert (tmp_path / "s.exr").read_bytes() == b"earlier render"
+    assert (tmp_path / "s.nonfinite.exr").exists() and (tmp_path / "s.nonfinite.png").exists()
 
 
 def test06_sweep_values_pass_the_gate_before_the_first_frame(mi):
