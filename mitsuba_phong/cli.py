@@ -4,6 +4,9 @@
 
 Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
 ``$name`` in the XML). Every error is one line on stderr and exit status 1.
+Ctrl-C, SIGTERM and SIGHUP, at any moment after start-up, remove temporary
+files and end with one line saying what was written, exit status 128 + the
+signal's number (130 for Ctrl-C).
 """
 
 from __future__ import annotations
@@ -97,6 +100,83 @@ def check_output(output: str) -> None:
     check_folder(os.path.dirname(os.path.abspath(output)))
 
 
+def scene_inputs(scene: str, defines: dict[str, str]) -> list[str]:
+    """The files a scene file reads: itself, its ``<include>``s (recursively)
+    and every file a ``filename`` names (meshes, bitmaps, spectra), ``$name``
+    substituted from ``defines`` and the ``<default>``s. A relative name
+    counts in each folder Mitsuba may resolve it in (the naming file's, the
+    scene's, the working folder) where such a file exists."""
+    import xml.etree.ElementTree as ElementTree
+
+    scene = os.path.abspath(scene)
+    params, inputs, pending = dict(defines), [], [scene]
+    while pending:
+        path = pending.pop()
+        if path in inputs:
+            continue
+        inputs.append(path)
+        try:
+            root = ElementTree.parse(path).getroot()
+        except (ElementTree.ParseError, OSError):
+            continue  # Mitsuba has read it; its references go unchecked
+        for default in root.iter("default"):
+            params.setdefault(default.get("name"), default.get("value"))
+        for element in root.iter():
+            name = element.get("filename") or (
+                element.get("value") if element.get("name") == "filename" else None)
+            if not name:
+                continue
+            name = re.sub(r"\$(\w+)", lambda m: params.get(m[1], m[0]), name)
+            for folder in dict.fromkeys([os.path.dirname(path), os.path.dirname(scene), os.getcwd()]):
+                candidate = os.path.join(folder, name)
+                if os.path.isfile(candidate):
+                    pending.append(candidate)
+    return inputs
+
+
+def check_not_inputs(outputs, inputs) -> None:
+    """Refuse, before rendering, an output that is (the same file as) an input."""
+    for output in outputs:
+        for source in inputs:
+            if os.path.exists(output) and os.path.samefile(output, source):
+                raise CLIError(f"output '{output}' would overwrite '{source}', an input of the "
+                               f"render; choose another output name")
+
+
+def _identity(path: str):
+    """What tells a file at ``path`` from the one a rename puts there."""
+    try:
+        status = os.stat(path)
+    except OSError:
+        return None
+    return status.st_dev, status.st_ino, status.st_mtime_ns
+
+
+class Outputs:
+    """A command's output files, to say which were written when a signal
+    ends it: those that are new files since the command started (a signal
+    can land right after a rename, before the writer returns)."""
+
+    def __init__(self, exrs, unit: str, sheet: str | None = None):
+        self.exrs, self.unit, self.sheet = list(exrs), unit, sheet
+        self.before = {path: _identity(path) for path in [*self.exrs, sheet] if path}
+
+    def _written(self, path) -> bool:
+        return _identity(path) != self.before[path]
+
+    def summary(self) -> str:
+        written = [path for path in self.exrs if self._written(path)]
+        if not written:
+            return "no output written"
+        listed = ", ".join(written) if len(written) <= 2 else f"{written[0]} … {written[-1]}"
+        text = (f"wrote {len(written)} of {len(self.exrs)} {self.unit} ({listed}, "
+                f"{'each ' if len(written) > 1 else ''}with its .png preview)")
+        if self.sheet:
+            text += (f"; and the contact sheet {self.sheet}" if self._written(self.sheet)
+                     else f"; the contact sheet {self.sheet} was not written")
+        return text
+
+
 def init_variant(variant):
     """mitsuba_phong.init(variant), its errors as one-line CLIErrors."""
     import mitsuba_phong
@@ -123,7 +203,7 @@ def load_scene(args):
         scene = mi.load_file(args.scene, **defines)
     for mesh, count in repair_normals(scene).items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
-    return mi, scene
+    return mi, scene, scene_inputs(args.scene, defines)
 
 
 @contextlib.contextmanager
@@ -141,8 +221,12 @@ def plugin_errors():
 def render_command(args) -> None:
     output = args.output or os.path.splitext(os.path.basename(args.scene))[0] + ".exr"
     check_output(output)
-    mi, scene = load_scene(args)
+    mi, scene, inputs = load_scene(args)
     from mitsuba_phong import rendering
+
+    check_not_inputs([output, rendering.preview_path(output)], inputs)
+    global _outputs
+    _outputs = Outputs([output], "image")
 
     print(f"rendering {args.scene}", flush=True)
     with plugin_errors():
@@ -163,21 +247,25 @@ def sweep_command(args) -> None:
     names = [" ".join(f"{x:.10g}" for x in (v if isinstance(v, list) else [v])) for v in values]
     if len(set(names)) != len(names) or not all(names):
         raise CLIError(f"--values must be distinct and non-empty, got '{args.values}'")
-    mi, scene = load_scene(args)
+    mi, scene, inputs = load_scene(args)
     from mitsuba_phong import rendering
     from mitsuba_phong.sweep import contact_sheet, sweep
 
     stem = os.path.join(args.output, f"{os.path.splitext(os.path.basename(args.scene))[0]}_{args.param}")
+    exrs = [f"{stem}_{name.replace(' ', '_')}.exr" for name in names]
+    sheet = f"{stem}_sheet.png"
+    check_not_inputs([*exrs, *map(rendering.preview_path, exrs), sheet], inputs)
+    global _outputs
+    _outputs = Outputs(exrs, "frames", sheet)
     images = []
     with plugin_errors():
         try:
             frames = sweep(scene, args.param, values, spp=args.spp, seed=args.seed, progress=True)
-            for name, (_, image) in zip(names, frames):
-                write(rendering.write_images, image, f"{stem}_{name.replace(' ', '_')}.exr")
+            for exr, (_, image) in zip(exrs, frames):
+                write(rendering.write_images, image, exr)
                 images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None
-    sheet = f"{stem}_sheet.png"
     write(contact_sheet, images, sheet, [f"{args.param} = {name}" for name in names])
     print(sheet)
 
@@ -187,19 +275,29 @@ def gallery_command(args) -> None:
     if args.res < 1 or args.spp < 1:
         raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
     init_variant(args.variant)
-    from mitsuba_phong.gallery import gallery
+    from mitsuba_phong import rendering
+    from mitsuba_phong.gallery import SCENES, figures, gallery
 
+    exrs = [os.path.join(args.output, f"{stem}.exr") for _, stem, _ in figures(args.res)]
+    sheet = os.path.join(args.output, "gallery.png")
+    check_not_inputs([*exrs, *map(rendering.preview_path, exrs), sheet],
+                     scene_inputs(str(SCENES / "ambient.xml"), {}))
+    global _outputs
+    _outputs = Outputs(exrs, "figures", sheet)
     with plugin_errors():
         write(lambda *_: gallery(args.output, args.res, args.spp), None, args.output)
 
 
 def write(writer, *args) -> None:
-    if _interrupted.is_set():
+    """``writer(*args)`` (``args[1]``: the path), unless a signal came (drjit
+    may have swallowed its KeyboardInterrupt); OSErrors as one line."""
+    if _signals_caught:
         raise KeyboardInterrupt
     try:
         paths = writer(*args)
     except OSError as error:
-        raise CLIError(f"cannot write '{args[1]}': {error.strerror or error}") from None
+        raise CLIError(f"cannot write '{error.filename or args[1]}': "
+                       f"{error.strerror or error}") from None
     for path in paths or []:
         print(path)
 
@@ -212,29 +310,53 @@ def llvm_command(args) -> None:
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
 
 
-_interrupted = threading.Event()
+#: The signals that end a command as Ctrl-C does.
+INTERRUPTS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: The signals that came, in order. Remembered: one that lands while drjit
+#: runs a kernel or a module initializes may come back as another error, or
+#: none, and must still end the command with the outputs unwritten.
+_signals_caught: list[int] = []
+#: The running command's outputs, once known.
+_outputs: Outputs | None = None
 
 
-def _on_sigint(signum, frame):
-    # remember it: a Ctrl-C that lands while drjit runs a kernel may not come
-    # back as KeyboardInterrupt, and then must still keep the outputs unwritten
-    _interrupted.set()
+def _on_signal(signum, frame):
+    _signals_caught.append(signum)
     raise KeyboardInterrupt
 
 
+def _interrupted() -> int:
+    signum = _signals_caught[0] if _signals_caught else signal.SIGINT
+    by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
+    summary = _outputs.summary() if _outputs else "no output written"
+    print(f"mitsuba-phong: interrupted{by}; {summary}", file=sys.stderr)
+    return 128 + signum
+
+
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    """Run one command; returns the exit status."""
+    global _outputs
+    _signals_caught.clear()
+    _outputs = None
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, _on_sigint)
+        # first: a signal while mitsuba and drjit load must not print a traceback
+        for signum in INTERRUPTS:
+            signal.signal(signum, _on_signal)
     try:
+        args = parser().parse_args(argv)
         {"render": render_command, "sweep": sweep_command, "gallery": gallery_command,
          "llvm": llvm_command}[args.command](args)
+    except KeyboardInterrupt:
+        return _interrupted()
     except CLIError as error:
+        if _signals_caught:
+            return _interrupted()
         print(f"mitsuba-phong: error: {error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("mitsuba-phong: interrupted; no output written", file=sys.stderr)
-        return 130
+    except Exception:
+        if _signals_caught:  # a signal surfaced as another error
+            return _interrupted()
+        raise
     return 0
 
 

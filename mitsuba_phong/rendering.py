@@ -10,6 +10,7 @@ import os
 import signal
 import tempfile
 import threading
+import time
 
 import drjit as dr
 import mitsuba as mi
@@ -71,11 +72,17 @@ def pass_seed(seed: int, k: int) -> int:
 #: benchmarks/memory.py), so 2^23 lanes leave room for the film and the
 #: image being summed.
 MAX_LANES = 1 << 23
+#: Longest a pass should take, in seconds: Python (and so Ctrl-C) gets
+#: control back only between passes.
+PASS_SECONDS = 0.5
+#: Largest first pass of a render split by time: it measures the speed
+#: (2^20 lanes: ~0.1 s of path tracing on 2 cores).
+FIRST_PASS_LANES = 1 << 20
 
 
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
            progress: bool = False, max_lanes: int = MAX_LANES,
-           integrator: mi.Integrator | None = None):
+           integrator: mi.Integrator | None = None, pass_seconds: float | None = PASS_SECONDS):
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
     ``pixel_centers`` takes one sample at each pixel centre instead).
 
@@ -90,8 +97,23 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     stay ~1 ulp apart between runs.
 
     Large renders are split into passes of at most ``max_lanes`` pixel
-    samples (down to one sample per pixel), so memory stays bounded;
-    ``progress`` shows a progress bar over the passes. ``integrator``
+    samples (down to one sample per pixel), so memory stays bounded.
+
+    Long renders are also split by time, so that Ctrl-C is honoured within
+    about ``pass_seconds``: when a power-of-two part exceeds
+    ``FIRST_PASS_LANES`` pixel samples, the first pass is cut down to that
+    size to measure the speed, and every later pass that would take longer
+    than ``pass_seconds`` at the speed of the pass before it is halved (its
+    other half follows it: passes stay powers of two, combined in a fixed
+    order). Such a split depends on the machine's speed, so the bitwise
+    guarantee above then holds between runs that split alike (same sizes in
+    the same order); runs split differently give two samples of the same
+    image, equal up to noise. Renders whose parts are at most
+    ``FIRST_PASS_LANES`` pixel samples and take under ``pass_seconds`` each
+    are split by size only, as are all renders with ``pass_seconds=None``
+    (bitwise reproducible at any size; Ctrl-C then waits for the pass).
+
+    ``progress`` shows a progress bar over the samples. ``integrator``
     replaces the scene's."""
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
@@ -104,22 +126,37 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         total = spp or scene_spp
         splits = sampler.class_name() == "IndependentSampler"
         parts = power_of_two_parts(total) if splits else [total]
+        pixels = max(int(dr.prod(sensor.film().crop_size())), 1)
         if splits:
-            pixels = int(dr.prod(sensor.film().crop_size()))
-            cap = 1 << max(0, (max_lanes // max(pixels, 1)).bit_length() - 1)
+            cap = 1 << max(0, (max_lanes // pixels).bit_length() - 1)
             parts = [min(part, cap) for part in parts for _ in range(max(1, part // cap))]
+        pending = parts[::-1]  # the next pass last
+        seconds_per_lane = None  # of the pass before, once one ran
         image = None
+        bar = tqdm(total=total, desc="render", unit="spp", disable=not progress or len(parts) == 1)
         try:
-            for k, part in enumerate(tqdm(parts, desc="render", unit="pass",
-                                          disable=not progress or len(parts) == 1)):
+            k = 0
+            while pending:
+                part = pending.pop()
+                if splits and pass_seconds is not None:
+                    lanes = (FIRST_PASS_LANES if seconds_per_lane is None
+                             else pass_seconds / max(seconds_per_lane, 1e-12))
+                    while part > 1 and part * pixels > lanes:
+                        part //= 2
+                        pending.append(part)  # the other half, right after
+                start = time.perf_counter()
                 pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=part,
                                        seed=pass_seed(seed, k))
-                weighted = pass_image * (part / total) if len(parts) > 1 else pass_image
+                weighted = pass_image * (part / total) if part != total else pass_image
                 image = weighted if image is None else image + weighted
                 # evaluate now: a lazy sum would keep every pass's image alive
                 # (3840×2160 in 32 passes: 6.5 GB peak instead of ~2)
                 dr.eval(image)
+                seconds_per_lane = (time.perf_counter() - start) / (part * pixels)
+                bar.update(part)
+                k += 1
         finally:
+            bar.close()
             sampler.set_sample_count(scene_spp)
     return image
 
@@ -142,16 +179,18 @@ def _temporary(path: str):
     try:
         yield tmp
     finally:
-        if os.path.exists(tmp):
+        if os.path.lexists(tmp):
             os.unlink(tmp)
 
 
 @contextlib.contextmanager
 def _signals_held():
-    """Hold back SIGINT and SIGTERM (main thread, POSIX) while a few renames run."""
-    held = {signal.SIGINT, signal.SIGTERM}
+    """Hold back (main thread, POSIX) every signal that has a Python handler
+    while a few renames run: Ctrl-C's, and SIGTERM's and SIGHUP's from the
+    command line. Their handlers raise, which must not happen between them."""
     main = threading.current_thread() is threading.main_thread()
     if main and hasattr(signal, "pthread_sigmask"):
+        held = {s for s in signal.valid_signals() if callable(signal.getsignal(s))}
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
         try:
             yield
@@ -161,12 +200,46 @@ def _signals_held():
         yield
 
 
+@contextlib.contextmanager
+def _naming(path: str):
+    """OSErrors inside name ``path``, the file asked for, rather than a
+    temporary (``cannot write 'x.exr': No space left on device``)."""
+    try:
+        yield
+    except OSError as error:
+        raise OSError(error.errno, error.strerror, path) from None
+
+
 def atomic_write(path: str, write) -> None:
     """Call ``write(temporary_path)`` and rename the result onto ``path``: an
-    error or Ctrl-C leaves any earlier file intact and no partial file."""
-    with _temporary(path) as tmp:
+    error or Ctrl-C leaves any earlier file intact and no partial file.
+    OSErrors name ``path``."""
+    with _naming(path), _temporary(path) as tmp:
         write(tmp)
         os.replace(tmp, path)
+
+
+def _replace_together(renames) -> None:
+    """``os.replace(tmp, path)`` for each (tmp, path, backup) in turn, all or
+    none: each earlier file is first moved to its ``backup`` name, and if a
+    rename fails the ones done are undone (the earlier files put back, new
+    ones without an earlier file removed). OSErrors name the path."""
+    done = []
+    try:
+        for tmp, path, backup in renames:
+            with _naming(path):
+                had = os.path.lexists(path)
+                if had:
+                    os.replace(path, backup)
+                done.append((path, backup if had else None))
+                os.replace(tmp, path)
+    except BaseException:
+        for path, backup in reversed(done):
+            if backup is not None:
+                os.replace(backup, path)
+            elif os.path.lexists(path):
+                os.unlink(path)
+        raise
 
 
 def write_exr(path: str, image, channel_names) -> None:
@@ -177,27 +250,40 @@ def write_exr(path: str, image, channel_names) -> None:
     pixels = np.asarray(image, dtype=np.float32)
     channels = {name: np.ascontiguousarray(pixels[..., k]) for k, name in enumerate(channel_names)}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    with OpenEXR.File(header, channels) as exr:
-        exr.write(path)
+    # through a Python file: a full disk is then an OSError with its errno,
+    # where OpenEXR's own file raises a RuntimeError
+    with OpenEXR.File(header, channels) as exr, open(path, "wb") as file:
+        exr.write(file)
+
+
+def preview_path(exr_path: str) -> str:
+    """The PNG preview :func:`write_images` writes beside an EXR."""
+    return os.path.splitext(exr_path)[0] + ".png"
 
 
 def write_images(image, exr_path: str, aov_names=()) -> tuple[str, str]:
     """Write a rendered tensor as a float EXR — R, G, B and, after them, the
     integrator's AOV channels named ``aov_names`` as layers — and an 8-bit
     sRGB PNG preview of the colour beside it (same name, .png), atomically and
-    as a pair: both go to temporary files first, then are renamed with Ctrl-C
-    held back, so an interrupt leaves the earlier pair or the new one."""
+    as a pair: both are written to temporary files, then renamed with Ctrl-C
+    held back, the second rename's failure undoing the first; an error or an
+    interrupt leaves the earlier pair (or no file) or the new one. OSErrors
+    (a full disk, a folder in the way) name the file they concern."""
     pixels = np.array(image, dtype=np.float32)
     names = ["R", "G", "B", *aov_names]
     if pixels.shape[-1] < len(names):
         raise ValueError(f"the image has {pixels.shape[-1]} channels, {len(names)} names given")
-    png_path = os.path.splitext(exr_path)[0] + ".png"
-    preview = mi.Bitmap(np.ascontiguousarray(pixels[..., :3])).convert(
-        mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
-    with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp:
-        write_exr(exr_tmp, pixels[..., :len(names)], names)
-        preview.write(png_tmp, mi.Bitmap.FileFormat.PNG)
+    png_path = preview_path(exr_path)
+    preview = mi.MemoryStream()  # encoded here, written by Python: see write_exr
+    mi.Bitmap(np.ascontiguousarray(pixels[..., :3])).convert(
+        mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(
+        preview, mi.Bitmap.FileFormat.PNG)
+    with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
+            _temporary(exr_path) as exr_backup, _temporary(png_path) as png_backup:
+        with _naming(png_path), open(png_tmp, "wb") as file:
+            file.write(preview.raw_buffer())
+        with _naming(exr_path):  # the large file last: a full disk stops it before any rename
+            write_exr(exr_tmp, pixels[..., :len(names)], names)
         with _signals_held():
-            os.replace(exr_tmp, exr_path)
-            os.replace(png_tmp, png_path)
+            _replace_together([(exr_tmp, exr_path, exr_backup), (png_tmp, png_path, png_backup)])
     return exr_path, png_path
