@@ -260,10 +260,13 @@ def sweep_command(args) -> None:
     images = []
     with plugin_errors():
         try:
-            frames = sweep(scene, args.param, values, spp=args.spp, seed=args.seed, progress=True)
-            for exr, (_, image) in zip(exrs, frames):
-                write(rendering.write_images, image, exr)
-                images.append(image)
+            # closing: on an error or a signal, the scene's values come back and
+            # the progress bar ends its line before the message
+            with contextlib.closing(sweep(scene, args.param, values, spp=args.spp, seed=args.seed,
+                                          progress=True)) as frames:
+                for exr, (_, image) in zip(exrs, frames):
+                    write(rendering.write_images, image, exr)
+                    images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None
     write(contact_sheet, images, sheet, [f"{args.param} = {name}" for name in names])

@@ -81,12 +81,13 @@ def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True) 
     from .sweep import contact_sheet
 
     written, images, titles = [], [], []
-    for title, stem, make in tqdm(list(figures(res)), desc="gallery", unit="figure",
-                                  disable=not progress):
-        image = rendering.render(make(), spp=spp)
-        written += rendering.write_images(image, os.path.join(out_dir, f"{stem}.exr"))
-        images.append(np.array(image)[..., :3])
-        titles.append(title)
+    # with: an error or Ctrl-C ends the progress bar's line before the message
+    with tqdm(list(figures(res)), desc="gallery", unit="figure", disable=not progress) as bar:
+        for title, stem, make in bar:
+            image = rendering.render(make(), spp=spp)
+            written += rendering.write_images(image, os.path.join(out_dir, f"{stem}.exr"))
+            images.append(np.array(image)[..., :3])
+            titles.append(title)
     sheet = os.path.join(out_dir, "gallery.png")
     contact_sheet(images, sheet, titles, columns=4)
     return written + [sheet]

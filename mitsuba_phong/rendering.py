@@ -224,20 +224,23 @@ def _replace_together(renames) -> None:
     none: each earlier file is first moved to its ``backup`` name, and if a
     rename fails the ones done are undone (the earlier files put back, new
     ones without an earlier file removed). OSErrors name the path."""
-    done = []
+    done = []  # (path, its earlier file's backup or None), to undo
     try:
         for tmp, path, backup in renames:
             with _naming(path):
-                had = os.path.lexists(path)
+                # a folder stays, for the rename onto it to fail as "Is a directory"
+                had = os.path.islink(path) or os.path.lexists(path) and not os.path.isdir(path)
                 if had:
                     os.replace(path, backup)
-                done.append((path, backup if had else None))
+                    done.append((path, backup))
                 os.replace(tmp, path)
+                if not had:
+                    done.append((path, None))
     except BaseException:
         for path, backup in reversed(done):
             if backup is not None:
                 os.replace(backup, path)
-            elif os.path.lexists(path):
+            else:
                 os.unlink(path)
         raise
 

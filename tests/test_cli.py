@@ -240,3 +240,210 @@ def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
     assert (tmp_path / "gallery.png").stat().st_size > 10000
     result = run("gallery", tmp_path / "missing")
     assert result.returncode == 1 and "output folder" in result.stderr and "does not exist" in result.stderr
+
+
+#: Runs the command line with a pause (it prints "paused" and sleeps) at one
+#: point, so that a test can send a signal exactly there.
+PAUSED = """
+import builtins, sys, time
+
+from mitsuba_phong import cli
+
+where, argv = sys.argv[1], sys.argv[2:]
+
+
+def pause():
+    print("paused", flush=True)
+    time.sleep(300)
+
+
+def paused_after(function, calls=1):
+    done = []
+
+    def wrapped(*args, **kwargs):
+        if len(done) == calls - 1:
+            pause()
+        done.append(1)
+        return function(*args, **kwargs)
+    return wrapped
+
+
+if where == "parse arguments":
+    cli.parser = paused_after(cli.parser)
+elif where == "import mitsuba":  # before Python imports it
+    real_import = builtins.__import__
+
+    def hooked(name, *args, **kwargs):
+        if name == "mitsuba" and "mitsuba" not in sys.modules:
+            builtins.__import__ = real_import
+            pause()
+        return real_import(name, *args, **kwargs)
+    builtins.__import__ = hooked
+elif where == "set the variant":  # where drjit starts its LLVM backend
+    import mitsuba
+    mitsuba.set_variant = paused_after(mitsuba.set_variant)
+else:  # "write_exr" (its temporary file written) or "write_images N" (before the Nth)
+    from mitsuba_phong import rendering
+    if where == "write_exr":
+        real_write_exr = rendering.write_exr
+
+        def write_exr(*args):
+            real_write_exr(*args)
+            pause()
+        rendering.write_exr = write_exr
+    else:
+        rendering.write_images = paused_after(rendering.write_images, int(where.split()[1]))
+sys.exit(cli.main(argv))
+"""
+
+
+def signalled(where, signum, *args):
+    """Run the CLI paused at ``where``, send ``signum`` there; returns the
+    exit status and the lines of stderr that are not progress bars."""
+    import signal
+
+    process = subprocess.Popen([sys.executable, "-c", PAUSED, where, *map(str, args)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for line in process.stdout:
+        if line.strip() == "paused":
+            break
+    else:
+        raise AssertionError(f"never paused at {where}: {process.communicate(timeout=300)}")
+    process.send_signal(signum)
+    _, stderr = process.communicate(timeout=300)
+    assert "Traceback" not in stderr, stderr
+    # a message that shares a line with a progress bar fails here
+    lines = [line for line in stderr.splitlines() if "mitsuba-phong" in line]
+    return process.returncode, lines
+
+
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test11_signal_while_writing_removes_the_temporary(tmp_path, name):
+    """Ctrl-C, SIGTERM or SIGHUP once the EXR's temporary file is written: the
+    temporaries removed, the earlier pair intact, one line, exit 128 + signum."""
+    import signal
+
+    signum = getattr(signal, name)
+    out = tmp_path / "out.exr"
+    out.write_bytes(b"earlier render")
+    (tmp_path / "out.png").write_bytes(b"earlier preview")
+    status, lines = signalled("write_exr", signum, "render", SCENES / "sphere.xml", "-D", "res=16",
+                              "--spp", 1, "-o", out)
+    by = "" if name == "SIGINT" else f" by {name}"
+    assert (status, lines) == (128 + signum, [f"mitsuba-phong: interrupted{by}; no output written"])
+    assert out.read_bytes() == b"earlier render"
+    assert (tmp_path / "out.png").read_bytes() == b"earlier preview"
+    assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
+
+
+@pytest.mark.parametrize("where", ["parse arguments", "import mitsuba", "set the variant"])
+def test12_ctrl_c_during_start_up(tmp_path, where):
+    import signal
+
+    status, lines = signalled(where, signal.SIGINT, "render", SCENES / "sphere.xml",
+                              "-o", tmp_path / "out.exr")
+    assert (status, lines) == (130, ["mitsuba-phong: interrupted; no output written"])
+    assert os.listdir(tmp_path) == []
+
+
+def test13_interrupted_sweep_and_gallery_say_what_was_written(tmp_path):
+    """Ctrl-C before the 4th frame of a sweep, before the 2nd figure of the
+    gallery: the line names what was written, and the contact sheet's absence."""
+    import signal
+
+    scene = write(tmp_path / "s.xml", MINIMAL.format(body='<shape type="sphere"><bsdf '
+                                                     'type="course_phong"/></shape>'))
+    status, lines = signalled("write_images 4", signal.SIGINT, "sweep", scene, "--param", "shininess",
+                              "--values", "1,2,3,4,5", "-o", tmp_path)
+    frame = str(tmp_path / "s_shininess_{}.exr")
+    assert (status, lines) == (130, [
+        f"mitsuba-phong: interrupted; wrote 3 of 5 frames ({frame.format(1)} … {frame.format(3)}, "
+        f"each with its .png preview); the contact sheet {tmp_path / 's_shininess_sheet.png'} "
+        f"was not written"])
+    assert sorted(os.listdir(tmp_path)) == sorted(["s.xml"] + [f"s_shininess_{v}.{e}" for v in (1, 2, 3)
+                                                                 for e in ("exr", "png")])
+    gallery = tmp_path / "gallery"
+    gallery.mkdir()
+    status, lines = signalled("write_images 2", signal.SIGINT, "gallery", gallery, "--res", 8,
+                              "--spp", 1)
+    assert (status, lines) == (130, [
+        f"mitsuba-phong: interrupted; wrote 1 of 12 figures ({gallery / 'ambient_flat.exr'}, with its "
+        f".png preview); the contact sheet {gallery / 'gallery.png'} was not written"])
+    assert sorted(os.listdir(gallery)) == ["ambient_flat.exr", "ambient_flat.png"]
+
+
+def test14_full_disk_keeps_the_earlier_pair(tmp_path):
+    """A 64 KiB tmpfs (mounting needs root): the new EXR does not fit. One
+    line, the earlier EXR and PNG intact, no temporary left."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        out = disk / "out.exr"
+        out.write_bytes(b"earlier render")
+        (disk / "out.png").write_bytes(b"earlier preview")
+        result = run("render", SCENES / "sphere_on_plane.xml", "-D", "res=128", "--spp", 1, "-o", out)
+        assert result.returncode == 1, result.stderr
+        assert result.stderr.strip().splitlines() == [
+            f"mitsuba-phong: error: cannot write '{out}': No space left on device"]
+        assert out.read_bytes() == b"earlier render"
+        assert (disk / "out.png").read_bytes() == b"earlier preview"
+        assert sorted(os.listdir(disk)) == ["out.exr", "out.png"]
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)
+
+
+def test15_failed_second_rename_undoes_the_first(mi, tmp_path):
+    """A folder where the PNG preview goes: the EXR written first is taken
+    back (the earlier one restored, or none left), one line naming the PNG."""
+    import mitsuba_phong.rendering as rendering
+
+    out = tmp_path / "out.exr"
+    (tmp_path / "out.png").mkdir()
+    with pytest.raises(IsADirectoryError) as error:
+        rendering.write_images(np.ones((4, 4, 3)), str(out))
+    assert error.value.filename == str(tmp_path / "out.png")
+    assert os.listdir(tmp_path) == ["out.png"]
+    out.write_bytes(b"earlier render")
+    result = run("render", SCENES / "sphere.xml", "-D", "res=8", "--spp", 1, "-o", out)
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines() == [
+        f"mitsuba-phong: error: cannot write '{tmp_path / 'out.png'}': Is a directory"]
+    assert out.read_bytes() == b"earlier render"
+    assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
+
+
+@pytest.mark.parametrize("case", ["preview is a texture", "output links to the scene",
+                                  "sweep frame is a $texture"])
+def test16_output_that_is_an_input_is_refused(mi, tmp_path, case):
+    """Before rendering: one line naming the output and the input it would
+    overwrite; the input unchanged."""
+    texture = tmp_path / "tex.png"
+    mi.Bitmap(np.full((2, 2, 3), 0.5, np.float32)).convert(
+        mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(str(texture))
+    scene = write(tmp_path / "s.xml", MINIMAL.format(
+        body='<shape type="sphere"><bsdf type="course_phong"><texture type="bitmap" '
+             'name="diffuse_reflectance"><string name="filename" value="$tex"/></texture>'
+             '</bsdf></shape>'))
+    defines = ["-D", "tex=tex.png"]
+    args, output, source = {
+        "preview is a texture": (["render", scene, *defines, "-o", tmp_path / "tex.exr"], texture, texture),
+        "output links to the scene": (["render", scene, *defines, "-o", tmp_path / "link.exr"],
+                                      tmp_path / "link.exr", scene),
+        "sweep frame is a $texture": (["sweep", scene, "-D", "tex=s_shininess_4.png", "--param",
+                                       "shininess", "--values", "2,4", "-o", tmp_path],
+                                      tmp_path / "s_shininess_4.png", tmp_path / "s_shininess_4.png"),
+    }[case]
+    (tmp_path / "link.exr").symlink_to(scene)
+    if case.startswith("sweep"):
+        texture.rename(output)
+    before = {p: p.read_bytes() for p in (scene, output)}
+    result = run(*args, cwd=tmp_path)
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines() == [
+        f"mitsuba-phong: error: output '{output}' would overwrite '{source}', an input of the "
+        f"render; choose another output name"]
+    assert "rendering" not in result.stdout
+    assert {p: p.read_bytes() for p in before} == before
