@@ -478,3 +478,37 @@ def test12_split_render_equals_one_pass_up_to_noise(mi):
     assert noise > 0
     assert np.sqrt(np.mean((split - single[0]) ** 2)) < 1.2 * noise
     assert abs(split.mean() - single[0].mean()) < 3 * noise / 64  # the mean over 4096 pixels
+
+
+def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
+    """A render split by time is the fixed-order sum of power-of-two passes
+    with per-pass seeds: with a tiny pass_seconds every pass after the first
+    is halved down to 1 spp, which a sum of mi.render calls reproduces
+    bitwise; FIRST_PASS_LANES cuts the first pass; pass_seconds=None splits
+    by size only (12 = 8 + 4, as before)."""
+    import pathlib
+
+    import drjit as dr
+
+    from mitsuba_phong import rendering
+
+    path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
+    scene = mi.load_file(str(path), integrator="course", res="32", spp="12")
+
+    def by_hand(parts, seed=5):
+        image = None
+        for k, part in enumerate(parts):
+            weighted = mi.render(scene, spp=part, seed=rendering.pass_seed(seed, k)) * (part / 12)
+            image = weighted if image is None else image + weighted
+            dr.eval(image)
+        scene.sensors()[0].sampler().set_sample_count(12)  # mi.render(spp=n) leaves n
+        return np.array(image)
+
+    np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=1e-12)),
+                                  by_hand([8, 1, 1, 1, 1]))
+    np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=None)),
+                                  by_hand([8, 4]))
+    monkeypatch.setattr(rendering, "FIRST_PASS_LANES", 2 * 32 * 32)
+    np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=1e9)),
+                                  by_hand([2, 2, 4, 4]))
+    assert scene.sensors()[0].sampler().sample_count() == 12  # render() restores it
