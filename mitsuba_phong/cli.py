@@ -45,7 +45,8 @@ def add_scene_options(command) -> None:
     command.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
     command.add_argument("--seed", type=int, default=0,
                          help="sampler seed: the same seed gives the same image, bit for bit "
-                              "(default: 0)")
+                              "(renders split by time, passes over 0.5 s: up to noise; "
+                              "default: 0)")
     command.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
                          help="substitute $NAME in the scene file (repeatable)")
     command.add_argument("--variant",
