@@ -4,9 +4,10 @@
 
 Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
 ``$name`` in the XML). Every error is one line on stderr and exit status 1.
-Ctrl-C, SIGTERM and SIGHUP, at any moment after start-up, remove temporary
-files and end with one line saying what was written, exit status 128 + the
-signal's number (130 for Ctrl-C).
+Ctrl-C, SIGTERM and SIGHUP, at any moment from the start of ``main`` (so
+while mitsuba and drjit load too), remove temporary files and end with one
+line saying what was written, exit status 128 + the signal's number (130 for
+Ctrl-C).
 """
 
 from __future__ import annotations
