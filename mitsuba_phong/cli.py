@@ -97,6 +97,44 @@ def check_output(output: str) -> None:
     check_folder(os.path.dirname(os.path.abspath(output)))
 
 
+def check_scene_files(scene: str, defines: dict) -> None:
+    """Refuse what Mitsuba's loaders misreport or crash on, read from the XML
+    before Mitsuba loads it: a film width or height < 1 (a perspective sensor
+    reports it as a bad field of view), a sample count < 1 (SIGFPE) and broken OBJ and PLY files (see
+    scenes.check_mesh_file). Malformed XML is left to Mitsuba to report."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(scene).getroot()
+    except ET.ParseError:
+        return
+    values = {e.get("name"): e.get("value", "") for e in root.iter("default")} | defines
+
+    def value(element):
+        return re.sub(r"\$(\w+)", lambda m: values.get(m[1], m[0]), element.get("value", ""))
+
+    positive = {"film": ("width", "height", "crop_width", "crop_height"),
+                "sampler": ("sample_count",)}
+    for tag, names in positive.items():
+        for element in root.iter(tag):
+            for child in element.iter("integer"):
+                if child.get("name") in names and re.fullmatch(r"-?\d+", value(child)) \
+                        and int(value(child)) < 1:
+                    raise CLIError(f"{scene}: the {tag}'s '{child.get('name')}' must be an "
+                                   f"integer >= 1, got {value(child)}")
+    from mitsuba_phong.scenes import check_mesh_file
+
+    for shape in root.iter("shape"):
+        for child in shape.findall("string[@name='filename']"):
+            # Mitsuba resolves a relative name against the scene's folder
+            path = os.path.join(os.path.dirname(scene), value(child))
+            if shape.get("type") in ("obj", "ply") and os.path.isfile(path):
+                try:
+                    check_mesh_file(path)
+                except ValueError as error:
+                    raise CLIError(str(error)) from None
+
+
 def init_variant(variant):
     """mitsuba_phong.init(variant), its errors as one-line CLIErrors."""
     import mitsuba_phong
@@ -116,11 +154,18 @@ def load_scene(args):
         raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
     defines = dict(parse_define(d) for d in args.defines)
 
+    check_scene_files(args.scene, defines)
+
     mi = init_variant(args.variant)
     from mitsuba_phong.meshes import repair_normals
+    from mitsuba_phong.scenes import check_faces
 
     with plugin_errors():
         scene = mi.load_file(args.scene, **defines)
+        for shape in scene.shapes():
+            if shape.is_mesh():  # a shape without id: its file name, from its description
+                name = shape.id() or re.search(r'name = "(.*)"', str(shape))[1]
+                check_faces(mi.traverse(shape)["faces"], shape.vertex_count(), name)
     for mesh, count in repair_normals(scene).items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
     return mi, scene

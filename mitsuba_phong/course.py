@@ -4,6 +4,7 @@ import drjit as dr
 import mitsuba as mi
 
 from ._plugin import check_choice, require_variant
+from .rendering import check_film, check_sample_count
 
 require_variant(__name__)
 
@@ -72,6 +73,17 @@ class CourseIntegrator(mi.SamplingIntegrator):
         if not (isinstance(self.ambient_samples, int) and self.ambient_samples >= 0):
             raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
                              f"got {self.ambient_samples!r}")
+
+    def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+        # Mitsuba's render loop divides by the sample count (SIGFPE at 0) and
+        # fails on an empty film before any Python code of the integrator
+        # runs: refuse them first. mi.render calls this Python method; spp=0
+        # means the sampler's count.
+        sensor = scene.sensors()[sensor] if isinstance(sensor, int) else sensor
+        check_film(sensor.film())
+        if not spp:
+            check_sample_count(sensor.sampler().sample_count(), "course: the sampler's sample_count")
+        return mi.SamplingIntegrator.render(self, scene, sensor, seed, spp, develop, evaluate)
 
     def lights(self, scene: mi.Scene):
         """(hemisphere emitters, point emitters) of ``scene``; other types are refused."""

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import re
 import signal
 import tempfile
 import threading
@@ -26,6 +27,7 @@ def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrat
     film's crop window (no alpha channel, no AOVs)."""
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
+    check_memory(width, height, block_channels=0, image_channels=3, images=1, lanes=width * height)
     index = dr.arange(mi.UInt32, width * height)
     pixel = mi.Point2f(mi.Float(index % width), mi.Float(index // width)) + 0.5
     # the sensor maps [0, 1]² onto the crop window, as in Mitsuba's own render loop
@@ -71,6 +73,75 @@ def pass_seed(seed: int, k: int) -> int:
 #: benchmarks/memory.py), so 2^23 lanes leave room for the film and the
 #: image being summed.
 MAX_LANES = 1 << 23
+#: Memory a lane of the wavefront takes while a pass renders (same measurement).
+BYTES_PER_LANE = 10
+#: drjit's array sizes are 32-bit: no array may hold more elements.
+MAX_ELEMENTS = 2 ** 32 - 1
+
+
+def check_sample_count(count, what: str = "spp") -> None:
+    """Refuse a sample count < 1: Mitsuba divides by it (SIGFPE at 0)."""
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ValueError(f"{what} must be a positive integer, got {count!r}")
+
+
+def check_film(film) -> None:
+    """Refuse a film or crop window with no pixels: drjit fails deep inside
+    the render loop on them ("jit_var_shr(...): incompatible sizes")."""
+    (width, height), (crop_width, crop_height) = film.size(), film.crop_size()
+    if min(width, height, crop_width, crop_height) < 1:
+        raise ValueError(f"the film is {width}×{height} pixels with a {crop_width}×{crop_height} "
+                         f"crop window; width, height, crop_width and crop_height must be >= 1")
+
+
+def available_memory() -> int:
+    """Bytes of memory the machine can still give a process (MemAvailable)."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def check_memory(width: int, height: int, block_channels: int, image_channels: int, images: int,
+                 lanes: int) -> None:
+    """Refuse a render before it allocates anything when one of its arrays
+    would overflow drjit's 32-bit sizes (a segfault or "Tensor(): invalid
+    size specified" otherwise) or when it needs more memory than the machine
+    has available (it would fail after eating it all): the film's image block
+    (``block_channels`` floats a pixel), ``images`` developed images of
+    ``image_channels`` and the largest pass's wavefront of ``lanes``."""
+    pixels = width * height
+    size = f"{width}×{height} film with {image_channels} channels"
+    largest = pixels * max(block_channels, image_channels)
+    if largest > MAX_ELEMENTS:
+        raise ValueError(f"a {size} holds {largest:,} values, more than drjit's 32-bit array "
+                         f"sizes allow ({MAX_ELEMENTS:,}); render a smaller film, a crop window "
+                         f"(crop_width, crop_height) or fewer AOVs")
+    # Mitsuba itself splits wavefronts above 2^32 lanes into passes
+    needed = 4 * pixels * (block_channels + images * image_channels) \
+        + BYTES_PER_LANE * min(lanes, MAX_ELEMENTS)
+    available = available_memory()
+    if needed > available:
+        raise ValueError(f"rendering a {size} needs about {needed / 2 ** 30:.1f} GB of memory; "
+                         f"this machine has {available / 2 ** 30:.1f} GB available: render a "
+                         f"smaller film, a crop window (crop_width, crop_height), fewer AOVs "
+                         f"or fewer samples per pixel")
+
+
+def check_render(sensor: mi.Sensor, integrator: mi.Integrator, lanes: int, images: int) -> None:
+    """check_memory for mi.render with this sensor and integrator, whose
+    largest pass has ``lanes`` pixel samples and whose caller keeps
+    ``images`` images of it alive at once."""
+    film = sensor.film()
+    width, height = (int(v) for v in film.crop_size())
+    aovs = len(integrator.aov_names())
+    # the image block holds colour (3 or more channels), alpha and the filter weight
+    check_memory(width, height, block_channels=max(film.base_channels_count(), 3) + 2 + aovs,
+                 image_channels=film.base_channels_count() + aovs, images=images, lanes=lanes)
 
 
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
@@ -96,6 +167,11 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
+    check_film(sensor.film())
+    if spp is None:
+        check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
+    else:
+        check_sample_count(spp)
     if pixel_centers:
         return render_pixel_centers(scene, seed, integrator)
     with _scene_lock(scene):
@@ -104,10 +180,13 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         total = spp or scene_spp
         splits = sampler.class_name() == "IndependentSampler"
         parts = power_of_two_parts(total) if splits else [total]
+        pixels = int(dr.prod(sensor.film().crop_size()))
         if splits:
-            pixels = int(dr.prod(sensor.film().crop_size()))
-            cap = 1 << max(0, (max_lanes // max(pixels, 1)).bit_length() - 1)
+            cap = 1 << max(0, (max_lanes // pixels).bit_length() - 1)
             parts = [min(part, cap) for part in parts for _ in range(max(1, part // cap))]
+        # several passes: the sum so far, the pass's image and the new sum
+        check_render(sensor, integrator or scene.integrator(), pixels * max(parts),
+                     images=3 if len(parts) > 1 else 1)
         image = None
         try:
             for k, part in enumerate(tqdm(parts, desc="render", unit="pass",
@@ -181,18 +260,38 @@ def write_exr(path: str, image, channel_names) -> None:
         exr.write(path)
 
 
-def write_images(image, exr_path: str, aov_names=()) -> tuple[str, str]:
-    """Write a rendered tensor as a float EXR — R, G, B and, after them, the
+#: Film pixel formats as Mitsuba names them (hdrfilm's "luminance" is "y"):
+#: their channels are the letters (YA: Y, A), then the AOVs'.
+PIXEL_FORMATS = ("rgb", "rgba", "y", "ya", "xyz", "xyza")
+
+
+def pixel_format(film: mi.Film) -> str:
+    """The film's pixel format, one of PIXEL_FORMATS; Mitsuba shows it only in
+    the film's description. Other films (e.g. spectral ones) are refused."""
+    match = re.search(r"pixel_format = (\w+)", str(film))
+    if not match or match[1] not in PIXEL_FORMATS:
+        raise ValueError(f"film {film.class_name()}"
+                         f"{f' with pixel_format {match[1]}' if match else ''} cannot be written "
+                         f"as EXR; use an hdrfilm with pixel_format rgb, rgba, luminance, "
+                         f"luminance_alpha, xyz or xyza")
+    return match[1]
+
+
+def write_images(image, exr_path: str, aov_names=(), pixel_format: str = "rgb") -> tuple[str, str]:
+    """Write a rendered tensor as a float EXR — the ``pixel_format``'s
+    channels (R, G, B; Y, A; …, see PIXEL_FORMATS) and, after them, the
     integrator's AOV channels named ``aov_names`` as layers — and an 8-bit
     sRGB PNG preview of the colour beside it (same name, .png), atomically and
     as a pair: both go to temporary files first, then are renamed with Ctrl-C
     held back, so an interrupt leaves the earlier pair or the new one."""
     pixels = np.array(image, dtype=np.float32)
-    names = ["R", "G", "B", *aov_names]
+    base = list(pixel_format.upper())
+    names = [*base, *aov_names]
     if pixels.shape[-1] < len(names):
         raise ValueError(f"the image has {pixels.shape[-1]} channels, {len(names)} names given")
     png_path = os.path.splitext(exr_path)[0] + ".png"
-    preview = mi.Bitmap(np.ascontiguousarray(pixels[..., :3])).convert(
+    preview = mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
+                        getattr(mi.Bitmap.PixelFormat, pixel_format.upper())).convert(
         mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True)
     with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp:
         write_exr(exr_tmp, pixels[..., :len(names)], names)

@@ -11,6 +11,8 @@ import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
+from .rendering import check_film, check_render, check_sample_count
+
 
 def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     """The traverse keys a sweep parameter means: the key itself, or every key
@@ -55,8 +57,17 @@ def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int 
             check_value(keys[0], value)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
-    sampler = scene.sensors()[0].sampler()
+    sensor = scene.sensors()[0]
+    sampler = sensor.sampler()
     scene_spp = sampler.sample_count()
+    if spp is None:
+        check_sample_count(scene_spp, "the sampler's sample_count")
+    else:
+        check_sample_count(spp)
+    check_film(sensor.film())
+    # one pass of all samples; the caller may keep each frame
+    pixels = int(dr.prod(sensor.film().crop_size()))
+    check_render(sensor, scene.integrator(), pixels * (spp or scene_spp), images=1)
 
     def frame(value):
         for k in keys:
