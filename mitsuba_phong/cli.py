@@ -100,8 +100,9 @@ def check_output(output: str) -> None:
 def check_scene_files(scene: str, defines: dict) -> None:
     """Refuse what Mitsuba's loaders misreport or crash on, read from the XML
     before Mitsuba loads it: a film width or height < 1 (a perspective sensor
-    reports it as a bad field of view), a sample count < 1 (SIGFPE) and broken OBJ and PLY files (see
-    scenes.check_mesh_file). Malformed XML is left to Mitsuba to report."""
+    reports it as a bad field of view), a sample count < 1 (SIGFPE) and
+    broken OBJ and PLY files (see scenes.check_mesh_file). Malformed XML is
+    left to Mitsuba to report."""
     import xml.etree.ElementTree as ET
 
     try:
@@ -189,12 +190,16 @@ def render_command(args) -> None:
     mi, scene = load_scene(args)
     from mitsuba_phong import rendering
 
+    pixel_format = "rgb"  # of --pixel-centers renders
+    with plugin_errors():  # a film the EXR writer cannot name: refused before the render
+        if not args.pixel_centers and scene.sensors():
+            pixel_format = rendering.pixel_format(scene.sensors()[0].film())
     print(f"rendering {args.scene}", flush=True)
     with plugin_errors():
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
                                  seed=args.seed, progress=True)
     aovs = [] if args.pixel_centers else scene.integrator().aov_names()
-    write(rendering.write_images, image, output, aovs)
+    write(rendering.write_images, image, output, aovs, pixel_format)
 
 
 def sweep_command(args) -> None:
@@ -216,9 +221,11 @@ def sweep_command(args) -> None:
     images = []
     with plugin_errors():
         try:
+            pixel_format = rendering.pixel_format(scene.sensors()[0].film())
             frames = sweep(scene, args.param, values, spp=args.spp, seed=args.seed, progress=True)
             for name, (_, image) in zip(names, frames):
-                write(rendering.write_images, image, f"{stem}_{name.replace(' ', '_')}.exr")
+                write(rendering.write_images, image, f"{stem}_{name.replace(' ', '_')}.exr", (),
+                      pixel_format)
                 images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None
