@@ -164,9 +164,11 @@ def load_scene(args):
     with plugin_errors():
         scene = mi.load_file(args.scene, **defines)
         for shape in scene.shapes():
-            if shape.is_mesh():  # a shape without id: its file name, from its description
+            params = mi.traverse(shape) if shape.is_mesh() else {}
+            if "faces" in params:  # not a rectangle's: it has no face buffer
+                # a shape without id: its file name, from its description
                 name = shape.id() or re.search(r'name = "(.*)"', str(shape))[1]
-                check_faces(mi.traverse(shape)["faces"], shape.vertex_count(), name)
+                check_faces(params["faces"], shape.vertex_count(), name)
     for mesh, count in repair_normals(scene).items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
     return mi, scene

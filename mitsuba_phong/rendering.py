@@ -118,9 +118,10 @@ def check_memory(width: int, height: int, block_channels: int, image_channels: i
     size = f"{width}×{height} film with {image_channels} channels"
     largest = pixels * max(block_channels, image_channels)
     if largest > MAX_ELEMENTS:
-        raise ValueError(f"a {size} holds {largest:,} values, more than drjit's 32-bit array "
-                         f"sizes allow ({MAX_ELEMENTS:,}); render a smaller film, a crop window "
-                         f"(crop_width, crop_height) or fewer AOVs")
+        raise ValueError(f"a {size} needs arrays of {largest:,} values "
+                         f"({max(block_channels, image_channels)} a pixel), more than drjit's "
+                         f"32-bit sizes allow ({MAX_ELEMENTS:,}); render a smaller film, a crop "
+                         f"window (crop_width, crop_height) or fewer AOVs")
     # Mitsuba itself splits wavefronts above 2^32 lanes into passes
     needed = 4 * pixels * (block_channels + images * image_channels) \
         + BYTES_PER_LANE * min(lanes, MAX_ELEMENTS)
@@ -270,10 +271,8 @@ def pixel_format(film: mi.Film) -> str:
     the film's description. Other films (e.g. spectral ones) are refused."""
     match = re.search(r"pixel_format = (\w+)", str(film))
     if not match or match[1] not in PIXEL_FORMATS:
-        raise ValueError(f"film {film.class_name()}"
-                         f"{f' with pixel_format {match[1]}' if match else ''} cannot be written "
-                         f"as EXR; use an hdrfilm with pixel_format rgb, rgba, luminance, "
-                         f"luminance_alpha, xyz or xyza")
+        raise ValueError(f"a {film.class_name()} cannot be written as EXR; use an hdrfilm "
+                         f"(pixel_format rgb, rgba, luminance, luminance_alpha, xyz or xyza)")
     return match[1]
 
 

@@ -34,6 +34,22 @@ MINIMAL = """<scene version="3.0.0">
 """
 
 
+PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+       "property float z\nelement face {faces}\nproperty list uchar int vertex_indices\nend_header\n")
+#: Mesh files that Mitsuba's loaders (and trimesh) crash or misreport on.
+BROKEN_MESHES = {
+    "empty.obj": b"", "empty.ply": b"", "empty.stl": b"",
+    "binary.obj": bytes(range(256)) * 8, "binary.ply": bytes(range(256)) * 8,
+    "binary.stl": bytes(range(256)) * 8,
+    "nofaces.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\n",
+    "range.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
+    "nofaces.ply": (PLY.format(faces=0) + "0 0 0\n1 0 0\n0 1 0\n").encode(),
+    "range.ply": (PLY.format(faces=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n").encode(),
+    "truncated.ply": PLY.format(faces=1).replace("ascii", "binary_little_endian").encode(),
+    "nofaces.stl": b"solid x\nendsolid x\n",
+}
+
+
 def test01_render_writes_exr_and_png(mi, tmp_path):
     out = tmp_path / "sphere.exr"
     result = run("render", SCENES / "sphere.xml", "-o", out, "--spp", 2, "-D", "res=16")
@@ -68,11 +84,27 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
                                   "unused -D", "bad -D syntax", "missing output folder",
                                   "output not exr", "output is a folder", "bad spp", "bad seed",
                                   "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
-                                  "unsupported emitter", "environment map"])
+                                  "unsupported emitter", "environment map", "sample_count 0",
+                                  "sample_count negative", "film width 0", "film crop 0",
+                                  "film over 32-bit sizes", "empty obj", "binary obj",
+                                  "obj without faces", "obj index out of range", "empty ply",
+                                  "garbage ply", "ply without faces", "ply index out of range",
+                                  "truncated ply"])
 def test03_bad_input_is_one_line_error(mi, tmp_path, case):
     good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
     (tmp_path / "dir.exr").mkdir()
     (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
+    for name, content in BROKEN_MESHES.items():
+        (tmp_path / name).write_bytes(content)
+
+    def mesh_scene(name):
+        return write(tmp_path / f"{name}.xml", MINIMAL.format(
+            body=f'<shape type="{name[-3:]}"><string name="filename" value="{name}"/></shape>'))
+
+    def film_scene(film):
+        return write(tmp_path / f"f{len(film)}.xml", MINIMAL.replace(
+            '<integer name="width" value="8"/><integer name="height" value="8"/>', film).format(
+            body='<shape type="sphere"/>'))
     mi.Bitmap(np.ones((4, 8, 3), np.float32)).write(str(tmp_path / "sky.exr"))
     out = tmp_path / "out.exr"
     args, fragment = {
@@ -115,9 +147,45 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
                                        '</scene>'), "-o", out], "the scene has no sensor"),
         "unknown variant": (["render", good, "-o", out, "--variant", "llvm_ad_rgbb"],
                             "unknown variant 'llvm_ad_rgbb'"),
+        # Mitsuba: SIGFPE (0), "value -2 is out of bounds, must be in the range [0, …]"
+        "sample_count 0": (["render", good, "-o", out, "-D", "spp=0"],
+                           "the sampler's 'sample_count' must be an integer >= 1, got 0"),
+        "sample_count negative": (["render", good, "-o", out, "-D", "spp=-2"],
+                                  "the sampler's 'sample_count' must be an integer >= 1, got -2"),
+        # Mitsuba: "The horizontal field of view must be in the range [0, 180]!"
+        "film width 0": (["render", film_scene('<integer name="width" value="0"/>'), "-o", out],
+                         "the film's 'width' must be an integer >= 1, got 0"),
+        # Mitsuba: "jit_var_shr(…): operands have incompatible sizes!"
+        "film crop 0": (["render", film_scene('<integer name="crop_height" value="0"/>'), "-o", out],
+                        "the film's 'crop_height' must be an integer >= 1, got 0"),
+        # refused before anything is allocated (Mitsuba: segfault)
+        "film over 32-bit sizes": (["render", film_scene(
+            '<integer name="width" value="70000"/><integer name="height" value="70000"/>'), "-o", out],
+            "more than drjit's 32-bit sizes allow"),
+        # Mitsuba: "Could not map "empty.obj" to memory!"
+        "empty obj": (["render", mesh_scene("empty.obj"), "-o", out], "empty.obj' is empty"),
+        # Mitsuba: "Storing new normals in a Mesh that didn't have normals …"
+        "binary obj": (["render", mesh_scene("binary.obj"), "-o", out], "binary.obj' is not an OBJ file"),
+        "obj without faces": (["render", mesh_scene("nofaces.obj"), "-o", out],
+                              "nofaces.obj' has no faces"),
+        "obj index out of range": (["render", mesh_scene("range.obj"), "-o", out],
+                                   'Error while loading OBJ file "range.obj": reference to invalid vertex 7'),
+        # Mitsuba: "I/O error while attempting to read a line of text"
+        "empty ply": (["render", mesh_scene("empty.ply"), "-o", out], "empty.ply' is empty"),
+        # Mitsuba: "'utf-8' codec can't decode byte …"
+        "garbage ply": (["render", mesh_scene("binary.ply"), "-o", out],
+                        "binary.ply' is not a PLY file: it has no 'ply … end_header' header"),
+        # Mitsuba: "jit_var_fma(…): operands have incompatible sizes!"
+        "ply without faces": (["render", mesh_scene("nofaces.ply"), "-o", out],
+                              "nofaces.ply' has no faces"),
+        # Mitsuba reads past its buffer and renders
+        "ply index out of range": (["render", mesh_scene("range.ply"), "-o", out],
+                                   "mesh 'range.ply' has a face index 9, but only 3 vertices"),
+        "truncated ply": (["render", mesh_scene("truncated.ply"), "-o", out],
+                          'truncated.ply": read 0 out of 36 bytes'),
     }[case]
     result = run(*args)
-    assert result.returncode == 1
+    assert result.returncode == 1, result.stderr  # not killed by a signal (< 0)
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("mitsuba-phong: error: "), result.stderr
     assert fragment in lines[0]
