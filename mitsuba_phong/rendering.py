@@ -127,8 +127,8 @@ def check_memory(width: int, height: int, block_channels: int, image_channels: i
         + BYTES_PER_LANE * min(lanes, MAX_ELEMENTS)
     available = available_memory()
     if needed > available:
-        raise ValueError(f"rendering a {size} needs about {needed / 2 ** 30:.1f} GB of memory; "
-                         f"this machine has {available / 2 ** 30:.1f} GB available: render a "
+        raise ValueError(f"rendering a {size} needs about {needed / 2 ** 30:.1f} GiB of memory; "
+                         f"this machine has {available / 2 ** 30:.1f} GiB available: render a "
                          f"smaller film, a crop window (crop_width, crop_height), fewer AOVs "
                          f"or fewer samples per pixel")
 

@@ -11,6 +11,21 @@ TARGET, UP = [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]
 LIGHT = ([2.0, 3.0, 4.0], [1.0, 0.9, 0.8])
 SKY, GROUND = [0.3, 0.4, 0.6], [0.2, 0.1, 0.0]
 
+PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+       "property float z\nelement face {faces}\nproperty list uchar int vertex_indices\nend_header\n")
+#: Mesh files that Mitsuba's loaders (and trimesh) crash or misreport on.
+BROKEN_MESHES = {
+    "empty.obj": b"", "empty.ply": b"", "empty.stl": b"",
+    "binary.obj": bytes(range(256)) * 8, "binary.ply": bytes(range(256)) * 8,
+    "binary.stl": bytes(range(256)) * 8,
+    "nofaces.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\n",
+    "range.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
+    "nofaces.ply": (PLY.format(faces=0) + "0 0 0\n1 0 0\n0 1 0\n").encode(),
+    "range.ply": (PLY.format(faces=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n").encode(),
+    "truncated.ply": PLY.format(faces=1).replace("ascii", "binary_little_endian").encode(),
+    "nofaces.stl": b"solid x\nendsolid x\n",
+}
+
 
 
 def sensor(mi, eye=EYE, width=WIDTH, height=HEIGHT, target=TARGET):

@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import BROKEN_MESHES
+
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 
 
@@ -32,22 +34,6 @@ MINIMAL = """<scene version="3.0.0">
     {body}
 </scene>
 """
-
-
-PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-       "property float z\nelement face {faces}\nproperty list uchar int vertex_indices\nend_header\n")
-#: Mesh files that Mitsuba's loaders (and trimesh) crash or misreport on.
-BROKEN_MESHES = {
-    "empty.obj": b"", "empty.ply": b"", "empty.stl": b"",
-    "binary.obj": bytes(range(256)) * 8, "binary.ply": bytes(range(256)) * 8,
-    "binary.stl": bytes(range(256)) * 8,
-    "nofaces.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\n",
-    "range.obj": b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
-    "nofaces.ply": (PLY.format(faces=0) + "0 0 0\n1 0 0\n0 1 0\n").encode(),
-    "range.ply": (PLY.format(faces=1) + "0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n").encode(),
-    "truncated.ply": PLY.format(faces=1).replace("ascii", "binary_little_endian").encode(),
-    "nofaces.stl": b"solid x\nendsolid x\n",
-}
 
 
 def test01_render_writes_exr_and_png(mi, tmp_path):
@@ -308,3 +294,122 @@ def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
     assert (tmp_path / "gallery.png").stat().st_size > 10000
     result = run("gallery", tmp_path / "missing")
     assert result.returncode == 1 and "output folder" in result.stderr and "does not exist" in result.stderr
+
+
+def small_scene(mi, spp=1, width=8, height=8, pixel_format="rgb", aovs="", **film):
+    return mi.load_dict({
+        "type": "scene", "integrator": {"type": "course", "aovs": aovs},
+        "sensor": {"type": "perspective",
+                   "film": {"type": "hdrfilm", "width": width, "height": height,
+                            "pixel_format": pixel_format, **film},
+                   "sampler": {"type": "independent", "sample_count": spp}},
+        "env": {"type": "hemisphere"}, "sphere": {"type": "sphere"}})
+
+
+def test11_sample_counts_below_one_are_refused(mi):
+    """rendering.render and sweep refuse spp < 1 and a sampler of 0 samples
+    (Mitsuba: SIGFPE), before rendering anything."""
+    from mitsuba_phong import rendering
+    from mitsuba_phong.sweep import sweep
+
+    for spp in (0, -1):
+        with pytest.raises(ValueError, match=f"spp must be a positive integer, got {spp}"):
+            rendering.render(small_scene(mi), spp=spp)
+        with pytest.raises(ValueError, match=f"spp must be a positive integer, got {spp}"):
+            next(sweep(small_scene(mi), "sky", [0.1], spp=spp))
+    empty = small_scene(mi, spp=0)
+    for call in (lambda: rendering.render(empty), lambda: rendering.render(empty, pixel_centers=True),
+                 lambda: next(sweep(empty, "sky", [0.1]))):
+        with pytest.raises(ValueError, match="the sampler's sample_count must be a positive integer, got 0"):
+            call()
+    assert rendering.render(empty, spp=2).shape == (8, 8, 3)  # spp given: the sampler's count unused
+
+
+def test12_mi_render_of_a_course_scene_without_samples_raises():
+    """mi.render itself on a 0-sample sampler or an empty film: the course
+    integrator refuses them before Mitsuba's render loop (SIGFPE, a jit size
+    error). In a subprocess: a regression would kill the test process."""
+    script = """if True:
+        import mitsuba_phong
+        mi = mitsuba_phong.init()
+        for film in ({"width": 8, "height": 8}, {"width": 8, "height": 0}):
+            scene = mi.load_dict({"type": "scene", "integrator": {"type": "course"},
+                                  "sensor": {"type": "perspective", "film": {"type": "hdrfilm", **film},
+                                             "sampler": {"type": "independent", "sample_count": 0}}})
+            try:
+                mi.render(scene)
+            except RuntimeError as error:
+                print(error.__cause__)
+    """
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines() == [
+        "course: the sampler's sample_count must be a positive integer, got 0",
+        "the film is 8×0 pixels with a 8×0 crop window; width, height, crop_width and crop_height "
+        "must be >= 1"]
+
+
+def test13_films_are_checked_before_anything_is_allocated(mi, monkeypatch, tmp_path, capsys):
+    """Empty crop windows, films over drjit's 32-bit sizes and films that need
+    more memory than is available are refused, by the library and the CLI,
+    for both kinds of render; the message says what it needs and has."""
+    from mitsuba_phong import cli, rendering
+
+    assert 0 < rendering.available_memory() <= os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    with pytest.raises(ValueError, match="a 8×0 crop window; width, height, crop_width and crop_height"):
+        rendering.render(small_scene(mi, crop_height=0))
+    for pixel_centers in (False, True):
+        with pytest.raises(ValueError, match=r"70000×70000 film with 3 channels needs arrays of "
+                                             r"[\d,]+ values \(\d+ a pixel\), more than drjit's 32-bit"):
+            rendering.render(small_scene(mi, width=70000, height=70000), pixel_centers=pixel_centers)
+    # 8000² floats: film block (5 channels) + image (3) + 64M lanes of 10 bytes: 2.5 GiB;
+    # pixel centres: image + lanes, 1.3 GiB
+    monkeypatch.setattr(rendering, "available_memory", lambda: 2 ** 30)
+    big = small_scene(mi, width=8000, height=8000)
+    for pixel_centers, gb in ((False, 2.5), (True, 1.3)):
+        with pytest.raises(ValueError, match=f"8000×8000 film with 3 channels needs about {gb} GiB of "
+                                             f"memory; this machine has 1.0 GiB available: render a "
+                                             f"smaller film, a crop window"):
+            rendering.render(big, pixel_centers=pixel_centers)
+    assert rendering.render(small_scene(mi, spp=4)).shape == (8, 8, 3)  # small ones still render
+    scene = write(tmp_path / "big.xml", MINIMAL.replace('value="8"', 'value="8000"').format(body=""))
+    assert cli.main(["render", str(scene), "-o", str(tmp_path / "big.exr")]) == 1
+    assert "needs about 2.5 GiB of memory; this machine has 1.0 GiB" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("pixel_format", ["rgb", "rgba", "luminance", "luminance_alpha", "xyz", "xyza"])
+def test14_every_pixel_format_with_aovs(mi, tmp_path, pixel_format):
+    """The EXR's channels are the film's (R, G, B, A; Y; X, Y, Z; …) then the
+    AOVs, each AOV the same values as in an rgb film's render."""
+    import OpenEXR
+
+    from mitsuba_phong import cli
+
+    def render(fmt):
+        scene = write(tmp_path / f"{fmt}.xml", MINIMAL.replace('<integrator type="course"/>',
+                                                               '<integrator type="course"><string name="aovs" '
+                                                               'value="all"/></integrator>').replace(
+            '</film>', f'<string name="pixel_format" value="{fmt}"/></film>').format(
+            body='<shape type="sphere"><point name="center" x="0" y="0" z="3"/></shape>'))
+        assert cli.main(["render", str(scene), "-o", str(tmp_path / f"{fmt}.exr")]) == 0
+        assert (tmp_path / f"{fmt}.png").exists()
+        with OpenEXR.File(str(tmp_path / f"{fmt}.exr"), separate_channels=True) as exr:
+            return {name: c.pixels for name, c in exr.channels().items()}
+
+    channels, rgb = render(pixel_format), render("rgb")
+    base = {"rgb": "RGB", "rgba": "RGBA", "luminance": "Y", "luminance_alpha": "YA",
+            "xyz": "XYZ", "xyza": "XYZA"}[pixel_format]
+    aovs = set(rgb) - set("RGB")
+    assert len(aovs) == 18 and set(channels) == set(base) | aovs
+    for name in aovs:
+        np.testing.assert_array_equal(channels[name], rgb[name])
+    if "A" in base:
+        alpha = channels["A"]  # coverage: 1 inside the sphere's outline, less across it
+        assert 0.0 <= alpha.min() < 0.5 and 0.999 < alpha.max() <= 1.0 + 1e-6
+
+
+def test15_only_hdrfilm_pixel_formats_are_written(mi):
+    from mitsuba_phong import rendering
+
+    with pytest.raises(ValueError, match="a IndependentSampler cannot be written as EXR; use an hdrfilm"):
+        rendering.pixel_format(mi.load_dict({"type": "independent"}))

@@ -68,3 +68,26 @@ def test03_a_refined_mesh_sphere_converges_to_the_analytic_one(mi):
         errors.append(np.abs(image - expected)[mask].mean())
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
     assert errors[-1] < 0.1 * errors[0]
+
+
+@pytest.mark.parametrize("name, fragment", [
+    ("empty.obj", "is empty"), ("empty.ply", "is empty"), ("empty.stl", "is empty"),
+    ("binary.obj", "is not an OBJ file: it is not text"),
+    ("binary.ply", "is not a PLY file: it has no 'ply … end_header' header"),
+    ("binary.stl", "is not an STL file"),
+    ("nofaces.obj", "has no faces"), ("nofaces.ply", "has no faces"), ("nofaces.stl", "has no faces"),
+    ("range.obj", "has a face index past its vertices"),
+    ("range.ply", "has a face index 9, but only 3 vertices (indices 0 to 2)"),
+    ("truncated.ply", "cannot be read: PLY is unexpected length"),
+])
+def test04_broken_mesh_files_are_refused_by_name(mi, tmp_path, name, fragment):
+    """Empty, garbage, faceless files and face indices out of range: a
+    ValueError naming the file (trimesh: IndexError, utf-8 errors, empty meshes)."""
+    from mitsuba_phong.scenes import load_mesh
+
+    path = tmp_path / name
+    path.write_bytes(h.BROKEN_MESHES[name])
+    with pytest.raises(ValueError) as error:
+        load_mesh(str(path))
+    assert name in str(error.value) and fragment in str(error.value)
+    assert "\n" not in str(error.value)
