@@ -102,14 +102,30 @@ def check_output(output: str) -> None:
     check_folder(os.path.dirname(os.path.abspath(output)))
 
 
+def read_scene_xml(path: str, params: dict[str, str]):
+    """The root element of a scene file with ``$name`` substituted from
+    ``params`` (``-D`` values), to which its ``<default>``s are added; None for
+    malformed XML (left to Mitsuba to report)."""
+    import xml.etree.ElementTree as ElementTree
+
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return None
+    for default in root.iter("default"):
+        params.setdefault(default.get("name"), default.get("value", ""))
+    for element in root.iter():
+        for key, text in element.attrib.items():
+            element.set(key, re.sub(r"\$(\w+)", lambda m: params.get(m[1], m[0]), text))
+    return root
+
+
 def scene_inputs(scene: str, defines: dict[str, str]) -> list[str]:
     """The files a scene file reads: itself, its ``<include>``s (recursively)
     and every file a ``filename`` names (meshes, bitmaps, spectra), ``$name``
     substituted from ``defines`` and the ``<default>``s. A relative name
     counts in each folder Mitsuba may resolve it in (the naming file's, the
     scene's, the working folder) where such a file exists."""
-    import xml.etree.ElementTree as ElementTree
-
     scene = os.path.abspath(scene)
     params, inputs, pending = dict(defines), [], [scene]
     while pending:
@@ -117,18 +133,14 @@ def scene_inputs(scene: str, defines: dict[str, str]) -> list[str]:
         if path in inputs:
             continue
         inputs.append(path)
-        try:
-            root = ElementTree.parse(path).getroot()
-        except (ElementTree.ParseError, OSError):
+        root = read_scene_xml(path, params)
+        if root is None:
             continue  # Mitsuba has read it; its references go unchecked
-        for default in root.iter("default"):
-            params.setdefault(default.get("name"), default.get("value"))
         for element in root.iter():
             name = element.get("filename") or (
                 element.get("value") if element.get("name") == "filename" else None)
             if not name:
                 continue
-            name = re.sub(r"\$(\w+)", lambda m: params.get(m[1], m[0]), name)
             for folder in dict.fromkeys([os.path.dirname(path), os.path.dirname(scene), os.getcwd()]):
                 candidate = os.path.join(folder, name)
                 if os.path.isfile(candidate):
@@ -179,6 +191,35 @@ class Outputs:
         return text
 
 
+def check_scene_files(scene: str, defines: dict) -> None:
+    """Refuse what Mitsuba's loaders misreport or crash on, read from the XML
+    before Mitsuba loads it: a film width or height < 1 (a perspective sensor
+    reports it as a bad field of view), a sample count < 1 (SIGFPE) and
+    broken OBJ and PLY files (see scenes.check_mesh_file)."""
+    from mitsuba_phong import validate
+    from mitsuba_phong.scenes import check_mesh_file
+
+    root = read_scene_xml(scene, dict(defines))
+    if root is None:
+        return
+    counts = {"film": ("width", "height", "crop_width", "crop_height"), "sampler": ("sample_count",)}
+    try:
+        for tag, names in counts.items():
+            for element in root.iter(tag):
+                for child in element.iter("integer"):
+                    if child.get("name") in names and re.fullmatch(r"-?\d+", child.get("value", "")):
+                        validate.COUNT.check(f"{scene}: the {tag}", child.get("name"),
+                                             int(child.get("value")))
+        for shape in root.iter("shape"):
+            for child in shape.findall("string[@name='filename']"):
+                # Mitsuba resolves a relative name against the scene's folder
+                path = os.path.join(os.path.dirname(scene), child.get("value", ""))
+                if shape.get("type") in ("obj", "ply") and os.path.isfile(path):
+                    check_mesh_file(path)
+    except ValueError as error:
+        raise CLIError(str(error)) from None
+
+
 def init_variant(variant):
     """mitsuba_phong.init(variant), its errors as one-line CLIErrors."""
     import mitsuba_phong
@@ -198,14 +239,23 @@ def load_scene(args):
         raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
     defines = dict(parse_define(d) for d in args.defines)
 
+    check_scene_files(args.scene, defines)
+
     mi = init_variant(args.variant)
     from mitsuba_phong.meshes import repair_normals
+    from mitsuba_phong.scenes import check_faces
 
     from mitsuba_phong import validate
 
     with plugin_errors():
         scene = mi.load_file(args.scene, **defines)
         validate.check_scene(scene)  # whichever integrator renders it
+        for shape in scene.shapes():
+            params = mi.traverse(shape) if shape.is_mesh() else {}
+            if "faces" in params:  # not a rectangle's: it has no face buffer
+                # a shape without id: its file name, from its description
+                name = shape.id() or re.search(r'name = "(.*)"', str(shape))[1]
+                check_faces(params["faces"], shape.vertex_count(), name)
     for mesh, count in repair_normals(scene).items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
     return mi, scene, scene_inputs(args.scene, defines)
@@ -233,15 +283,19 @@ def render_command(args) -> None:
     global _outputs
     _outputs = Outputs([output], "image")
 
+    pixel_format = "rgb"  # of --pixel-centers renders
+    with plugin_errors():  # a film the EXR writer cannot name: refused before the render
+        if not args.pixel_centers and scene.sensors():
+            pixel_format = rendering.pixel_format(scene.sensors()[0].film())
     print(f"rendering {args.scene}", flush=True)
     with plugin_errors():
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
                                  seed=args.seed, progress=True)
     aovs = [] if args.pixel_centers else scene.integrator().aov_names()
-    write_finite(image, output, aovs)
+    write_finite(image, output, aovs, pixel_format)
 
 
-def write_finite(image, output: str, aovs=()) -> None:
+def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb") -> None:
     """Write the EXR/PNG pair of a render at ``output`` — unless a pixel is NaN
     or infinite: then the pair goes to ``STEM.nonfinite.exr`` for inspection,
     ``output`` is left as it was, and a CLIError says how many pixels are bad
@@ -252,10 +306,10 @@ def write_finite(image, output: str, aovs=()) -> None:
 
     bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
     if not bad.any():
-        write(rendering.write_images, image, output, aovs)
+        write(rendering.write_images, image, output, aovs, pixel_format)
         return
     inspect = os.path.splitext(output)[0] + ".nonfinite.exr"
-    write(rendering.write_images, image, inspect, aovs)
+    write(rendering.write_images, image, inspect, aovs, pixel_format)
     y, x = np.argwhere(bad)[0]
     raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
                    f"first at x={x}, y={y}; written to {inspect} for inspection, {output} left as it was")
@@ -285,12 +339,13 @@ def sweep_command(args) -> None:
     images = []
     with plugin_errors():
         try:
+            pixel_format = rendering.pixel_format(scene.sensors()[0].film())
             # closing: on an error or a signal, the scene's values come back and
             # the progress bar ends its line before the message
             with contextlib.closing(sweep(scene, args.param, values, spp=args.spp, seed=args.seed,
                                           progress=True)) as frames:
                 for exr, (_, image) in zip(exrs, frames):
-                    write_finite(image, exr)
+                    write_finite(image, exr, (), pixel_format)
                     images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None

@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import re
 import signal
 import tempfile
 import threading
@@ -16,6 +17,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 from tqdm import tqdm
+
+from . import validate
 
 
 def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrator | None = None):
@@ -27,6 +30,7 @@ def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrat
     film's crop window (no alpha channel, no AOVs)."""
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
+    check_memory(width, height, block_channels=0, image_channels=3, images=1, lanes=width * height)
     index = dr.arange(mi.UInt32, width * height)
     pixel = mi.Point2f(mi.Float(index % width), mi.Float(index // width)) + 0.5
     # the sensor maps [0, 1]² onto the crop window, as in Mitsuba's own render loop
@@ -78,6 +82,61 @@ PASS_SECONDS = 0.5
 #: Largest first pass of a render split by time: it measures the speed
 #: (2^20 lanes: ~0.1 s of path tracing on 2 cores).
 FIRST_PASS_LANES = 1 << 20
+#: Memory a lane of the wavefront takes while a pass renders (same measurement).
+BYTES_PER_LANE = 10
+#: drjit's array sizes are 32-bit: no array may hold more elements.
+MAX_ELEMENTS = 2 ** 32 - 1
+
+
+def available_memory() -> int:
+    """Bytes of memory the machine can still give a process (MemAvailable)."""
+    try:
+        with open("/proc/meminfo") as meminfo:
+            for line in meminfo:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def check_memory(width: int, height: int, block_channels: int, image_channels: int, images: int,
+                 lanes: int) -> None:
+    """Refuse a render before it allocates anything when one of its arrays
+    would overflow drjit's 32-bit sizes (a segfault or "Tensor(): invalid
+    size specified" otherwise) or when it needs more memory than the machine
+    has available (it would fail after eating it all): the film's image block
+    (``block_channels`` floats a pixel), ``images`` developed images of
+    ``image_channels`` and the largest pass's wavefront of ``lanes``."""
+    pixels = width * height
+    size = f"{width}×{height} film with {image_channels} channels"
+    largest = pixels * max(block_channels, image_channels)
+    if largest > MAX_ELEMENTS:
+        raise ValueError(f"a {size} needs arrays of {largest:,} values "
+                         f"({max(block_channels, image_channels)} a pixel), more than drjit's "
+                         f"32-bit sizes allow ({MAX_ELEMENTS:,}); render a smaller film, a crop "
+                         f"window (crop_width, crop_height) or fewer AOVs")
+    # Mitsuba itself splits wavefronts above 2^32 lanes into passes
+    needed = 4 * pixels * (block_channels + images * image_channels) \
+        + BYTES_PER_LANE * min(lanes, MAX_ELEMENTS)
+    available = available_memory()
+    if needed > available:
+        raise ValueError(f"rendering a {size} needs about {needed / 2 ** 30:.1f} GiB of memory; "
+                         f"this machine has {available / 2 ** 30:.1f} GiB available: render a "
+                         f"smaller film, a crop window (crop_width, crop_height), fewer AOVs "
+                         f"or fewer samples per pixel")
+
+
+def check_render(sensor: mi.Sensor, integrator: mi.Integrator, lanes: int, images: int) -> None:
+    """check_memory for mi.render with this sensor and integrator, whose
+    largest pass has ``lanes`` pixel samples and whose caller keeps
+    ``images`` images of it alive at once."""
+    film = sensor.film()
+    width, height = (int(v) for v in film.crop_size())
+    aovs = len(integrator.aov_names())
+    # the image block holds colour (3 or more channels), alpha and the filter weight
+    check_memory(width, height, block_channels=max(film.base_channels_count(), 3) + 2 + aovs,
+                 image_channels=film.base_channels_count() + aovs, images=images, lanes=lanes)
 
 
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
@@ -118,6 +177,11 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
+    validate.check_film(sensor.film())
+    if spp is None:
+        validate.check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
+    else:
+        validate.check_sample_count(spp)
     if pixel_centers:
         return render_pixel_centers(scene, seed, integrator)
     with _scene_lock(scene):
@@ -130,6 +194,9 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         if splits:
             cap = 1 << max(0, (max_lanes // pixels).bit_length() - 1)
             parts = [min(part, cap) for part in parts for _ in range(max(1, part // cap))]
+        # several passes: the sum so far, the pass's image and the new sum
+        check_render(sensor, integrator or scene.integrator(), pixels * max(parts),
+                     images=3 if len(parts) > 1 else 1)
         pending = parts[::-1]  # the next pass last
         seconds_per_lane = None  # of the pass before, once one ran
         image = None
@@ -264,8 +331,24 @@ def preview_path(exr_path: str) -> str:
     return os.path.splitext(exr_path)[0] + ".png"
 
 
-def write_images(image, exr_path: str, aov_names=()) -> tuple[str, str]:
-    """Write a rendered tensor as a float EXR — R, G, B and, after them, the
+#: Film pixel formats as Mitsuba names them (hdrfilm's "luminance" is "y"):
+#: their channels are the letters (YA: Y, A), then the AOVs'.
+PIXEL_FORMATS = ("rgb", "rgba", "y", "ya", "xyz", "xyza")
+
+
+def pixel_format(film: mi.Film) -> str:
+    """The film's pixel format, one of PIXEL_FORMATS; Mitsuba shows it only in
+    the film's description. Other films (e.g. spectral ones) are refused."""
+    match = re.search(r"pixel_format = (\w+)", str(film))
+    if not match or match[1] not in PIXEL_FORMATS:
+        raise ValueError(f"a {film.class_name()} cannot be written as EXR; use an hdrfilm "
+                         f"(pixel_format rgb, rgba, luminance, luminance_alpha, xyz or xyza)")
+    return match[1]
+
+
+def write_images(image, exr_path: str, aov_names=(), pixel_format: str = "rgb") -> tuple[str, str]:
+    """Write a rendered tensor as a float EXR — the ``pixel_format``'s
+    channels (R, G, B; Y, A; …, see PIXEL_FORMATS) and, after them, the
     integrator's AOV channels named ``aov_names`` as layers — and an 8-bit
     sRGB PNG preview of the colour beside it (same name, .png), atomically and
     as a pair: both are written to temporary files, then renamed with Ctrl-C
@@ -273,12 +356,14 @@ def write_images(image, exr_path: str, aov_names=()) -> tuple[str, str]:
     interrupt leaves the earlier pair (or no file) or the new one. OSErrors
     (a full disk, a folder in the way) name the file they concern."""
     pixels = np.array(image, dtype=np.float32)
-    names = ["R", "G", "B", *aov_names]
+    base = list(pixel_format.upper())
+    names = [*base, *aov_names]
     if pixels.shape[-1] < len(names):
         raise ValueError(f"the image has {pixels.shape[-1]} channels, {len(names)} names given")
     png_path = preview_path(exr_path)
     preview = mi.MemoryStream()  # encoded here, written by Python: see write_exr
-    mi.Bitmap(np.ascontiguousarray(pixels[..., :3])).convert(
+    mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
+              getattr(mi.Bitmap.PixelFormat, pixel_format.upper())).convert(
         mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(
         preview, mi.Bitmap.FileFormat.PNG)
     with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \

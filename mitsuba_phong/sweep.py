@@ -10,6 +10,7 @@ import mitsuba as mi
 from tqdm import tqdm
 
 from . import validate
+from .rendering import check_render
 
 
 def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
@@ -54,8 +55,14 @@ def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int 
         for k, v in originals.items():
             params[k] = v
         params.update()
-    sampler = scene.sensors()[0].sampler()
+    sensor = scene.sensors()[0]
+    sampler = sensor.sampler()
     scene_spp = sampler.sample_count()
+    if spp is not None:  # the scene's count and film passed check_scene above
+        validate.check_sample_count(spp)
+    # one pass of all samples; the caller may keep each frame
+    pixels = int(dr.prod(sensor.film().crop_size()))
+    check_render(sensor, scene.integrator(), pixels * (spp or scene_spp), images=1)
 
     def frame(value):
         for k in keys:

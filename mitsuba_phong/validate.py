@@ -89,6 +89,7 @@ POSITION = Bounds(-MAX_COORDINATE, MAX_COORDINATE, what="a point with finite coo
 FOV = Bounds(0.0, 180.0, exclusive=True, what="a field of view in degrees")
 FINITE = Bounds()
 UP = Direction()
+COUNT = Bounds(1, what="a whole number")
 TRANSFORM = Bounds(what="a transform with finite entries")
 
 
@@ -180,9 +181,25 @@ class Gate:
 
 # ---------------------------------------------------------------- Mitsuba's own plugins
 
+def check_sample_count(count, what: str = "spp") -> None:
+    """Refuse a sample count < 1: Mitsuba divides by it (SIGFPE at 0)."""
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ValueError(f"{what} must be a positive integer, got {count!r}")
+
+
+def check_film(film) -> None:
+    """Refuse a film or crop window with no pixels: drjit fails deep inside
+    the render loop on them ("jit_var_shr(...): incompatible sizes")."""
+    (width, height), (crop_width, crop_height) = film.size(), film.crop_size()
+    if min(width, height, crop_width, crop_height) < 1:
+        raise ValueError(f"the film is {width}×{height} pixels with a {crop_width}×{crop_height} "
+                         f"crop window; width, height, crop_width and crop_height must be >= 1")
+
+
 def check_scene(scene: mi.Scene) -> None:
     """The values the lab reads from Mitsuba's own plugins: each point light's
-    intensity and position, each sensor's field of view and transform. (Not
+    intensity and position, each sensor's field of view, transform, film
+    size and sample count. (Not
     inside a ``dr.freeze`` recording, where values cannot be read.)"""
     if dr.flag(dr.JitFlag.FreezingScope):
         return
@@ -195,6 +212,8 @@ def check_scene(scene: mi.Scene) -> None:
                     RADIANCE.check(plugin, "intensity", np.array(params[key]))
             POSITION.check(plugin, "position", np.array(params["position"]))
     for sensor in scene.sensors():
+        check_film(sensor.film())
+        check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
         plugin = f"sensor '{sensor.id()}'"
         params = mi.traverse(sensor)
         if "x_fov" in params.keys():

@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+from helpers import BROKEN_MESHES
+
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 
 
@@ -68,11 +70,27 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
                                   "unused -D", "bad -D syntax", "missing output folder",
                                   "output not exr", "output is a folder", "bad spp", "bad seed",
                                   "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
-                                  "unsupported emitter", "environment map"])
+                                  "unsupported emitter", "environment map", "sample_count 0",
+                                  "sample_count negative", "film width 0", "film crop 0",
+                                  "film over 32-bit sizes", "empty obj", "binary obj",
+                                  "obj without faces", "obj index out of range", "empty ply",
+                                  "garbage ply", "ply without faces", "ply index out of range",
+                                  "truncated ply"])
 def test03_bad_input_is_one_line_error(mi, tmp_path, case):
     good = write(tmp_path / "good.xml", MINIMAL.format(body='<shape type="sphere"/>'))
     (tmp_path / "dir.exr").mkdir()
     (tmp_path / "bad.obj").write_text("v 1 2\nf 1 2 3\n")
+    for name, content in BROKEN_MESHES.items():
+        (tmp_path / name).write_bytes(content)
+
+    def mesh_scene(name):
+        return write(tmp_path / f"{name}.xml", MINIMAL.format(
+            body=f'<shape type="{name[-3:]}"><string name="filename" value="{name}"/></shape>'))
+
+    def film_scene(film):
+        return write(tmp_path / f"f{len(film)}.xml", MINIMAL.replace(
+            '<integer name="width" value="8"/><integer name="height" value="8"/>', film).format(
+            body='<shape type="sphere"/>'))
     mi.Bitmap(np.ones((4, 8, 3), np.float32)).write(str(tmp_path / "sky.exr"))
     out = tmp_path / "out.exr"
     args, fragment = {
@@ -115,9 +133,45 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
                                        '</scene>'), "-o", out], "the scene has no sensor"),
         "unknown variant": (["render", good, "-o", out, "--variant", "llvm_ad_rgbb"],
                             "unknown variant 'llvm_ad_rgbb'"),
+        # Mitsuba: SIGFPE (0), "value -2 is out of bounds, must be in the range [0, …]"
+        "sample_count 0": (["render", good, "-o", out, "-D", "spp=0"],
+                           "the sampler: 'sample_count' must be a whole number >= 1, got 0"),
+        "sample_count negative": (["render", good, "-o", out, "-D", "spp=-2"],
+                                  "the sampler: 'sample_count' must be a whole number >= 1, got -2"),
+        # Mitsuba: "The horizontal field of view must be in the range [0, 180]!"
+        "film width 0": (["render", film_scene('<integer name="width" value="0"/>'), "-o", out],
+                         "the film: 'width' must be a whole number >= 1, got 0"),
+        # Mitsuba: "jit_var_shr(…): operands have incompatible sizes!"
+        "film crop 0": (["render", film_scene('<integer name="crop_height" value="0"/>'), "-o", out],
+                        "the film: 'crop_height' must be a whole number >= 1, got 0"),
+        # refused before anything is allocated (Mitsuba: segfault)
+        "film over 32-bit sizes": (["render", film_scene(
+            '<integer name="width" value="70000"/><integer name="height" value="70000"/>'), "-o", out],
+            "more than drjit's 32-bit sizes allow"),
+        # Mitsuba: "Could not map "empty.obj" to memory!"
+        "empty obj": (["render", mesh_scene("empty.obj"), "-o", out], "empty.obj' is empty"),
+        # Mitsuba: "Storing new normals in a Mesh that didn't have normals …"
+        "binary obj": (["render", mesh_scene("binary.obj"), "-o", out], "binary.obj' is not an OBJ file"),
+        "obj without faces": (["render", mesh_scene("nofaces.obj"), "-o", out],
+                              "nofaces.obj' has no faces"),
+        "obj index out of range": (["render", mesh_scene("range.obj"), "-o", out],
+                                   'Error while loading OBJ file "range.obj": reference to invalid vertex 7'),
+        # Mitsuba: "I/O error while attempting to read a line of text"
+        "empty ply": (["render", mesh_scene("empty.ply"), "-o", out], "empty.ply' is empty"),
+        # Mitsuba: "'utf-8' codec can't decode byte …"
+        "garbage ply": (["render", mesh_scene("binary.ply"), "-o", out],
+                        "binary.ply' is not a PLY file: it has no 'ply … end_header' header"),
+        # Mitsuba: "jit_var_fma(…): operands have incompatible sizes!"
+        "ply without faces": (["render", mesh_scene("nofaces.ply"), "-o", out],
+                              "nofaces.ply' has no faces"),
+        # Mitsuba reads past its buffer and renders
+        "ply index out of range": (["render", mesh_scene("range.ply"), "-o", out],
+                                   "mesh 'range.ply' has a face index 9, but only 3 vertices"),
+        "truncated ply": (["render", mesh_scene("truncated.ply"), "-o", out],
+                          'truncated.ply": read 0 out of 36 bytes'),
     }[case]
     result = run(*args)
-    assert result.returncode == 1
+    assert result.returncode == 1, result.stderr  # not killed by a signal (< 0)
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("mitsuba-phong: error: "), result.stderr
     assert fragment in lines[0]
@@ -254,7 +308,10 @@ where, argv = sys.argv[1], sys.argv[2:]
 
 def pause():
     print("paused", flush=True)
-    time.sleep(300)
+    # short sleeps: a signal that lands on another thread (drjit's, tqdm's)
+    # runs its Python handler only when the main thread next runs Python
+    for _ in range(6000):
+        time.sleep(0.05)
 
 
 def paused_after(function, calls=1):
@@ -447,3 +504,96 @@ def test16_output_that_is_an_input_is_refused(mi, tmp_path, case):
         f"render; choose another output name"]
     assert "rendering" not in result.stdout
     assert {p: p.read_bytes() for p in before} == before
+def small_scene(mi, spp=1, width=8, height=8, pixel_format="rgb", aovs="", **film):
+    return mi.load_dict({
+        "type": "scene", "integrator": {"type": "course", "aovs": aovs},
+        "sensor": {"type": "perspective",
+                   "film": {"type": "hdrfilm", "width": width, "height": height,
+                            "pixel_format": pixel_format, **film},
+                   "sampler": {"type": "independent", "sample_count": spp}},
+        "env": {"type": "hemisphere"}, "sphere": {"type": "sphere"}})
+
+
+def test17_sample_counts_below_one_are_refused(mi):
+    """rendering.render and sweep refuse spp < 1 and a sampler of 0 samples
+    (Mitsuba: SIGFPE), before rendering anything."""
+    from mitsuba_phong import rendering
+    from mitsuba_phong.sweep import sweep
+
+    for spp in (0, -1):
+        with pytest.raises(ValueError, match=f"spp must be a positive integer, got {spp}"):
+            rendering.render(small_scene(mi), spp=spp)
+        with pytest.raises(ValueError, match=f"spp must be a positive integer, got {spp}"):
+            next(sweep(small_scene(mi), "sky", [0.1], spp=spp))
+    empty = small_scene(mi, spp=0)
+    for call in (lambda: rendering.render(empty), lambda: rendering.render(empty, pixel_centers=True),
+                 lambda: next(sweep(empty, "sky", [0.1]))):
+        with pytest.raises(ValueError, match="the sampler's sample_count must be a positive integer, got 0"):
+            call()
+    assert rendering.render(empty, spp=2).shape == (8, 8, 3)  # spp given: the sampler's count unused
+
+
+def test18_films_are_checked_before_anything_is_allocated(mi, monkeypatch, tmp_path, capsys):
+    """Empty crop windows, films over drjit's 32-bit sizes and films that need
+    more memory than is available are refused, by the library and the CLI,
+    for both kinds of render; the message says what it needs and has."""
+    from mitsuba_phong import cli, rendering
+
+    assert 0 < rendering.available_memory() <= os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    with pytest.raises(ValueError, match="a 8×0 crop window; width, height, crop_width and crop_height"):
+        rendering.render(small_scene(mi, crop_height=0))
+    for pixel_centers in (False, True):
+        with pytest.raises(ValueError, match=r"70000×70000 film with 3 channels needs arrays of "
+                                             r"[\d,]+ values \(\d+ a pixel\), more than drjit's 32-bit"):
+            rendering.render(small_scene(mi, width=70000, height=70000), pixel_centers=pixel_centers)
+    # 8000² floats: film block (5 channels) + image (3) + 64M lanes of 10 bytes: 2.5 GiB;
+    # pixel centres: image + lanes, 1.3 GiB
+    monkeypatch.setattr(rendering, "available_memory", lambda: 2 ** 30)
+    big = small_scene(mi, width=8000, height=8000)
+    for pixel_centers, gb in ((False, 2.5), (True, 1.3)):
+        with pytest.raises(ValueError, match=f"8000×8000 film with 3 channels needs about {gb} GiB of "
+                                             f"memory; this machine has 1.0 GiB available: render a "
+                                             f"smaller film, a crop window"):
+            rendering.render(big, pixel_centers=pixel_centers)
+    assert rendering.render(small_scene(mi, spp=4)).shape == (8, 8, 3)  # small ones still render
+    scene = write(tmp_path / "big.xml", MINIMAL.replace('value="8"', 'value="8000"').format(body=""))
+    assert cli.main(["render", str(scene), "-o", str(tmp_path / "big.exr")]) == 1
+    assert "needs about 2.5 GiB of memory; this machine has 1.0 GiB" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("pixel_format", ["rgb", "rgba", "luminance", "luminance_alpha", "xyz", "xyza"])
+def test19_every_pixel_format_with_aovs(mi, tmp_path, pixel_format):
+    """The EXR's channels are the film's (R, G, B, A; Y; X, Y, Z; …) then the
+    AOVs, each AOV the same values as in an rgb film's render."""
+    import OpenEXR
+
+    from mitsuba_phong import cli
+
+    def render(fmt):
+        scene = write(tmp_path / f"{fmt}.xml", MINIMAL.replace('<integrator type="course"/>',
+                                                               '<integrator type="course"><string name="aovs" '
+                                                               'value="all"/></integrator>').replace(
+            '</film>', f'<string name="pixel_format" value="{fmt}"/></film>').format(
+            body='<shape type="sphere"><point name="center" x="0" y="0" z="3"/></shape>'))
+        assert cli.main(["render", str(scene), "-o", str(tmp_path / f"{fmt}.exr")]) == 0
+        assert (tmp_path / f"{fmt}.png").exists()
+        with OpenEXR.File(str(tmp_path / f"{fmt}.exr"), separate_channels=True) as exr:
+            return {name: c.pixels for name, c in exr.channels().items()}
+
+    channels, rgb = render(pixel_format), render("rgb")
+    base = {"rgb": "RGB", "rgba": "RGBA", "luminance": "Y", "luminance_alpha": "YA",
+            "xyz": "XYZ", "xyza": "XYZA"}[pixel_format]
+    aovs = set(rgb) - set("RGB")
+    assert len(aovs) == 18 and set(channels) == set(base) | aovs
+    for name in aovs:
+        np.testing.assert_array_equal(channels[name], rgb[name])
+    if "A" in base:
+        alpha = channels["A"]  # coverage: 1 inside the sphere's outline, less across it
+        assert 0.0 <= alpha.min() < 0.5 and 0.999 < alpha.max() <= 1.0 + 1e-6
+
+
+def test20_only_hdrfilm_pixel_formats_are_written(mi):
+    from mitsuba_phong import rendering
+
+    with pytest.raises(ValueError, match="a IndependentSampler cannot be written as EXR; use an hdrfilm"):
+        rendering.pixel_format(mi.load_dict({"type": "independent"}))
