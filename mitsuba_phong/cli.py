@@ -239,9 +239,8 @@ def load_scene(args):
         raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
     defines = dict(parse_define(d) for d in args.defines)
 
+    mi = init_variant(args.variant)  # first: it refuses a libLLVM that would abort
     check_scene_files(args.scene, defines)
-
-    mi = init_variant(args.variant)
     from mitsuba_phong.meshes import repair_normals
     from mitsuba_phong.scenes import check_faces
 

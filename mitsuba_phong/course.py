@@ -140,12 +140,15 @@ class CourseIntegrator(mi.SamplingIntegrator):
             d = dr.select(lit, ds.d, si.n)
             if self.falloff == "none":
                 # the light's colour c itself, seen from one unit away (not
-                # (c/d²)·d², whose derivative overflows near the light)
+                # (c/d²)·d², whose derivative overflows near the light) — or
+                # from |l|/16 for a far light: a unit step from |l| = 4e9
+                # rounds to nothing in float32
+                far = dr.maximum(1.0, dr.max(dr.abs(ds.p)) * 0.0625)
                 unit = dr.zeros(mi.Interaction3f)
-                unit.p = ds.p - d
+                unit.p = ds.p - d * far
                 unit.time = si.time
                 _, c = emitter.sample_direction(unit, mi.Point2f(0.5), lit)
-                scale = dr.pi * c
+                scale = dr.pi * c * dr.square(far)
             else:
                 scale = radiance
             for k, ctx in enumerate(contexts):

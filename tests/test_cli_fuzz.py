@@ -3,8 +3,10 @@ by 0, −1, NaN, ±Inf, 1e38 or huge sizes; attributes dropped or duplicated;
 properties duplicated; files truncated), rendered by `mitsuba-phong render`.
 
 Every run ends with exit status 0 and a finite image, or exit status 1 and a
-one-line message — never a traceback or a signal — and no file that existed
-before the run changes unless the run succeeded; no temporary file is left.
+one-line message that is not "pixels are not finite" (what the validation
+gate lets through renders finite pixels) — never a traceback or a signal —
+and no file that existed before the run changes unless the run succeeded; no
+temporary file is left.
 """
 
 import hashlib
@@ -151,10 +153,11 @@ def check_mutant(worker, folder, mutant, mi):
             {k: v for k, v in before.items() if k not in ("out.exr", "out.png")}, text
     else:
         assert len(lines) == 1 and lines[0].startswith("mitsuba-phong: error: "), (stderr, text)
-        inspect = {"out.nonfinite.exr", "out.nonfinite.png"} if "for inspection" in lines[0] else set()
-        assert {k: v for k, v in after.items() if k not in inspect} == before, (lines, text)
-    for path in folder.glob("out.nonfinite.*"):
-        path.unlink()
+        # the bundled scenes use only the lab's plugins and Mitsuba's point
+        # light and camera, all behind the validation gate: what it lets
+        # through must render finite pixels
+        assert "not finite" not in lines[0], (lines, text)
+        assert after == before, (lines, text)
 
 
 @settings(max_examples=300, derandomize=True, deadline=None,

@@ -179,3 +179,26 @@ def test07_the_largest_allowed_values_stay_finite(mi):
                     "ground": [validate.MAX_RADIANCE] * 3}})
         image = render(mi, scene)
         assert np.all(np.isfinite(image)) and image.max() > validate.MAX_RADIANCE, falloff
+
+
+@pytest.mark.parametrize("distance", [4.3e9, 1e15])
+def test08_a_light_anywhere_inside_the_bounds_shines_as_the_formula_says(mi, distance):
+    """falloff="none": brightness does not depend on the light's distance, up
+    to the largest allowed coordinate (the light straight above the eye:
+    N·L = V·R = 1 where the axis meets the sphere, so that pixel is tex·c +
+    spec·c plus the ambient)."""
+    from mitsuba_phong import validate
+
+    assert distance <= validate.MAX_COORDINATE
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "course"},
+        "sensor": {"type": "perspective", "fov": 10,
+                   "film": {"type": "hdrfilm", "width": 9, "height": 9, "rfilter": {"type": "box"}},
+                   "sampler": {"type": "stratified", "sample_count": 1, "jitter": False},
+                   "to_world": mi.ScalarTransform4f().look_at([0, 0, 3], [0, 0, 0], [0, 1, 0])},
+        "sphere": {"type": "sphere", "bsdf": {"type": "course_phong", "shininess": 4.0}},
+        "light": {"type": "point", "position": [0, 0, distance]}})
+    image = render(mi, scene)
+    assert np.all(np.isfinite(image))
+    # tex 0.5, spec 1, c 1; the centre pixel's normal is within 1e-3 of the axis
+    np.testing.assert_allclose(image[4, 4], 1.5, rtol=2e-3)
