@@ -20,11 +20,12 @@ __version__ = "0.1.0"
 DEFAULT_VARIANT = "llvm_ad_rgb"
 
 #: Plugin name -> (module, class name, Mitsuba registration function).
+#: shading_model before course_phong, whose class derives from it.
 PLUGINS = {
-    "course_phong": ("course_phong", "CoursePhong", "register_bsdf"),
-    "hemisphere": ("hemisphere", "Hemisphere", "register_emitter"),
-    "course": ("course", "CourseIntegrator", "register_integrator"),
-    "shading_model": ("shading_model", "ShadingModelBSDF", "register_bsdf"),
+    "shading_model": ("plugins.shading_model", "ShadingModelBSDF", "register_bsdf"),
+    "course_phong": ("plugins.course_phong", "CoursePhong", "register_bsdf"),
+    "hemisphere": ("plugins.hemisphere", "Hemisphere", "register_emitter"),
+    "course": ("plugins.course", "CourseIntegrator", "register_integrator"),
 }
 
 _registered_variants: set[str] = set()
@@ -57,6 +58,9 @@ def init(variant: str | None = None):
     if variant.startswith("llvm_") and os.environ.get("MITSUBA_PHONG_LLVM_TARGET"):
         llvm.set_target(os.environ["MITSUBA_PHONG_LLVM_TARGET"])
     register()
+    from . import models
+
+    models.load_entry_points()  # third-party models, installed with pip
     return mi
 
 

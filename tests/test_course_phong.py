@@ -308,15 +308,18 @@ def test11_chi2_sampling(mi, s, lobe, normalization, theta, tmp_path, monkeypatc
 def test12_chi2_catches_a_broken_pdf(mi, tmp_path, monkeypatch):
     """The check has teeth: a pdf that claims the lobe of s + 8 while the
     sampler draws s fails the same chi² test."""
-    from mitsuba_phong import course_phong, model
+    from mitsuba_phong.models import CoursePhong, ShadingPoint, register_model
 
-    class BrokenPdf(course_phong.CoursePhong):
-        def pdf(self, ctx, si, wo, active=True):
-            (tex, spec, s), options = self._model_args(ctx, si, active)
-            return model.course_phong_pdf(si.wi, wo, tex, spec, s + 8.0, **options)
+    class BrokenPdf(CoursePhong):
+        def pdf(self, wi, wo, p, diffuse, specular):
+            sharper = ShadingPoint(diffuse_reflectance=p.diffuse_reflectance,
+                                   specular_reflectance=p.specular_reflectance,
+                                   shininess=p.shininess + 8.0)
+            return super().pdf(wi, wo, sharper, diffuse, specular)
 
-    mi.register_bsdf("course_phong_broken_pdf", lambda props: BrokenPdf(props))
-    bsdf = {"type": "course_phong_broken_pdf", "shininess": 16.0, "normalization": "energy"}
+    register_model("course_phong_broken_pdf", BrokenPdf)
+    bsdf = {"type": "shading_model", "model": "course_phong_broken_pdf", "shininess": 16.0,
+            "normalization": "energy"}
     test = chi2_test(mi, bsdf, [0.5, 0.0, 0.866], 16.0, 30, tmp_path, monkeypatch)
     assert not test.run()
     assert (tmp_path / "chi2_data.py").exists()

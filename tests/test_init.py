@@ -44,7 +44,7 @@ def test03_variant_from_argument_and_environment():
 
 
 def test04_plugins_before_a_variant_say_what_to_call():
-    result = python("import mitsuba_phong.course_phong")
+    result = python("import mitsuba_phong.plugins.course_phong")
     assert result.returncode != 0
     assert "no Mitsuba variant is set; call mitsuba_phong.init()" in result.stderr
     result = python("import mitsuba_phong; mitsuba_phong.register()")
@@ -61,8 +61,8 @@ scene = mi.load_dict({"type": "scene", "integrator": {"type": "course"},
                       "env": {"type": "hemisphere"},
                       "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4}},
                       "sphere": {"type": "sphere", "center": [0, 0, 3]}})
-for name in ["course_phong", "hemisphere", "course"]:  # what register() does for another variant
-    importlib.reload(importlib.import_module("mitsuba_phong." + name))
+for name in ["shading_model", "course_phong", "hemisphere", "course"]:  # as register() does
+    importlib.reload(importlib.import_module("mitsuba_phong.plugins." + name))
 print(float(mi.render(scene).numpy().max()) > 0)
 """
     result = python(code)

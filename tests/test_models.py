@@ -36,20 +36,36 @@ def test02_oren_nayar_at_zero_roughness_is_lambert(lab):
 
 
 def test03_a_user_model_in_a_few_lines(lab):
-    """Register a class, select it by name, check it with the harness."""
+    """Declare parameters, write the components, register, select by name,
+    check with the harness; the parameters are traversed under their names."""
     from mitsuba_phong import testing
     from mitsuba_phong.models import ShadingModel, register_model
 
-    class HalfLambert(ShadingModel):
-        def eval(self, wi, wo, tex, spec):
-            return tex * dr.inv_pi * dr.square(0.5 * wo.z + 0.5)
+    class Wrap(ShadingModel):
+        parameters = {"wrap": 0.5, "tint": (1.0, 1.0, 1.0)}
+        bounds = {"wrap": (0.0, 1.0)}
 
-    register_model("half_lambert", HalfLambert)
-    bsdf = {"type": "shading_model", "model": "half_lambert"}
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance * dr.inv_pi * dr.maximum((wo.z + p.wrap) / (1 + p.wrap), 0)
+
+        def specular(self, wi, wo, p):
+            return p.tint * p.specular_reflectance * dr.inv_pi * dr.square(dr.maximum(wo.z, 0))
+
+    register_model("wrap", Wrap)
+    bsdf = {"type": "shading_model", "model": "wrap", "wrap": 0.3,
+            "tint": {"type": "rgb", "value": [1, 0, 0]}}
+    assert set(lab.traverse(lab.load_dict(bsdf)).keys()) == {
+        "diffuse_reflectance.value", "specular_reflectance.value", "wrap", "tint.value"}
     testing.check_sampling(bsdf, incidence_degrees=(30,))
     testing.check_stability(lab.load_dict(bsdf))
-    testing.check_closed_form(bsdf, lambda N, V, L: 0.5 * np.square(0.5 * np.sum(N * L, 1) + 0.5)[:, None]
-                              * np.ones(3) * (np.sum(N * L, 1) > 0)[:, None])
+
+    def expected(N, V, L):
+        n_dot_l = np.sum(N * L, 1)
+        lit = (n_dot_l > 0)[:, None]
+        diffuse = 0.5 * np.maximum((n_dot_l + 0.3) / 1.3, 0)[:, None]
+        return lit * (diffuse + np.array([1.0, 0, 0]) * np.square(n_dot_l)[:, None])
+
+    testing.check_closed_form(bsdf, expected)
 
 
 def test04_the_harness_rejects_broken_models(lab):
@@ -59,22 +75,22 @@ def test04_the_harness_rejects_broken_models(lab):
     from mitsuba_phong.models import ShadingModel, register_model
 
     class WrongPdf(ShadingModel):
-        def eval(self, wi, wo, tex, spec):
-            return tex * dr.inv_pi * wo.z
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance * dr.inv_pi * wo.z
 
-        def pdf(self, wi, wo, tex, spec):  # claims uniform, samples cosine
+        def pdf(self, wi, wo, p, diffuse, specular):  # claims uniform, samples the default mixture
             return dr.select(wo.z > 0, 0.5 * dr.inv_pi, 0.0)
 
     class NanAtGrazing(ShadingModel):
-        def eval(self, wi, wo, tex, spec):  # NaN for an eye within 1e-3 of the horizon
+        def diffuse(self, wi, wo, p):  # NaN for an eye within 1e-3 of the horizon
             g = dr.sqrt(wi.z - 1e-3)
-            return tex * dr.inv_pi * wo.z * g / g
+            return p.diffuse_reflectance * dr.inv_pi * wo.z * g / g
 
     class Brightener(ShadingModel):
         energy_conserving = True
 
-        def eval(self, wi, wo, tex, spec):
-            return 1.5 * tex * dr.inv_pi * wo.z
+        def diffuse(self, wi, wo, p):
+            return 1.5 * p.diffuse_reflectance * dr.inv_pi * wo.z
 
     for name, cls in [("wrong_pdf", WrongPdf), ("nan_at_grazing", NanAtGrazing), ("brightener", Brightener)]:
         register_model(name, cls)
@@ -90,33 +106,25 @@ def test04_the_harness_rejects_broken_models(lab):
 def test05_unknown_model_and_parameters_are_named(lab):
     with pytest.raises(Exception, match="shading_model: 'model' must be one of .*got \"gooch\""):
         lab.load_dict({"type": "shading_model", "model": "gooch"})
-    with pytest.raises(Exception, match="oren_nayar: 'roughness' must be in"):
+    with pytest.raises(Exception, match="shading_model: 'roughness' must be a finite number >= 0 and <= 1.6, got 3.0"):
         lab.load_dict({"type": "shading_model", "model": "oren_nayar", "roughness": 3.0})
-    with pytest.raises(Exception, match="unknown parameters \\['bands'\\]"):
+    with pytest.raises(Exception, match="unreferenced property"):
         lab.load_dict({"type": "shading_model", "model": "oren_nayar", "bands": 3.0})
 
 
-def test06_functions_and_single_terms_register_too(lab):
-    """A whole model as a function, or only a diffuse term (the course
-    highlight completes it), selected by name like a class."""
-    from mitsuba_phong import testing
-    from mitsuba_phong.models import register_model
+def test06_declarations_are_checked_when_registering(lab):
+    from mitsuba_phong.models import ShadingModel, register_model
 
-    register_model("half_lambert_function",
-                   lambda wi, wo, tex, spec: tex * dr.inv_pi * dr.square(0.5 * wo.z + 0.5))
-    register_model("wrap_diffuse", diffuse=lambda wi, wo, tex: tex * dr.inv_pi * 0.5 * (wo.z + 1) * wo.z)
-    half = lambda N, V, L: (0.5 * np.square(0.5 * np.sum(N * L, 1) + 0.5) * (np.sum(N * L, 1) > 0))[:, None]
-    testing.check_closed_form({"type": "shading_model", "model": "half_lambert_function"},
-                              lambda N, V, L: half(N, V, L) * np.ones(3))
+    class Nothing(ShadingModel):
+        pass
 
-    def wrap_with_course_highlight(N, V, L):
-        n_dot_l = np.sum(N * L, 1)
-        R = 2 * n_dot_l[:, None] * N - L
-        highlight = np.clip(np.sum(V * R, 1), 0, 1) ** 16
-        lit = n_dot_l > 0
-        return ((0.5 * 0.5 * (n_dot_l + 1) * n_dot_l + highlight) * lit)[:, None] * np.ones(3)
+    class Reserved(ShadingModel):
+        parameters = {"diffuse_reflectance": 1.0}
 
-    bsdf = {"type": "shading_model", "model": "wrap_diffuse", "shininess": 16.0}
-    # highlight x^16 from float32 directions: s·2^-22 relative on top of 5e-5
-    testing.check_closed_form(bsdf, wrap_with_course_highlight, tolerance=5e-5 + 16 * 2.0 ** -22)
-    testing.check_stability(lab.load_dict(bsdf))
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance
+
+    with pytest.raises(TypeError, match="defines neither diffuse\\(\\) nor specular\\(\\)"):
+        register_model("nothing", Nothing)
+    with pytest.raises(TypeError, match="cannot declare a parameter 'diffuse_reflectance'"):
+        register_model("reserved", Reserved)

@@ -20,16 +20,17 @@ def model_outputs(mi, wi, wo, tex, spec, s, u1, u2, mode, lobe, norm, mode_ad):
     """eval, pdf and a sampled direction of the maths, with AD on the
     reflectances, the shininess and both directions (per lane)."""
     import drjit as dr
-    from mitsuba_phong import model
+    from mitsuba_phong.models import CoursePhong, ShadingPoint
 
     wi, wo = mi.Vector3f(wi.T), mi.Vector3f(wo.T)
     tex, spec, s = mi.Color3f(tex.T), mi.Color3f(spec.T), mi.Float(s)
     inputs = [wi, wo, tex, spec, s]
     dr.enable_grad(*inputs)
-    options = dict(specular_mode=mode, lobe=lobe, normalization=norm)
-    value = model.course_phong_eval(wi, wo, tex, spec, s, **options)
-    pdf = model.course_phong_pdf(wi, wo, tex, spec, s, **options)
-    sampled, _ = model.course_phong_sample(wi, mi.Float(u1), mi.Point2f(u2.T), tex, spec, s, **options)
+    model = CoursePhong(specular_mode=mode, lobe=lobe, normalization=norm)
+    p = ShadingPoint(diffuse_reflectance=tex, specular_reflectance=spec, shininess=s)
+    value = model.value(wi, wo, p)
+    pdf = model.density(wi, wo, p)
+    sampled, _ = model.sample(wi, mi.Float(u1), mi.Point2f(u2.T), p, True, True)
     outputs = [value, pdf, sampled]
     if mode_ad == "reverse":
         dr.backward(dr.sum(value) + pdf + dr.sum(sampled))
@@ -373,13 +374,13 @@ def test09_power_limits_and_the_log0_trap(mi):
     d/ds is 0 there (the limit of x^s·log x as x → 0), not log(0)·0 = NaN.
     Next to the peak (versine 2^-24) x^s and d/ds = x^s·log x are exact."""
     import drjit as dr
-    from mitsuba_phong import model
+    from mitsuba_phong.models.lobes import power as lobe_power
 
     versine = [1.0, 2.0, 2.0 ** -24, 0.0]
     for s_value in [0.0, 1e-6, 1.0, 1e6]:
         v, s = mi.Float(versine), mi.Float([s_value] * len(versine))
         dr.enable_grad(v, s)
-        power = model.lobe_power(v, s)
+        power = lobe_power(v, s)
         dr.backward(power)
         expected = [1.0 if s_value == 0 else 0.0] * 2 + [(1 - 2.0 ** -24) ** s_value, 1.0]
         np.testing.assert_allclose(np.array(power), expected, rtol=1e-6)

@@ -40,7 +40,7 @@ def test02_one_kernel_for_the_whole_sweep(mi, monkeypatch):
     import drjit as dr
     from mitsuba_phong.sweep import sweep
 
-    from mitsuba_phong import course
+    from mitsuba_phong.plugins import course
 
     traced = []
     sample = course.CourseIntegrator.sample

@@ -55,7 +55,7 @@ def test02_shading_model_parameters_pass_the_gate(mi):
     params["diffuse_reflectance.value"] = mi.Float(NAN)
     with pytest.raises(ValueError, match="shading_model: 'diffuse_reflectance' must be a colour"):
         params.update()
-    with pytest.raises(Exception, match="shading_model: 'threshold' must be a finite number, got nan"):
+    with pytest.raises(Exception, match="shading_model: 'threshold' must be a finite number >= -1 and <= 1, got nan"):
         mi.load_dict({"type": "shading_model", "model": "toon", "threshold": NAN})
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import model, validate
+from .. import ambient, validate
 from ._plugin import require_variant
 
 require_variant(__name__)
@@ -64,7 +64,7 @@ class Hemisphere(mi.Emitter):
         self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
         # Derived state: the unit up vector and the share of sky samples
         self.m_up_unit = dr.normalize(self.m_up)
-        self.m_sky_weight = model.sky_sampling_weight(self.m_sky, self.m_ground)
+        self.m_sky_weight = ambient.sky_sampling_weight(self.m_sky, self.m_ground)
         dr.make_opaque(self.m_sky, self.m_ground, self.m_up_unit, self.m_sky_weight)
 
     def traverse(self, callback: mi.TraversalCallback):
@@ -80,7 +80,7 @@ class Hemisphere(mi.Emitter):
 
     def ambient(self, N):
         """The course's ambient for world normals ``N``."""
-        return model.hemisphere_ambient(N, self.m_up_unit, self.m_sky, self.m_ground)
+        return ambient.hemisphere_ambient(N, self.m_up_unit, self.m_sky, self.m_ground)
 
     def eval(self, si, active=True):
         # si.wi points away from the environment
@@ -89,7 +89,7 @@ class Hemisphere(mi.Emitter):
     # ---------------------------------------------------------------- sampling
 
     def sample_direction(self, it, sample, active=True):
-        d = model.hemisphere_environment_sample(sample, self.m_up_unit, self.m_sky_weight)
+        d = ambient.hemisphere_environment_sample(sample, self.m_up_unit, self.m_sky_weight)
         pdf = self.pdf(d)
         ds = mi.DirectionSample3f(
             p=it.p + d * FAR, n=-d, uv=sample, time=it.time, pdf=pdf,
@@ -99,7 +99,7 @@ class Hemisphere(mi.Emitter):
 
     def pdf(self, d):
         """Density of sampled world directions ``d``."""
-        return model.hemisphere_environment_pdf(d, self.m_up_unit, self.m_sky_weight)
+        return ambient.hemisphere_environment_pdf(d, self.m_up_unit, self.m_sky_weight)
 
     def pdf_direction(self, it, ds, active=True):
         return dr.select(active, self.pdf(ds.d), 0.0)

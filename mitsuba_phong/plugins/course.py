@@ -3,7 +3,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import validate
+from .. import validate
 from ._plugin import require_variant
 
 require_variant(__name__)
@@ -122,11 +122,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
                 ambient_term += emitter.eval(si, active & ~hit)  # background
 
         # ------------------------------- point lights: π·eval·c (course) or eval·c/d²
-        # one evaluation, or two (diffuse, glossy component) when AOVs split them
+        # one evaluation, or two (diffuse, glossy components, by their flags)
+        # when AOVs split them
         contexts = [mi.BSDFContext()]
         if wanted & {"diffuse", "specular"}:
             contexts = [mi.BSDFContext(), mi.BSDFContext()]
-            contexts[0].component, contexts[1].component = 0, 1
+            contexts[0].type_mask = +mi.BSDFFlags.Diffuse
+            contexts[1].type_mask = +mi.BSDFFlags.Glossy
         light_terms = [dr.zeros(mi.Spectrum) for _ in contexts]
         for emitter in points:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²

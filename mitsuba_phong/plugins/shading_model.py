@@ -1,0 +1,195 @@
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from .. import validate
+from ..models import base
+from ._plugin import is_black, require_variant
+
+require_variant(__name__)
+
+DIFFUSE = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
+GLOSSY = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
+
+
+class ShadingModelBSDF(mi.BSDF):
+    r"""
+    .. _bsdf-shading_model:
+
+    A registered shading model (:monosp:`shading_model`)
+    ----------------------------------------------------
+
+    .. pluginparameters::
+
+     * - model
+       - |string|
+       - Name given to :func:`mitsuba_phong.models.register_model` (shipped:
+         ``"course_phong"``, ``"toon"``, ``"oren_nayar"``, ``"ward"``). (Required)
+
+     * - diffuse_reflectance
+       - |spectrum| or |texture|
+       - tex, ``p.diffuse_reflectance``. (Default: 0.5)
+       - |exposed|, |differentiable|
+
+     * - specular_reflectance
+       - |spectrum| or |texture|
+       - spec, ``p.specular_reflectance``. (Default: 1.0)
+       - |exposed|, |differentiable|
+
+     * - (each parameter the model declares)
+       - |float|, |spectrum| or |texture|
+       - ``p.<name>``, within the model's bounds. (Default: the model's)
+       - |exposed|, |differentiable|
+
+     * - (each option the model declares)
+       - |string|
+       - One of the model's choices; changes the kernel. (Default: the first)
+
+    The model's ``diffuse`` and ``specular`` are the BSDF's components (flags
+    DiffuseReflection and GlossyReflection, in that order): a
+    ``BSDFContext`` selects them, and the ``course`` integrator's diffuse and
+    specular AOVs follow them. Both are zero below either horizon. A constant
+    black ``specular_reflectance`` leaves the specular component out of the
+    kernel. Sampling and pdf come from the model.
+    """
+
+    def __init__(self, props: mi.Properties, model: str | None = None):
+        mi.BSDF.__init__(self, props)
+        # the short-name plugins (course_phong) fix the model and are named after it
+        self.m_plugin = model or "shading_model"
+        name = model or props.get("model", "")
+        if name not in base.MODELS:
+            raise ValueError(f"shading_model: 'model' must be one of "
+                             f"{', '.join(sorted(base.MODELS))}, got \"{name}\"")
+        self.m_name, model_class = name, base.MODELS[name]
+        plugin = self.m_plugin
+
+        # ------------------------------- parameters: reflectances, then the model's
+        self.m_diffuse_reflectance = validate.texture(plugin, props, "diffuse_reflectance", 0.5)
+        self.m_specular_reflectance = validate.texture(plugin, props, "specular_reflectance", 1.0)
+        gate = {"diffuse_reflectance": validate.REFLECTANCE,
+                "specular_reflectance": validate.REFLECTANCE}
+        self.m_parameters = {}  # name -> opaque Float, or a texture
+        for key, default in model_class.parameters.items():
+            minimum, maximum = base.bounds_of(model_class, key)
+            if isinstance(default, (int, float)):
+                bounds = validate.Bounds(minimum, maximum)
+                if key in props and props.type(key) == mi.Properties.Type.Float:
+                    value = validate.number(plugin, props, key, default, bounds)
+                    self.m_parameters[key] = dr.opaque(mi.Float, value)
+                elif key in props:
+                    self.m_parameters[key] = validate.texture(plugin, props, key, default, bounds)
+                else:
+                    self.m_parameters[key] = dr.opaque(mi.Float, float(default))
+            else:
+                bounds = validate.Bounds(minimum, maximum, what="a colour with finite channels")
+                if key in props:
+                    self.m_parameters[key] = validate.texture(plugin, props, key, 0.0, bounds)
+                else:
+                    self.m_parameters[key] = mi.load_dict({"type": "rgb", "value": list(default)})
+            gate[key] = bounds
+        options = {key: validate.choice(plugin, props, key, choices)
+                   for key, choices in model_class.options.items()}
+        self.m_options = options
+        self.m_model = model_class(**options)
+
+        # ------------------------------- components, in the order diffuse, specular
+        components = model_class.components()
+        self.m_components = [DIFFUSE if c == "diffuse" else GLOSSY for c in components]
+        self.m_flags = self.m_components[0]
+        for flags in self.m_components[1:]:
+            self.m_flags = self.m_flags | flags
+        self.m_index = {c: k for k, c in enumerate(components)}
+        self.m_gate = validate.Gate(plugin, gate)
+        self.parameters_changed()
+
+    def parameters_changed(self, keys=[]):
+        self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
+        # float parameters stay kernel inputs rather than literals baked into the code
+        for value in self.m_parameters.values():
+            if isinstance(value, mi.Float):
+                dr.make_opaque(value)
+        # A constant black specular colour leaves the specular component out of
+        # the kernel (reading the colour only when it may have changed: not
+        # while a frozen sweep of another parameter records)
+        if not keys or any(k.startswith("specular_reflectance") for k in keys):
+            self.m_has_specular = "specular" in self.m_index and \
+                not is_black(self.m_specular_reflectance)
+
+    def traverse(self, callback: mi.TraversalCallback):
+        flags = +mi.ParamFlags.Differentiable
+        callback.put("diffuse_reflectance", self.m_diffuse_reflectance, flags)
+        callback.put("specular_reflectance", self.m_specular_reflectance, flags)
+        for key, value in self.m_parameters.items():
+            callback.put(key, value, flags)
+
+    # ---------------------------------------------------------------- the model's inputs
+
+    def point(self, si, active) -> base.ShadingPoint:
+        """The parameters at ``si``, each evaluated when the model reads it."""
+        sources = {"diffuse_reflectance": lambda: self.m_diffuse_reflectance.eval(si, active),
+                   "specular_reflectance": lambda: self.m_specular_reflectance.eval(si, active)}
+        for key, value in self.m_parameters.items():
+            if isinstance(value, mi.Float):
+                sources[key] = lambda value=value: value
+            elif isinstance(self.m_model.parameters[key], (int, float)):
+                sources[key] = lambda value=value: value.eval_1(si, active)
+            else:
+                sources[key] = lambda value=value: value.eval(si, active)
+        return base.ShadingPoint(sources)
+
+    def enabled(self, ctx) -> tuple[bool, bool]:
+        """Which components the context asks for (decided in Python when the
+        kernel is traced: a disabled component has no code in it)."""
+        diffuse = "diffuse" in self.m_index and \
+            ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, self.m_index["diffuse"])
+        specular = self.m_has_specular and \
+            ctx.is_enabled(mi.BSDFFlags.GlossyReflection, self.m_index["specular"])
+        return diffuse, specular
+
+    # ---------------------------------------------------------------- eval
+
+    def eval(self, ctx, si, wo, active=True):
+        value = self.m_model.value(si.wi, wo, self.point(si, active), *self.enabled(ctx))
+        return dr.select(active, value, 0.0)
+
+    def pdf(self, ctx, si, wo, active=True):
+        pdf = self.m_model.density(si.wi, wo, self.point(si, active), *self.enabled(ctx))
+        return dr.select(active, pdf, 0.0)
+
+    def eval_pdf(self, ctx, si, wo, active=True):
+        p, enabled = self.point(si, active), self.enabled(ctx)
+        return (dr.select(active, self.m_model.value(si.wi, wo, p, *enabled), 0.0),
+                dr.select(active, self.m_model.density(si.wi, wo, p, *enabled), 0.0))
+
+    # ---------------------------------------------------------------- sample
+
+    def sample(self, ctx, si, sample1, sample2, active=True):
+        p, (diffuse, specular) = self.point(si, active), self.enabled(ctx)
+        wo, picked_specular = self.m_model.sample(si.wi, sample1, sample2, p, diffuse, specular)
+        value = self.m_model.value(si.wi, wo, p, diffuse, specular)
+        pdf = self.m_model.density(si.wi, wo, p, diffuse, specular)
+        valid = active & (pdf > 0.0)  # rejects wi or wo below the horizon
+
+        bs = mi.BSDFSample3f()
+        bs.wo = wo
+        bs.pdf = dr.select(valid, pdf, 0.0)
+        bs.eta = 1.0
+        index_d, index_s = self.m_index.get("diffuse", 0), self.m_index.get("specular", 0)
+        bs.sampled_type = dr.select(picked_specular, mi.UInt32(+mi.BSDFFlags.GlossyReflection),
+                                    mi.UInt32(+mi.BSDFFlags.DiffuseReflection))
+        bs.sampled_component = dr.select(picked_specular, mi.UInt32(index_s), mi.UInt32(index_d))
+        return bs, dr.select(valid, value / dr.select(valid, pdf, 1.0), 0.0)
+
+    # ---------------------------------------------------------------- queries
+
+    def eval_diffuse_reflectance(self, si, active=True):
+        return self.m_diffuse_reflectance.eval(si, active)
+
+    def to_string(self):
+        parameters = "".join(f",\n  {k} = {v}" for k, v in self.m_parameters.items())
+        parameters += "".join(f",\n  {k} = \"{v}\"" for k, v in self.m_options.items())
+        return (f"{type(self).__name__}[\n  model = \"{self.m_name}\",\n"
+                f"  diffuse_reflectance = {self.m_diffuse_reflectance},\n"
+                f"  specular_reflectance = {self.m_specular_reflectance}{parameters}\n]")
