@@ -5,8 +5,6 @@ NAME.png under benchmarks/results/ (or --out). --smoke runs tiny sizes (the
 test suite does, so the scripts cannot rot)."""
 
 import argparse
-import io
-import json
 import os
 import pathlib
 import platform
@@ -72,21 +70,14 @@ def markdown_table(header, rows):
 
 
 def write_results(args, name, data, table, fig=None):
-    """Write NAME.json (data + machine), NAME.md (table) and NAME.png, atomically."""
-    from mitsuba_phong.rendering import atomic_write
+    """Write NAME.json (data + machine), NAME.md (table + machine) and NAME.png
+    (fig) under args.out, each atomically, and print the markdown."""
+    from mitsuba_phong.io import write_report
 
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     info = machine()
     text = (f"{table}\n\nMachine: {info['cpu']}, {info['cores']} cores; mitsuba {info['mitsuba']}, "
             f"drjit {info['drjit']}, {info['variant']}.\n")
-    atomic_write(str(out / f"{name}.json"), lambda t: pathlib.Path(t).write_text(
-        json.dumps({"machine": info, "smoke": args.smoke, **data}, indent=1)))
-    atomic_write(str(out / f"{name}.md"), lambda t: pathlib.Path(t).write_text(text))
-    if fig is not None:
-        png = io.BytesIO()
-        fig.savefig(png, dpi=80)
-        atomic_write(str(out / f"{name}.png"), lambda t: pathlib.Path(t).write_bytes(png.getvalue()))
+    write_report(args.out, name, text, {"machine": info, "smoke": args.smoke, **data}, fig)
     print(text)
 
 

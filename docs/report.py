@@ -1,17 +1,14 @@
-"""Writing a docs page: a markdown file and its matplotlib figure, atomically."""
+"""Writing a docs page: its markdown with the figure shown under it."""
 
-import io
 import pathlib
 
-from mitsuba_phong.rendering import atomic_write
+import mitsuba_phong.io
 
 
 def write_report(folder: pathlib.Path, name: str, lines: list, fig) -> None:
     """Write ``folder/name.png`` from ``fig`` and ``folder/name.md`` from
-    ``lines`` (with the figure appended), then print the markdown."""
-    png = io.BytesIO()
-    fig.savefig(png, dpi=80)
-    lines = lines + [f"![{name}]({name}.png)", ""]
-    atomic_write(str(folder / f"{name}.png"), lambda t: pathlib.Path(t).write_bytes(png.getvalue()))
-    atomic_write(str(folder / f"{name}.md"), lambda t: pathlib.Path(t).write_text("\n".join(lines)))
-    print("\n".join(lines))
+    ``lines`` (with the figure appended), each atomically, then print the
+    markdown."""
+    text = "\n".join(lines + [f"![{name}]({name}.png)", ""])
+    mitsuba_phong.io.write_report(folder, name, text, fig=fig)
+    print(text)

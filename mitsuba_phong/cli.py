@@ -195,9 +195,9 @@ def check_scene_files(scene: str, defines: dict) -> None:
     """Refuse what Mitsuba's loaders misreport or crash on, read from the XML
     before Mitsuba loads it: a film width or height < 1 (a perspective sensor
     reports it as a bad field of view), a sample count < 1 (SIGFPE) and
-    broken OBJ and PLY files (see scenes.check_mesh_file)."""
+    broken OBJ and PLY files (see meshes.check_mesh_file)."""
     from mitsuba_phong import validate
-    from mitsuba_phong.scenes import check_mesh_file
+    from mitsuba_phong.meshes import check_mesh_file
 
     root = read_scene_xml(scene, dict(defines))
     if root is None:
@@ -241,8 +241,7 @@ def load_scene(args):
 
     mi = init_variant(args.variant)  # first: it refuses a libLLVM that would abort
     check_scene_files(args.scene, defines)
-    from mitsuba_phong.meshes import repair_normals
-    from mitsuba_phong.scenes import check_faces
+    from mitsuba_phong.meshes import check_faces, repair_normals
 
     from mitsuba_phong import validate
 
@@ -276,16 +275,16 @@ def render_command(args) -> None:
     output = args.output or os.path.splitext(os.path.basename(args.scene))[0] + ".exr"
     check_output(output)
     mi, scene, inputs = load_scene(args)
-    from mitsuba_phong import rendering
+    from mitsuba_phong import io, rendering
 
-    check_not_inputs([output, rendering.preview_path(output)], inputs)
+    check_not_inputs([output, io.preview_path(output)], inputs)
     global _outputs
     _outputs = Outputs([output], "image")
 
     pixel_format = "rgb"  # of --pixel-centers renders
     with plugin_errors():  # a film the EXR writer cannot name: refused before the render
         if not args.pixel_centers and scene.sensors():
-            pixel_format = rendering.pixel_format(scene.sensors()[0].film())
+            pixel_format = io.pixel_format(scene.sensors()[0].film())
     print(f"rendering {args.scene}", flush=True)
     with plugin_errors():
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
@@ -301,14 +300,14 @@ def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb") -> None
     and where the first one is."""
     import numpy as np
 
-    from mitsuba_phong import rendering
+    from mitsuba_phong import io
 
     bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
     if not bad.any():
-        write(rendering.write_images, image, output, aovs, pixel_format)
+        write(io.write_images, image, output, aovs, pixel_format)
         return
     inspect = os.path.splitext(output)[0] + ".nonfinite.exr"
-    write(rendering.write_images, image, inspect, aovs, pixel_format)
+    write(io.write_images, image, inspect, aovs, pixel_format)
     y, x = np.argwhere(bad)[0]
     raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
                    f"first at x={x}, y={y}; written to {inspect} for inspection, {output} left as it was")
@@ -326,19 +325,19 @@ def sweep_command(args) -> None:
     if len(set(names)) != len(names) or not all(names):
         raise CLIError(f"--values must be distinct and non-empty, got '{args.values}'")
     mi, scene, inputs = load_scene(args)
-    from mitsuba_phong import rendering
-    from mitsuba_phong.sweep import contact_sheet, sweep
+    from mitsuba_phong import io
+    from mitsuba_phong.sweep import sweep
 
     stem = os.path.join(args.output, f"{os.path.splitext(os.path.basename(args.scene))[0]}_{args.param}")
     exrs = [f"{stem}_{name.replace(' ', '_')}.exr" for name in names]
     sheet = f"{stem}_sheet.png"
-    check_not_inputs([*exrs, *map(rendering.preview_path, exrs), sheet], inputs)
+    check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet], inputs)
     global _outputs
     _outputs = Outputs(exrs, "frames", sheet)
     images = []
     with plugin_errors():
         try:
-            pixel_format = rendering.pixel_format(scene.sensors()[0].film())
+            pixel_format = io.pixel_format(scene.sensors()[0].film())
             # closing: on an error or a signal, the scene's values come back and
             # the progress bar ends its line before the message
             with contextlib.closing(sweep(scene, args.param, values, spp=args.spp, seed=args.seed,
@@ -348,7 +347,7 @@ def sweep_command(args) -> None:
                     images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None
-    write(contact_sheet, images, sheet, [f"{args.param} = {name}" for name in names])
+    write(io.contact_sheet, images, sheet, [f"{args.param} = {name}" for name in names])
     print(sheet)
 
 
@@ -357,12 +356,12 @@ def gallery_command(args) -> None:
     if args.res < 1 or args.spp < 1:
         raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
     init_variant(args.variant)
-    from mitsuba_phong import rendering
+    from mitsuba_phong import io
     from mitsuba_phong.gallery import SCENES, figures, gallery
 
     exrs = [os.path.join(args.output, f"{stem}.exr") for _, stem, _ in figures(args.res)]
     sheet = os.path.join(args.output, "gallery.png")
-    check_not_inputs([*exrs, *map(rendering.preview_path, exrs), sheet],
+    check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet],
                      scene_inputs(str(SCENES / "ambient.xml"), {}))
     global _outputs
     _outputs = Outputs(exrs, "figures", sheet)

@@ -11,8 +11,8 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from . import rendering
-from .scenes import mesh_from_trimesh
+from . import io, rendering
+from .meshes import mesh_from_trimesh
 
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 GOLD = [1.0, 0.71, 0.29]
@@ -78,16 +78,14 @@ def figures(res: int):
 def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True) -> list[str]:
     """Render every figure to OUT_DIR/STEM.exr (and .png) and the contact sheet
     OUT_DIR/gallery.png; returns the paths written."""
-    from .sweep import contact_sheet
-
     written, images, titles = [], [], []
     # with: an error or Ctrl-C ends the progress bar's line before the message
     with tqdm(list(figures(res)), desc="gallery", unit="figure", disable=not progress) as bar:
         for title, stem, make in bar:
             image = rendering.render(make(), spp=spp)
-            written += rendering.write_images(image, os.path.join(out_dir, f"{stem}.exr"))
+            written += io.write_images(image, os.path.join(out_dir, f"{stem}.exr"))
             images.append(np.array(image)[..., :3])
             titles.append(title)
     sheet = os.path.join(out_dir, "gallery.png")
-    contact_sheet(images, sheet, titles, columns=4)
+    io.contact_sheet(images, sheet, titles, columns=4)
     return written + [sheet]

@@ -90,33 +90,3 @@ def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int 
             params[k] = v
         params.update()
         sampler.set_sample_count(scene_spp)
-
-
-def contact_sheet(images, path: str, labels, columns: int | None = None) -> None:
-    """Labelled sRGB previews of ``images`` in rows of ``columns`` (default:
-    one row), written atomically as a PNG at ``path`` (matplotlib)."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from .rendering import atomic_write
-
-    columns = columns or len(images)
-    rows = -(-len(images) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(2.6 * columns, 2.9 * rows), squeeze=False)
-    for ax in axes.flat:
-        ax.axis("off")
-    for ax, image, label in zip(axes.flat, images, labels):
-        rgb = np.array(mi.Bitmap(np.ascontiguousarray(np.array(image)[..., :3], dtype=np.float32))
-                       .convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True))
-        ax.imshow(rgb)
-        ax.set_title(label, fontsize=9)
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
-    atomic_write(path, lambda tmp: open(tmp, "wb").write(png.getvalue()))

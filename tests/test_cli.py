@@ -196,7 +196,7 @@ def test04_failed_render_keeps_earlier_output(tmp_path):
 def test05_interrupted_write_leaves_no_partial_file(mi, tmp_path):
     """An exception (as Ctrl-C raises) while a file is written removes the
     temporary and keeps the earlier file."""
-    import mitsuba_phong.rendering as rendering
+    import mitsuba_phong.io
 
     out = tmp_path / "out.exr"
     out.write_bytes(b"earlier render")
@@ -206,7 +206,7 @@ def test05_interrupted_write_leaves_no_partial_file(mi, tmp_path):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        rendering.atomic_write(str(out), interrupted)
+        mitsuba_phong.io.atomic_write(str(out), interrupted)
     assert out.read_bytes() == b"earlier render"
     assert os.listdir(tmp_path) == ["out.exr"]
 
@@ -340,16 +340,16 @@ elif where == "set the variant":  # where drjit starts its LLVM backend
     import mitsuba
     mitsuba.set_variant = paused_after(mitsuba.set_variant)
 else:  # "write_exr" (its temporary file written) or "write_images N" (before the Nth)
-    from mitsuba_phong import rendering
+    from mitsuba_phong import io
     if where == "write_exr":
-        real_write_exr = rendering.write_exr
+        real_write_exr = io.write_exr
 
         def write_exr(*args):
             real_write_exr(*args)
             pause()
-        rendering.write_exr = write_exr
+        io.write_exr = write_exr
     else:
-        rendering.write_images = paused_after(rendering.write_images, int(where.split()[1]))
+        io.write_images = paused_after(io.write_images, int(where.split()[1]))
 sys.exit(cli.main(argv))
 """
 
@@ -455,12 +455,12 @@ def test14_full_disk_keeps_the_earlier_pair(tmp_path):
 def test15_failed_second_rename_undoes_the_first(mi, tmp_path):
     """A folder where the PNG preview goes: the EXR written first is taken
     back (the earlier one restored, or none left), one line naming the PNG."""
-    import mitsuba_phong.rendering as rendering
+    import mitsuba_phong.io
 
     out = tmp_path / "out.exr"
     (tmp_path / "out.png").mkdir()
     with pytest.raises(IsADirectoryError) as error:
-        rendering.write_images(np.ones((4, 4, 3)), str(out))
+        mitsuba_phong.io.write_images(np.ones((4, 4, 3)), str(out))
     assert error.value.filename == str(tmp_path / "out.png")
     assert os.listdir(tmp_path) == ["out.png"]
     out.write_bytes(b"earlier render")
@@ -593,7 +593,7 @@ def test19_every_pixel_format_with_aovs(mi, tmp_path, pixel_format):
 
 
 def test20_only_hdrfilm_pixel_formats_are_written(mi):
-    from mitsuba_phong import rendering
+    import mitsuba_phong.io
 
     with pytest.raises(ValueError, match="a IndependentSampler cannot be written as EXR; use an hdrfilm"):
-        rendering.pixel_format(mi.load_dict({"type": "independent"}))
+        mitsuba_phong.io.pixel_format(mi.load_dict({"type": "independent"}))

@@ -12,7 +12,7 @@ SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 
 
 def test01_obj_vertex_normals_are_the_files(mi):
-    from mitsuba_phong.scenes import load_mesh
+    from mitsuba_phong.meshes import load_mesh
 
     path = SCENES / "meshes" / "bumpy_sphere.obj"
     lines = path.read_text().splitlines()
@@ -26,7 +26,7 @@ def test01_obj_vertex_normals_are_the_files(mi):
 def test02_missing_normals_are_computed_with_a_message(mi, tmp_path, capsys):
     import trimesh
 
-    from mitsuba_phong.scenes import load_mesh
+    from mitsuba_phong.meshes import load_mesh
 
     sphere = trimesh.creation.icosphere(subdivisions=2)
     path = tmp_path / "sphere.stl"
@@ -47,7 +47,7 @@ def test03_a_refined_mesh_sphere_converges_to_the_analytic_one(mi):
     import trimesh
 
     from mitsuba_phong.rendering import render
-    from mitsuba_phong.scenes import mesh_from_trimesh
+    from mitsuba_phong.meshes import mesh_from_trimesh
 
     o, d = h.rays()
     _, hit, p, N, _ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
@@ -83,7 +83,7 @@ def test03_a_refined_mesh_sphere_converges_to_the_analytic_one(mi):
 def test04_broken_mesh_files_are_refused_by_name(mi, tmp_path, name, fragment):
     """Empty, garbage, faceless files and face indices out of range: a
     ValueError naming the file (trimesh: IndexError, utf-8 errors, empty meshes)."""
-    from mitsuba_phong.scenes import load_mesh
+    from mitsuba_phong.meshes import load_mesh
 
     path = tmp_path / name
     path.write_bytes(h.BROKEN_MESHES[name])
