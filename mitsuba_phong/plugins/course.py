@@ -90,12 +90,35 @@ class CourseIntegrator(mi.SamplingIntegrator):
         return hemispheres, points
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
+        # colour = tex·ambient + Σ_lights c·π·eval(V, L): the course formula.
         # Which terms exist is decided here, in Python, once per trace: a scene
         # without ambient or lights has no code for them in the kernel.
         validate.check_scene(scene)  # Mitsuba's point lights and sensor accept NaN
         hemispheres, points = self.lights(scene)
-        ray = mi.Ray3f(ray)
-        # primary rays: coherent, and only what shading needs (uv, shading frame)
+        si, hit = self.shading_point(scene, mi.Ray3f(ray), active)
+        front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
+        bsdf = si.bsdf(ray)
+        wanted = set(self.aovs)
+        tex = bsdf.eval_diffuse_reflectance(si, front) if hemispheres or "albedo" in wanted else None
+
+        terms = {"ambient": self.ambient(scene, sampler, si, hit, front, active, tex, hemispheres)}
+        # one light term, or two (the BSDF's diffuse and glossy components, by
+        # their flags) when AOVs split them
+        split = bool(wanted & {"diffuse", "specular"})
+        terms.update(self.direct(scene, si, bsdf, front, points, split))
+        colour = terms["ambient"] + sum(v for k, v in terms.items() if k != "ambient")
+
+        # ------------------------------- AOVs: only those asked for are computed
+        channels = {**terms, "normal": lambda: dr.select(hit, si.sh_frame.n, 0.0),
+                    "position": lambda: dr.select(hit, si.p, 0.0),
+                    "albedo": lambda: dr.select(hit, tex, 0.0)}
+        aovs = [channel for name in self.aovs
+                for channel in (channels[name]() if callable(channels[name]) else channels[name])]
+        return colour, hit, aovs
+
+    def shading_point(self, scene, ray, active):
+        """The primary hit (coherent rays, and only what shading needs: uv and
+        the shading frame) and whether there is one."""
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.UV | mi.RayFlags.ShadingFrame,
                                  coherent=True, active=active)
         hit = active & si.is_valid()
@@ -105,31 +128,32 @@ class CourseIntegrator(mi.SamplingIntegrator):
             no_frame = hit & ~(dr.squared_norm(si.sh_frame.n) > 0.5)
             si.sh_frame = dr.select(no_frame, mi.Frame3f(si.n), si.sh_frame)
             si.wi = dr.select(no_frame, si.to_local(-ray.d), si.wi)
-        front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
-        bsdf = si.bsdf(ray)
-        wanted = set(self.aovs)
+        return si, hit
 
-        # ------------------------------- ambient: tex · mix(ground, sky, ½(N·up + 1))
-        ambient_term = dr.zeros(mi.Spectrum)
-        tex = bsdf.eval_diffuse_reflectance(si, front) if hemispheres or "albedo" in wanted else None
+    def ambient(self, scene, sampler, si, hit, front, active, tex, hemispheres):
+        """tex · mix(ground, sky, ½(N·up + 1)) on surfaces, the environment
+        behind them (or occlusion-aware Monte Carlo ambient)."""
+        term = dr.zeros(mi.Spectrum)
         if hemispheres:
             if self.ambient_samples:
                 ambient = self.occluded_ambient(scene, sampler, si, front, hemispheres)
             else:
                 ambient = sum(emitter.ambient(si.sh_frame.n) for emitter in hemispheres)
-            ambient_term = dr.select(front, tex * ambient, 0.0)
+            term = dr.select(front, tex * ambient, 0.0)
             for emitter in hemispheres:
-                ambient_term += emitter.eval(si, active & ~hit)  # background
+                term += emitter.eval(si, active & ~hit)  # background
+        return term
 
-        # ------------------------------- point lights: π·eval·c (course) or eval·c/d²
-        # one evaluation, or two (diffuse, glossy components, by their flags)
-        # when AOVs split them
-        contexts = [mi.BSDFContext()]
-        if wanted & {"diffuse", "specular"}:
-            contexts = [mi.BSDFContext(), mi.BSDFContext()]
-            contexts[0].type_mask = +mi.BSDFFlags.Diffuse
-            contexts[1].type_mask = +mi.BSDFFlags.Glossy
-        light_terms = [dr.zeros(mi.Spectrum) for _ in contexts]
+    def direct(self, scene, si, bsdf, front, points, split: bool) -> dict:
+        """The point lights: π·eval·c (``falloff="none"``, the course) or
+        eval·c/d² (Mitsuba's radiometry) summed over lights, as {"lights": …}
+        or, ``split``, {"diffuse": …, "specular": …} by the BSDF's components."""
+        contexts = {"lights": mi.BSDFContext()}
+        if split:
+            contexts = {"diffuse": mi.BSDFContext(), "specular": mi.BSDFContext()}
+            contexts["diffuse"].type_mask = +mi.BSDFFlags.Diffuse
+            contexts["specular"].type_mask = +mi.BSDFFlags.Glossy
+        terms = {name: dr.zeros(mi.Spectrum) for name in contexts}
         for emitter in points:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²
             # A light within a few float32 ulps of the point (2^-20·(1 + |p|))
@@ -139,7 +163,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
             lit = front & (ds.pdf > 0.0) & ~near
             if self.shadows:
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
-            d = dr.select(lit, ds.d, si.n)
+            L = dr.select(lit, ds.d, si.n)
             if self.falloff == "none":
                 # the light's colour c itself, seen from one unit away (not
                 # (c/d²)·d², whose derivative overflows near the light) — or
@@ -147,27 +171,16 @@ class CourseIntegrator(mi.SamplingIntegrator):
                 # rounds to nothing in float32
                 far = dr.maximum(1.0, dr.max(dr.abs(ds.p)) * 0.0625)
                 unit = dr.zeros(mi.Interaction3f)
-                unit.p = ds.p - d * far
+                unit.p = ds.p - L * far
                 unit.time = si.time
                 _, c = emitter.sample_direction(unit, mi.Point2f(0.5), lit)
                 scale = dr.pi * c * dr.square(far)
             else:
                 scale = radiance
-            for k, ctx in enumerate(contexts):
-                f = bsdf.eval(ctx, si, si.to_local(d), lit)
-                light_terms[k] += dr.select(lit, f * scale, 0.0)
-
-        result = ambient_term + sum(light_terms)
-
-        # ------------------------------- AOVs: only those asked for are computed
-        channels = {"ambient": ambient_term, "normal": dr.select(hit, si.sh_frame.n, 0.0),
-                    "position": dr.select(hit, si.p, 0.0)}
-        if tex is not None:
-            channels["albedo"] = dr.select(hit, tex, 0.0)
-        if len(light_terms) == 2:
-            channels["diffuse"], channels["specular"] = light_terms
-        aovs = [channel for name in self.aovs for channel in channels[name]]
-        return result, hit, aovs
+            for name, ctx in contexts.items():
+                f = bsdf.eval(ctx, si, si.to_local(L), lit)
+                terms[name] += dr.select(lit, f * scale, 0.0)
+        return terms
 
     def aov_names(self):
         return [f"{name}.{axis}" for name in self.aovs
