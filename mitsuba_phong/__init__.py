@@ -4,7 +4,9 @@
     mi = mitsuba_phong.init()          # variant llvm_ad_rgb, plugins registered
     scene = mi.load_file("scenes/sphere.xml")
 
-Plugins: BSDF ``course_phong``, emitter ``hemisphere``, integrator ``course``.
+Plugins (``mitsuba_phong.plugins``): BSDFs ``shading_model`` (any registered
+shading model, see ``mitsuba_phong.models``) and ``course_phong`` (its short
+name for the lecture's model), emitter ``hemisphere``, integrator ``course``.
 """
 
 from __future__ import annotations
