@@ -1,6 +1,7 @@
 """Command line: ``mitsuba-phong render SCENE.xml -o OUT.exr [options]``,
 ``mitsuba-phong sweep SCENE.xml --param P --values A,B,... -o DIR``,
-``mitsuba-phong llvm`` (the libLLVM drjit will use).
+``mitsuba-phong models`` (the registered shading models, with what they
+declare), ``mitsuba-phong llvm`` (the libLLVM drjit will use).
 
 Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
 ``$name`` in the XML). Every error is one line on stderr and exit status 1.
@@ -76,6 +77,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--res", type=int, default=256, help="image size in pixels (default: 256)")
     g.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
     g.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
+    m = commands.add_parser("models", help="list the registered shading models (built-in and "
+                                           "installed packages'): parameters, defaults, bounds, "
+                                           "options, components, claims")
+    m.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
     commands.add_parser("llvm", help="print the libLLVM drjit will use, or what to install")
     return p
 
@@ -221,13 +226,20 @@ def check_scene_files(scene: str, defines: dict) -> None:
 
 
 def init_variant(variant):
-    """mitsuba_phong.init(variant), its errors as one-line CLIErrors."""
+    """mitsuba_phong.init(variant), its errors as one-line CLIErrors (also an
+    installed package's broken model entry point: a module that fails to
+    import, or a class that is no ShadingModel)."""
     import mitsuba_phong
     from mitsuba_phong.llvm import LLVMError
     try:
         return mitsuba_phong.init(variant)
-    except (LLVMError, RuntimeError, ValueError) as error:
-        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+    except (LLVMError, RuntimeError, ValueError, ImportError) as error:
+        raise CLIError(one_line(str(error).removeprefix("mitsuba_phong: "))) from None
+    except TypeError as error:
+        if not str(error).startswith("register_model:"):
+            raise
+        raise CLIError(f"a model entry point (group mitsuba_phong.models) was refused: "
+                       f"{one_line(str(error))}") from None
 
 
 def load_scene(args):
@@ -383,6 +395,112 @@ def write(writer, *args) -> None:
         print(path)
 
 
+def _number(x) -> str:
+    return f"{x:g}"
+
+
+def _default(value) -> str:
+    if isinstance(value, (int, float)):
+        return _number(value)
+    return "(" + ", ".join(_number(x) for x in value) + ")"
+
+
+def _bounds(model, key) -> str:
+    import math
+
+    from mitsuba_phong.models.base import bounds_of
+
+    low, high = bounds_of(model, key)
+    if not (math.isfinite(low) or math.isfinite(high)):
+        text = "any finite value"
+    else:
+        text = f"[{_number(low)}, {_number(high)}]"
+    return text if isinstance(model.parameters[key], (int, float)) else f"each channel {text}"
+
+
+def claim(model, attribute: str) -> str:
+    """Whether ``model`` claims ``attribute`` (energy_conserving, reciprocal):
+    "yes", "no", "with OPTION=CHOICE[|CHOICE]" where one option decides it
+    (the instances of every combination of options are asked: CoursePhong
+    sets its claims from its normalization), or "depends on the options"."""
+    import itertools
+
+    keys = list(model.options)
+    combinations = list(itertools.islice(
+        itertools.product(*(model.options[k] for k in keys)), 4096))
+    claims = {}
+    try:
+        for values in combinations:
+            claims[values] = bool(getattr(model(**dict(zip(keys, values))), attribute))
+    except Exception:  # a constructor that wants more than its options: the class's claim
+        return "yes" if getattr(model, attribute) else "no"
+    if all(claims.values()):
+        return "yes"
+    if not any(claims.values()):
+        return "no"
+    for index, key in enumerate(keys):
+        decided = {}
+        for values, holds in claims.items():
+            decided.setdefault(values[index], set()).add(holds)
+        if all(len(v) == 1 for v in decided.values()):
+            choices = [c for c in model.options[key] if decided.get(c) == {True}]
+            return f"with {key}={'|'.join(choices)}"
+    return "depends on the options"
+
+
+def model_source(name: str, model) -> str:
+    """"built-in", or the installed package's entry point that registered it."""
+    from importlib.metadata import entry_points
+
+    from mitsuba_phong.models.base import ENTRY_POINT_GROUP
+
+    for entry in entry_points(group=ENTRY_POINT_GROUP):
+        if entry.name == name and f"{model.__module__}:{model.__qualname__}" == \
+                entry.value.replace(" ", ""):
+            distribution = entry.dist.name if getattr(entry, "dist", None) else "a package"
+            return f"entry point of {distribution} ({entry.value})"
+    if model.__module__.split(".")[0] == "mitsuba_phong":
+        return f"built-in ({model.__module__}:{model.__qualname__})"
+    return f"registered by {model.__module__}:{model.__qualname__}"
+
+
+def table(rows, indent: str = "  ") -> list[str]:
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    return [(indent + "  ".join(cell.ljust(w) for cell, w in zip(row, widths))).rstrip()
+            for row in rows]
+
+
+def models_listing() -> str:
+    """The text ``mitsuba-phong models`` prints: for each registered model its
+    source, components, claims, and tables of its parameters and options."""
+    from mitsuba_phong.models import MODELS
+
+    lines = ["Every model also takes diffuse_reflectance (default 0.5) and specular_reflectance "
+             "(default 1), colours or textures; parameters take a value or a texture.", ""]
+    for name in sorted(MODELS):
+        model = MODELS[name]
+        lines.append(f"{name}: {model_source(name, model)}")
+        lines += table([["components:", ", ".join(model.components())],
+                        ["energy conserving:", claim(model, "energy_conserving")],
+                        ["reciprocal:", claim(model, "reciprocal")]])
+        if model.parameters:
+            lines += table([["parameter", "default", "bounds"]] +
+                           [[key, _default(default), _bounds(model, key)]
+                            for key, default in model.parameters.items()])
+        else:
+            lines.append("  parameters: none")
+        if model.options:
+            lines += table([["option", "choices (the first is the default)"]] +
+                           [[key, ", ".join(choices)] for key, choices in model.options.items()])
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def models_command(args) -> None:
+    init_variant(args.variant)  # registers the installed packages' models too
+    sys.stdout.write(models_listing())
+
+
 def llvm_command(args) -> None:
     from mitsuba_phong.llvm import LLVMError, configure
     try:
@@ -426,7 +544,7 @@ def main(argv=None) -> int:
     try:
         args = parser().parse_args(argv)
         {"render": render_command, "sweep": sweep_command, "gallery": gallery_command,
-         "llvm": llvm_command}[args.command](args)
+         "models": models_command, "llvm": llvm_command}[args.command](args)
     except KeyboardInterrupt:
         return _interrupted()
     except CLIError as error:
