@@ -123,3 +123,46 @@ def test06_sweeps_of_colours_positions_cameras(mi, name, values):
         params.update()
         expected = np.array(mi.render(scene, spp=2, seed=3))
         np.testing.assert_allclose(np.array(image), expected, rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("model, name, values", [
+    ("toon", "threshold", [0.99, 0.9, 0.8, 0.6, 0.4, 0.2]),
+    ("oren_nayar", "roughness", [0.0, 0.3, 0.6, 0.9, 1.2, 1.5]),
+])
+def test07_model_parameter_sweeps_frozen(mi, monkeypatch, model, name, values):
+    """A shading model's declared parameter sweeps frozen: one render kernel
+    (hash) for every frame, the integrator traced at most 3 times, every
+    frame different and equal to a render with that value set by
+    traverse/update."""
+    import drjit as dr
+    import helpers as h
+    from mitsuba_phong.sweep import sweep
+
+    from mitsuba_phong.plugins import course
+
+    traced = []
+    sample = course.CourseIntegrator.sample
+    monkeypatch.setattr(course.CourseIntegrator, "sample",
+                        lambda self, *a, **k: traced.append(1) or sample(self, *a, **k))
+    bsdf = {"type": "shading_model", "model": model, "diffuse_reflectance": h.rgb([0.8, 0.6, 0.4])}
+    scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": bsdf}], lights=[([3.0, 2.0, 4.0],
+                                  [20.0, 20.0, 20.0])], width=24, height=24))
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()
+        hashes, frames = [], []
+        for _, image in sweep(scene, name, values):
+            dr.eval(image)
+            history = dr.kernel_history()
+            hashes.append(max(history, key=lambda k: k.get("operation_count", 0))["hash"])
+            frames.append(np.array(image))
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert len(set(hashes)) == 1, hashes
+    assert len(traced) <= 3, len(traced)
+    assert len({frame.tobytes() for frame in frames}) == len(values)
+    params = mi.traverse(scene)
+    key = f"shape0.bsdf.{name}"
+    params[key] = values[-1]
+    params.update()
+    np.testing.assert_allclose(frames[-1], np.array(mi.render(scene)), rtol=1e-6, atol=1e-7)
