@@ -447,3 +447,44 @@ def test18_chi2_cosine_only_sampling(mi, lobe, tmp_path, monkeypatch):
     wo = mi.Vector3f([0.0, 0.6, -0.6], [0.0, 0.0, 0.0], [1.0, 0.8, 0.8])
     pdf = np.array(mi.load_dict(bsdf).pdf(mi.BSDFContext(), si, wo))
     np.testing.assert_allclose(pdf, np.array([1.0, 0.8, 0.8]) / np.pi, rtol=1e-6)
+
+
+def test19_textured_shininess(mi):
+    """shininess as a float texture (a checkerboard of 4 and 64): at each pixel
+    the render equals course_phong with the constant shininess the texture
+    has at that pixel's uv (two highlight sizes, one per kind of cell), and
+    the texture's values are traversed and update the render."""
+    def scene(bsdf, integrator=None):
+        plane = {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale([2.5, 2.5, 1.0]),
+                 "bsdf": bsdf}
+        return h.scene(mi, [plane], lights=[([0.4, 0.9, 3.0], [6.0, 6.0, 6.0])],
+                       integrator=integrator)
+
+    checker = {"type": "checkerboard", "color0": 4.0, "color1": 64.0,
+               "to_uv": mi.ScalarTransform3f().scale([3.0, 3.0])}
+    textured = mi.load_dict(scene({"type": "course_phong", "shininess": checker}))
+    image = h.render(mi, textured)
+    constant = {s: h.render(mi, scene({"type": "course_phong", "shininess": s})) for s in (4, 64)}
+    # the cells: the texture's float value (eval_1, what a float parameter
+    # reads) at each pixel's uv, from Mitsuba's uv AOV at the same pixel centres.
+    # (Mitsuba 3.9's checkerboard puts color0 and color1 of eval_1 on the
+    # cells where its colour eval puts color1 and color0.)
+    uv = h.render(mi, scene({"type": "diffuse"}, {"type": "aov", "aovs": "uv:uv"}))
+    si = mi.SurfaceInteraction3f()
+    si.uv = mi.Point2f(uv[..., 0].ravel(), uv[..., 1].ravel())
+    shininess = np.array(mi.load_dict(checker).eval_1(si)).reshape(uv.shape[:2])
+    sharp, broad = shininess == 64.0, shininess == 4.0
+    assert sharp.sum() > 300 and broad.sum() > 300 and (sharp | broad).all()
+    # the two highlights differ where they are compared
+    differ = np.abs(constant[4] - constant[64]).max(axis=-1) > 1e-2
+    assert (differ & sharp).sum() > 50 and (differ & broad).sum() > 50
+    np.testing.assert_allclose(image[sharp], constant[64][sharp], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(image[broad], constant[4][broad], rtol=1e-5, atol=1e-6)
+
+    params = mi.traverse(textured)
+    assert {"shape0.bsdf.shininess.color0.value", "shape0.bsdf.shininess.color1.value"} \
+        <= set(params.keys())
+    assert params["shape0.bsdf.shininess.color0.value"][0] == 4.0
+    params["shape0.bsdf.shininess.color0.value"] = 64.0
+    params.update()
+    np.testing.assert_allclose(h.render(mi, textured), constant[64], rtol=1e-5, atol=1e-6)
