@@ -243,3 +243,18 @@ def test06_claims_read_from_the_instances():
 
     assert claim(Both, "energy_conserving") == "depends on the options"
     assert claim(Both, "reciprocal") == "no"
+
+
+def test07_entry_point_may_not_replace_a_registered_model(site):
+    """A package's entry point named like a shipped model is refused by name,
+    not silently put in its place."""
+    source = site.parent / "lab-clash"
+    source.mkdir()
+    (source / "pyproject.toml").write_text(PYPROJECT.replace("lab-wrap-model", "lab-clash").replace(
+        'lab_wrap = "lab_wrap_model:Wrap"', 'toon = "lab_wrap_model:Wrap"'))
+    install(site, source)
+    result = run(site, "-m", "mitsuba_phong", "models")
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 1 and len(lines) == 1, result.stderr
+    assert "the model entry point 'toon = lab_wrap_model:Wrap' takes a name already registered " \
+           "(mitsuba_phong.models.toon.Toon)" in lines[0]

@@ -158,6 +158,10 @@ def load_entry_points() -> list[str]:
         except Exception as error:  # an import error of a third-party package, named
             raise ImportError(f"mitsuba_phong: the model entry point '{entry.name} = "
                               f"{entry.value}' failed to load: {error}") from error
+        if MODELS.get(entry.name, model) is not model:  # not silently replacing another
+            raise ImportError(f"mitsuba_phong: the model entry point '{entry.name} = "
+                              f"{entry.value}' takes a name already registered "
+                              f"({MODELS[entry.name].__module__}.{MODELS[entry.name].__name__})")
         register_model(entry.name, model)
         names.append(entry.name)
     return names
