@@ -4,6 +4,16 @@ import drjit as dr
 import numpy as np
 import pytest
 
+from mitsuba_phong.models import MODELS
+
+#: Every model shipped (registered on import: ward and the others that join),
+#: at its defaults, and course_phong's options: each normalization and lobe,
+#: the metal tint and cosine-only sampling, without their full product.
+SHIPPED = [(name, {}) for name in sorted(MODELS)] + [
+    ("course_phong", {"normalization": "energy"}),
+    ("course_phong", {"normalization": "energy", "lobe": "blinn_phong", "specular_mode": "metal"}),
+    ("course_phong", {"lobe": "blinn_phong", "sampling": "cosine"}),
+]
 
 
 def white(model, **extra):
@@ -128,3 +138,100 @@ def test06_declarations_are_checked_when_registering(lab):
         register_model("nothing", Nothing)
     with pytest.raises(TypeError, match="cannot declare a parameter 'diffuse_reflectance'"):
         register_model("reserved", Reserved)
+
+
+@pytest.mark.parametrize("model, options", SHIPPED,
+                         ids=[f"{m}-{'-'.join(o.values()) or 'defaults'}" for m, o in SHIPPED])
+def test07_check_model_passes_every_shipped_model(lab, model, options):
+    from mitsuba_phong import testing
+
+    checks = testing.check_model(model, **options)
+    claims = lab.load_dict({"type": "shading_model", "model": model, **options}).m_model
+    assert checks == ["sampling", "energy"] + (["reciprocity"] if claims.reciprocal else []) + \
+        ["stability", "gradient"]
+
+
+def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
+    from mitsuba_phong import testing
+    from mitsuba_phong.models import ShadingModel
+
+    class Wrap(ShadingModel):
+        parameters = {"wrap": 0.5, "tint": (1.0, 1.0, 1.0)}
+        bounds = {"wrap": (0.0, 1.0)}
+
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance * dr.inv_pi * dr.maximum((wo.z + p.wrap) / (1 + p.wrap), 0)
+
+        def specular(self, wi, wo, p):
+            return p.tint * p.specular_reflectance * dr.inv_pi * dr.square(dr.maximum(wo.z, 0))
+
+    before = dict(MODELS)
+    assert testing.check_model(Wrap, wrap=0.0, tint=(1.0, 0.5, 0.25)) == \
+        ["sampling", "energy", "stability", "gradient"]
+    assert MODELS == before
+
+
+class Lambert:
+    """Lambert, the base of the broken models below (a mixin: no components of its own)."""
+
+    def diffuse(self, wi, wo, p):
+        return p.diffuse_reflectance * dr.inv_pi * wo.z
+
+
+def broken_models():
+    from mitsuba_phong.models import ShadingModel
+
+    class WrongPdf(Lambert, ShadingModel):
+        def pdf(self, wi, wo, p, diffuse, specular):  # claims uniform, samples the default mixture
+            return dr.select(wo.z > 0, 0.5 * dr.inv_pi, 0.0)
+
+    class NanAtGrazing(Lambert, ShadingModel):
+        def diffuse(self, wi, wo, p):  # NaN for an eye within 1e-3 of the horizon
+            g = dr.sqrt(wi.z - 1e-3)
+            return super().diffuse(wi, wo, p) * g / g
+
+    class NanAtABound(Lambert, ShadingModel):
+        parameters = {"k": 0.5}
+        bounds = {"k": (0.0, 1.0)}
+
+        def diffuse(self, wi, wo, p):  # 0/0 at k = 1 only
+            return super().diffuse(wi, wo, p) * (1.0 - p.k) / (1.0 - p.k)
+
+    class Brightener(Lambert, ShadingModel):
+        energy_conserving = True
+
+        def diffuse(self, wi, wo, p):
+            return 1.5 * super().diffuse(wi, wo, p)
+
+    class FalselyReciprocal(Lambert, ShadingModel):
+        reciprocal = True
+
+        def diffuse(self, wi, wo, p):  # brighter towards a grazing eye: f depends on wi alone
+            return super().diffuse(wi, wo, p) * (1.5 - 0.5 * wi.z)
+
+    class DetachedGradient(Lambert, ShadingModel):
+        parameters = {"k": 0.5}
+        bounds = {"k": (0.0, 1.0)}
+
+        def diffuse(self, wi, wo, p):  # k scales eval, but AD does not see it
+            return super().diffuse(wi, wo, p) * (0.5 + 0.5 * dr.detach(p.k))
+
+    return [(WrongPdf, "sampling: sampling does not match pdf at 0° incidence"),
+            (NanAtGrazing, "stability: eval is not finite"),
+            (NanAtABound, "stability: eval is not finite .* at k = 1$"),
+            (Brightener, "energy: albedo .* > 1 for a model that claims to conserve energy"),
+            (FalselyReciprocal, "reciprocity: f\\(wi, wo\\)/cos θo = .* for a model that claims reciprocity"),
+            (DetachedGradient, "gradient: d/d k of the mean of eval is 0 by AD but 0.2")]
+
+
+def test09_check_model_names_the_failed_check(lab, tmp_path, monkeypatch, capsys):
+    """Each broken model fails with its check named, quietly and in place: the
+    χ² test prints nothing and writes no chi2_data.py."""
+    from mitsuba_phong import testing
+
+    monkeypatch.chdir(tmp_path)
+    for cls, message in broken_models():
+        with pytest.raises(AssertionError, match=f"^check_model\\({cls.__name__}\\): {message}"):
+            testing.check_model(cls)
+    assert capsys.readouterr().out == ""
+    assert list(tmp_path.iterdir()) == []

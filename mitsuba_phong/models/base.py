@@ -55,6 +55,8 @@ class ShadingModel:
       choices that change the kernel (e.g. the lobe), passed to ``__init__``.
     - ``energy_conserving``, ``reciprocal``: claims the harness holds the
       model to (:func:`mitsuba_phong.testing.check_model`).
+    - ``nondifferentiable``: the parameters eval is piecewise constant in (or
+      jumps with), whose gradients check_model does not compare.
 
     A specular component is assumed to scale with ``specular_reflectance``: a
     constant black one leaves the component out of the kernel."""
@@ -64,6 +66,7 @@ class ShadingModel:
     options: dict = {}
     energy_conserving = False
     reciprocal = False
+    nondifferentiable: tuple = ()
 
     def __init__(self, **options):
         unknown = set(options) - set(self.options)

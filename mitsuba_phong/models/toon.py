@@ -14,6 +14,8 @@ class Toon(ShadingModel):
 
     parameters = {"bands": 3.0, "threshold": 0.95}
     bounds = {"bands": (1.0, 1024.0), "threshold": (-1.0, 1.0)}
+    #: ceil(N·L·bands) and [V·R > threshold] are steps: no gradient to compare
+    nondifferentiable = ("bands", "threshold")
 
     def diffuse(self, wi, wo, p):
         level = dr.ceil(wo.z * p.bands) / p.bands
