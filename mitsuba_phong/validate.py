@@ -64,8 +64,11 @@ class Bounds:
 
     def check(self, plugin: str, key: str, value) -> None:
         values = np.asarray(value, dtype=np.float64).ravel()
-        above = values > self.minimum if self.exclusive else values >= self.minimum
-        if not np.all(np.isfinite(values) & above & (values <= self.maximum)):
+        # the bounds as float32 too: a stored 1.6 is 1.600000024, within (0, 1.6)
+        minimum = min(self.minimum, float(np.float32(self.minimum)))
+        maximum = max(self.maximum, float(np.float32(self.maximum)))
+        above = values > minimum if self.exclusive else values >= minimum
+        if not np.all(np.isfinite(values) & above & (values <= maximum)):
             shown = repr(value) if isinstance(value, (int, float)) else str(_shown(values))
             raise ValueError(f"{plugin}: '{key}' must be {self.describe()}, got {shown}")
 

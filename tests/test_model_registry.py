@@ -204,9 +204,12 @@ def test05_models_lists_every_shipped_model(mi):
                             text=True, timeout=300)
     assert result.returncode == 0 and not result.stderr, result.stderr
     sections = {block.split(":", 1)[0]: block for block in result.stdout.split("\n\n")[1:]}
-    assert {"course_phong", "toon", "oren_nayar"} <= set(MODELS)
-    assert set(sections) == set(MODELS)
-    for name, model in MODELS.items():
+    # the shipped ones: other tests of this process register models of their own
+    shipped = {name: model for name, model in MODELS.items()
+               if model.__module__.startswith("mitsuba_phong.models.")}
+    assert {"course_phong", "toon", "oren_nayar"} <= set(shipped)
+    assert set(sections) == set(shipped)
+    for name, model in shipped.items():
         section = sections[name]
         assert f"components:         {', '.join(model.components())}\n" in section
         rows = [" ".join(line.split()) for line in section.splitlines()]

@@ -202,3 +202,15 @@ def test08_a_light_anywhere_inside_the_bounds_shines_as_the_formula_says(mi, dis
     assert np.all(np.isfinite(image))
     # tex 0.5, spec 1, c 1; the centre pixel's normal is within 1e-3 of the axis
     np.testing.assert_allclose(image[4, 4], 1.5, rtol=2e-3)
+
+
+def test09_a_bound_itself_is_allowed_after_float32_rounding(mi):
+    """oren_nayar's roughness may be 1.6, its upper bound: stored as the
+    float32 1.600000024, it still passes the gate on params.update()."""
+    bsdf = mi.load_dict({"type": "shading_model", "model": "oren_nayar", "roughness": 1.6})
+    params = mi.traverse(bsdf)
+    params["roughness"] = mi.Float(1.6)
+    params.update()
+    params["roughness"] = mi.Float(1.7)
+    with pytest.raises(ValueError, match="'roughness' must be a finite number >= 0 and <= 1.6, got 1.7"):
+        params.update()
