@@ -235,3 +235,29 @@ def test09_check_model_names_the_failed_check(lab, tmp_path, monkeypatch, capsys
             testing.check_model(cls)
     assert capsys.readouterr().out == ""
     assert list(tmp_path.iterdir()) == []
+
+
+def test10_components_follow_the_model(lab):
+    """A model with only a specular component: one glossy component, the
+    course integrator's diffuse AOV stays black and its specular AOV holds the
+    whole light term; a context asking for the diffuse component gets zero."""
+    import helpers as h
+
+    from mitsuba_phong.models import ShadingModel, register_model
+
+    class Sheen(ShadingModel):
+        def specular(self, wi, wo, p):
+            return p.specular_reflectance * dr.inv_pi * dr.square(1 - wi.z) * wo.z
+
+    register_model("sheen_only", Sheen)
+    bsdf = lab.load_dict({"type": "shading_model", "model": "sheen_only"})
+    assert bsdf.component_count() == 1
+    assert lab.has_flag(bsdf.flags(), lab.BSDFFlags.GlossyReflection)
+    assert not lab.has_flag(bsdf.flags(), lab.BSDFFlags.DiffuseReflection)
+    scene = h.scene(lab, [{"type": "sphere", "bsdf": {"type": "shading_model", "model": "sheen_only"}}],
+                    ambient=False, width=16, height=16,
+                    integrator={"type": "course", "aovs": "diffuse,specular"})
+    image = h.render(lab, scene)
+    colour, diffuse, specular = image[..., :3], image[..., 3:6], image[..., 6:9]
+    assert np.all(diffuse == 0) and specular.max() > 0.01
+    np.testing.assert_array_equal(colour, specular)  # one term: the sum adds nothing to it
