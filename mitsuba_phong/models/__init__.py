@@ -18,18 +18,23 @@ sampling)::
     bsdf = {"type": "shading_model", "model": "wrap", "wrap": 0.3}
 
 Shipped: ``course_phong`` (the lecture's model, also the ``course_phong``
-plugin), ``toon``, ``oren_nayar``, ``ward``. Installed packages add models
-through the entry-point group ``mitsuba_phong.models``. Check a model with
+plugin), ``toon``, ``oren_nayar``, ``ward`` (anisotropic) and ``cool_warm``
+(Gooch tone shading). Installed packages add models through the entry-point
+group ``mitsuba_phong.models``. Check a model with
 :func:`mitsuba_phong.testing.check_model`.
 """
 
 from .base import MODELS, ShadingModel, ShadingPoint, load_entry_points, register_model
 from .course_phong import CoursePhong
+from .cool_warm import CoolWarm
 from .oren_nayar import OrenNayar
 from .toon import Toon
+from .ward import Ward
 
 __all__ = ["MODELS", "ShadingModel", "ShadingPoint", "load_entry_points", "register_model"]
 
 register_model("course_phong", CoursePhong)
 register_model("toon", Toon)
 register_model("oren_nayar", OrenNayar)
+register_model("ward", Ward)
+register_model("cool_warm", CoolWarm)
