@@ -2,8 +2,10 @@
      (cool_warm) whose warmth alternates 0 / 1 in a checkerboard; right:
      Ward's anisotropic highlight whose alpha_x (the roughness along the
      sphere's dp/du, i.e. along the circles of latitude) alternates
-     0.05 / 0.5, with alpha_y = 0.1. Both spheres are turned to have their
-     poles up. -D spp=N, -D res=N. -->
+     0.05 / 0.5, with alpha_y = 0.1. Up is +z here, the axis of Mitsuba's
+     spheres, so that they show their poles at the top (rotating the spheres
+     instead would put to_world transforms in the fuzzer's reach, and a NaN
+     one makes Mitsuba print a coloured warning). -D spp=N, -D res=N. -->
 <scene version="3.0.0">
     <default name="spp" value="16"/>
     <default name="res" value="256"/>
@@ -14,7 +16,7 @@
     <sensor type="perspective" id="camera">
         <float name="fov" value="40"/>
         <transform name="to_world">
-            <lookat origin="0, 0.5, 6" target="0, 0, 0" up="0, 1, 0"/>
+            <lookat origin="0, -6, 0.5" target="0, 0, 0" up="0, 0, 1"/>
         </transform>
         <sampler type="independent">
             <integer name="sample_count" value="$spp"/>
@@ -30,18 +32,16 @@
     <emitter type="hemisphere" id="environment">
         <rgb name="sky" value="0.2, 0.22, 0.26"/>
         <rgb name="ground" value="0.08, 0.06, 0.04"/>
+        <vector name="up" x="0" y="0" z="1"/>
     </emitter>
 
     <emitter type="point" id="light">
-        <point name="position" x="2" y="4" z="6"/>
+        <point name="position" x="2" y="-6" z="4"/>
         <rgb name="intensity" value="1, 1, 1"/>
     </emitter>
 
     <shape type="sphere" id="tone">
-        <transform name="to_world">
-            <rotate x="1" angle="-90"/>
-            <translate x="-1.15"/>
-        </transform>
+        <point name="center" x="-1.15" y="0" z="0"/>
         <bsdf type="shading_model">
             <string name="model" value="cool_warm"/>
             <rgb name="diffuse_reflectance" value="0.6, 0.35, 0.3"/>
@@ -56,10 +56,7 @@
     </shape>
 
     <shape type="sphere" id="ward">
-        <transform name="to_world">
-            <rotate x="1" angle="-90"/>
-            <translate x="1.15"/>
-        </transform>
+        <point name="center" x="1.15" y="0" z="0"/>
         <bsdf type="shading_model">
             <string name="model" value="ward"/>
             <rgb name="diffuse_reflectance" value="0.25, 0.3, 0.4"/>
