@@ -192,7 +192,9 @@ def check_closed_form(bsdf_dict: dict, expected, res: int = 32, tolerance: float
 #: RECIPROCITY_RTOL × the largest value, takes over). A false claim is off by
 #: O(1) (e.g. 1/cos θo against 1/cos θi).
 RECIPROCITY_RTOL = 2.0 ** -14
-#: Central differences: step h = GRADIENT_STEP · max(|θ|, 1). The error is
+#: Central differences: step h = GRADIENT_STEP · scale, the scale |θ| (1 at
+#: θ = 0): a roughness of 0.1 varies the model on a scale of 0.1, not 1 (a
+#: step of 2^-7 there was 8% of Ward's α and off by 1.5%). The error is
 #: truncation h²/6 · (third derivative of Q) plus rounding: Q is a float64 mean
 #: of float32 evals of relative error k·2^-24 (k ~ 100 for sharp lobes), so the
 #: difference quotient carries ~k·2^-24·|Q|/h. h = 2^-7 of the scale balances
@@ -294,11 +296,16 @@ def _float32_within(value: float, lo: float = -np.inf, hi: float = np.inf) -> fl
     return float(v)
 
 
+def _scale(theta: float) -> float:
+    """The scale a parameter varies the model on: its magnitude (1 at 0)."""
+    return abs(theta) or 1.0
+
+
 def _derivative(quantity, theta: float, bounds):
     """d quantity/dθ by central differences (one-sided, second order, where a
     bound leaves no room on one side); the step as in :data:`GRADIENT_STEP`."""
     lo, hi = bounds
-    h = GRADIENT_STEP * max(abs(theta), 1.0)
+    h = GRADIENT_STEP * _scale(theta)
 
     def at(t):  # the parameter is a float32: difference the values it takes
         t = _float32_within(t, lo, hi)
@@ -355,7 +362,7 @@ def check_gradients(bsdf: mi.BSDF, keys, bounds=None, count: int = PAIR_COUNT, s
             params[key] = type(original)(original)  # the value, detached, again
             params.update()
         results[key] = (ad, fd)
-        scale = max(abs(theta), 1.0)
+        scale = _scale(theta)
         if not (np.isfinite(ad) and abs(ad - fd) <= GRADIENT_RTOL * max(abs(ad), abs(fd))
                 + GRADIENT_ATOL * abs(q) / scale):
             raise AssertionError(f"d/d {key} of the mean of eval is {ad:.6g} by AD but {fd:.6g} by "

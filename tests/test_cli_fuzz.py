@@ -95,8 +95,10 @@ class Worker:
         self.process.stdin.write(json.dumps([str(a) for a in args]) + "\n")
         self.process.stdin.flush()
         for line in self.process.stdout:
-            if line.startswith("FUZZ-RESULT "):
-                return json.loads(line[len("FUZZ-RESULT "):])
+            # anywhere in the line: a coloured Mitsuba warning can leave its
+            # reset code at the start of the next one
+            if "FUZZ-RESULT " in line:
+                return json.loads(line.split("FUZZ-RESULT ", 1)[1])
         return {"status": f"died: {self.process.wait(timeout)}", "stderr": ""}
 
     def close(self):

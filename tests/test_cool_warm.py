@@ -76,10 +76,10 @@ def test03_the_bundled_scene_varies_the_parameters_by_texel(mi):
     _, _, aovs = integrator.sample(scene, sampler, ray)
     image = np.array([np.array(c, np.float64) for c in aovs]).T  # (n, 6)
     image = image[:, :3] + image[:, 3:]
-    # the frame the course integrator shades in: its primary rays ask for
-    # UV | ShadingFrame only (see test05 for what that does to the tangent;
-    # once it asks for dPdUV too, intersect with all flags here and drop test05's xfail)
-    si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.UV | mi.RayFlags.ShadingFrame, coherent=True)
+    # the frame the course integrator shades in: with an anisotropic BSDF in
+    # the scene, the tangent along dp/du (test05)
+    si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.UV | mi.RayFlags.ShadingFrame | mi.RayFlags.dPdUV,
+                             coherent=True)
     dr.eval(si)
 
     def numpy(v):
@@ -138,9 +138,6 @@ def test04_the_bundled_scene_renders_from_the_command_line(mi, tmp_path):
     assert image.shape[:2] == (16, 32) and np.all(np.isfinite(image)) and image.max() > 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="the course integrator's primary rays ask for UV | ShadingFrame "
-                   "without dPdUV, and Mitsuba's sphere then gives sh_frame.s = coordinate_system(n), "
-                   "not dp/du: Ward's anisotropy is not aligned with the UV parametrization there")
 def test05_the_course_integrator_shades_in_the_uv_tangent_frame(mi):
     """What the ward docstring promises: alpha_x is the roughness along dp/du."""
     from mitsuba_phong.rendering import render_pixel_centers

@@ -55,6 +55,9 @@ class ShadingModel:
       choices that change the kernel (e.g. the lobe), passed to ``__init__``.
     - ``energy_conserving``, ``reciprocal``: claims the harness holds the
       model to (:func:`mitsuba_phong.testing.check_model`).
+    - ``anisotropic``: the model depends on the tangent (+x of the local
+      frame, the surface's dp/du): the plugin flags it, and the ``course``
+      integrator then computes the UV tangent frame at its hits.
     - ``nondifferentiable``: the parameters eval is piecewise constant in (or
       jumps with), whose gradients check_model does not compare.
 
@@ -66,6 +69,7 @@ class ShadingModel:
     options: dict = {}
     energy_conserving = False
     reciprocal = False
+    anisotropic = False
     nondifferentiable: tuple = ()
 
     def __init__(self, **options):

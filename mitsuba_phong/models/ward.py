@@ -91,6 +91,7 @@ class Ward(ShadingModel):
     (dp/du) and the bitangent."""
 
     parameters = {"alpha_x": 0.1, "alpha_y": 0.3}
+    anisotropic = True
     # α <= 1 keeps the bound of WardLobe.value (and a physically sensible
     # slope); α >= 2^-7 keeps 1/(αx αy) and the exponent well within float32.
     # Both ends are float32 numbers: the plugin checks the stored float32

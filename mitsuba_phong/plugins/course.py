@@ -118,9 +118,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
 
     def shading_point(self, scene, ray, active):
         """The primary hit (coherent rays, and only what shading needs: uv and
-        the shading frame) and whether there is one."""
-        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.UV | mi.RayFlags.ShadingFrame,
-                                 coherent=True, active=active)
+        the shading frame, aligned with dp/du where a BSDF is anisotropic) and
+        whether there is one."""
+        flags = mi.RayFlags.UV | mi.RayFlags.ShadingFrame
+        if any(shape.bsdf() is not None and mi.has_flag(shape.bsdf().flags(), mi.BSDFFlags.Anisotropic)
+               for shape in scene.shapes()):
+            flags |= mi.RayFlags.dPdUV  # the tangent frame follows dp/du, not just N
+        si = scene.ray_intersect(ray, ray_flags=flags, coherent=True, active=active)
         hit = active & si.is_valid()
         if any(shape.is_mesh() and shape.has_vertex_normals() for shape in scene.shapes()):
             # Zero or NaN vertex normals leave a mesh point without a shading

@@ -25,7 +25,7 @@ class ShadingModelBSDF(mi.BSDF):
      * - model
        - |string|
        - Name given to :func:`mitsuba_phong.models.register_model` (shipped:
-         ``"course_phong"``, ``"toon"``, ``"oren_nayar"``, ``"ward"``). (Required)
+         ``"course_phong"``, ``"toon"``, ``"oren_nayar"``, ``"ward"``, ``"cool_warm"``). (Required)
 
      * - diffuse_reflectance
        - |spectrum| or |texture|
@@ -97,6 +97,8 @@ class ShadingModelBSDF(mi.BSDF):
         # ------------------------------- components, in the order diffuse, specular
         components = model_class.components()
         self.m_components = [DIFFUSE if c == "diffuse" else GLOSSY for c in components]
+        if model_class.anisotropic:
+            self.m_components = [flags | mi.BSDFFlags.Anisotropic for flags in self.m_components]
         self.m_flags = self.m_components[0]
         for flags in self.m_components[1:]:
             self.m_flags = self.m_flags | flags
