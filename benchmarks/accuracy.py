@@ -12,7 +12,6 @@
     .venv/bin/python benchmarks/accuracy.py [--smoke]
 """
 
-import time
 
 import drjit as dr
 import numpy as np

@@ -6,7 +6,6 @@ wavefronts to show what the pass splitting saves.
 """
 
 import os
-import resource
 import subprocess
 import sys
 import tempfile

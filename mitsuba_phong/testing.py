@@ -318,7 +318,7 @@ def _derivative(quantity, theta: float, bounds):
         h = min(h, (hi - theta) / 2)
     else:
         h = -min(h, (theta - lo) / 2)
-    (t0, q0), (t1, q1), (t2, q2) = at(theta), at(theta + h), at(theta + 2 * h)
+    (t0, q0), (_, q1), (t2, q2) = at(theta), at(theta + h), at(theta + 2 * h)
     step = (t2 - t0) / 2  # h, as the float32 values taken have it
     return (-3 * q0 + 4 * q1 - q2) / (2 * step) if step else 0.0
 

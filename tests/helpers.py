@@ -90,3 +90,24 @@ def highlight_tolerance(N, V, L, s, lobe, spec_times_c):
     x = np.clip(ref.lobe_cosine(N, V, L, lobe), 0, 1)
     dx = ANGLE_ERROR * np.sqrt(1 - x * x) + 2.0 ** -24
     return (s * x ** max(s - 1, 0) * dx)[..., None] * spec_times_c
+
+
+def kernels_over(mi, scene, key, values):
+    """(kernel hashes, image) of a render after each of ``values`` is given
+    to the traverse ``key``: one hash for all of them when the parameter is
+    a kernel input rather than a literal baked into the code."""
+    import drjit as dr
+
+    params = mi.traverse(scene)
+    hashes, images = [], []
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        for value in values:
+            params[key] = value
+            params.update()
+            dr.kernel_history()  # clear
+            images.append(render(mi, scene))
+            hashes.append({k["hash"] for k in dr.kernel_history() if k.get("operation_count", 0) > 100})
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    return hashes, images

@@ -357,7 +357,6 @@ sys.exit(cli.main(argv))
 def signalled(where, signum, *args):
     """Run the CLI paused at ``where``, send ``signum`` there; returns the
     exit status and the lines of stderr that are not progress bars."""
-    import signal
 
     process = subprocess.Popen([sys.executable, "-c", PAUSED, where, *map(str, args)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

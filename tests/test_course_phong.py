@@ -164,22 +164,10 @@ def test04_sample_eval_pdf_consistent(mi, s, lobe, normalization):
 
 def test05_shininess_change_reuses_the_kernel(mi):
     """A new shininess through traverse/update runs the same kernel (hash)."""
-    import drjit as dr
 
     scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": make_bsdf(mi)}],
                                  width=16, height=16))
-    params = mi.traverse(scene)
-    hashes, images = [], []
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        for s in [2.0, 50.0, 1000.0]:
-            params["shape0.bsdf.shininess"] = s
-            params.update()
-            dr.kernel_history()  # clear
-            images.append(h.render(mi, scene))
-            hashes.append({k["hash"] for k in dr.kernel_history() if k.get("operation_count", 0) > 100})
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    hashes, images = h.kernels_over(mi, scene, "shape0.bsdf.shininess", [2.0, 50.0, 1000.0])
     assert len(hashes[0]) == 1 and hashes[0] == hashes[1] == hashes[2]
     assert not np.array_equal(images[0], images[1])  # the new value did take effect
 

@@ -16,6 +16,23 @@ SHIPPED = [(name, {}) for name in sorted(MODELS)] + [
 ]
 
 
+def wrap_model():
+    """The issue's example of a user's model: wrap lighting and a tinted sheen."""
+    from mitsuba_phong.models import ShadingModel
+
+    class Wrap(ShadingModel):
+        parameters = {"wrap": 0.5, "tint": (1.0, 1.0, 1.0)}
+        bounds = {"wrap": (0.0, 1.0)}
+
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance * dr.inv_pi * dr.maximum((wo.z + p.wrap) / (1 + p.wrap), 0)
+
+        def specular(self, wi, wo, p):
+            return p.tint * p.specular_reflectance * dr.inv_pi * dr.square(dr.maximum(wo.z, 0))
+
+    return Wrap
+
+
 def white(model, **extra):
     return dict({"type": "shading_model", "model": model, "diffuse_reflectance": {"type": "rgb", "value": [1, 1, 1]},
                  "specular_reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}, **extra)
@@ -49,18 +66,9 @@ def test03_a_user_model_in_a_few_lines(lab):
     """Declare parameters, write the components, register, select by name,
     check with the harness; the parameters are traversed under their names."""
     from mitsuba_phong import testing
-    from mitsuba_phong.models import ShadingModel, register_model
+    from mitsuba_phong.models import register_model
 
-    class Wrap(ShadingModel):
-        parameters = {"wrap": 0.5, "tint": (1.0, 1.0, 1.0)}
-        bounds = {"wrap": (0.0, 1.0)}
-
-        def diffuse(self, wi, wo, p):
-            return p.diffuse_reflectance * dr.inv_pi * dr.maximum((wo.z + p.wrap) / (1 + p.wrap), 0)
-
-        def specular(self, wi, wo, p):
-            return p.tint * p.specular_reflectance * dr.inv_pi * dr.square(dr.maximum(wo.z, 0))
-
+    Wrap = wrap_model()
     register_model("wrap", Wrap)
     bsdf = {"type": "shading_model", "model": "wrap", "wrap": 0.3,
             "tint": {"type": "rgb", "value": [1, 0, 0]}}
@@ -153,18 +161,8 @@ def test07_check_model_passes_every_shipped_model(lab, model, options):
 
 def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
     from mitsuba_phong import testing
-    from mitsuba_phong.models import ShadingModel
 
-    class Wrap(ShadingModel):
-        parameters = {"wrap": 0.5, "tint": (1.0, 1.0, 1.0)}
-        bounds = {"wrap": (0.0, 1.0)}
-
-        def diffuse(self, wi, wo, p):
-            return p.diffuse_reflectance * dr.inv_pi * dr.maximum((wo.z + p.wrap) / (1 + p.wrap), 0)
-
-        def specular(self, wi, wo, p):
-            return p.tint * p.specular_reflectance * dr.inv_pi * dr.square(dr.maximum(wo.z, 0))
-
+    Wrap = wrap_model()
     before = dict(MODELS)
     assert testing.check_model(Wrap, wrap=0.0, tint=(1.0, 0.5, 0.25)) == \
         ["sampling", "energy", "stability", "gradient"]

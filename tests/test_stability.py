@@ -399,7 +399,6 @@ def test10_gradients_match_central_differences(mi, integrator):
     Tolerance: truncation O(h²·f''') with the steps below is under 1e-4
     relative; float32 rounding moves each of the 81 pixels by ~2^-24·0.6, so
     the sum by ~3e-7 and the difference quotient by 3e-7/h."""
-    import drjit as dr
 
     eye, light = [0.5, -1.0, 3.0], [1.0, 1.0, 2.0]
     scene_dict = hard_scene(mi, integrator, {"plane": plane(mi, 16.0)}, light, eye, (0, 0, 0))

@@ -138,17 +138,7 @@ def test06_traverse_kernel_reuse_and_gradient(mi):
                                  width=16, height=16))
     params = mi.traverse(scene)
     assert {"shape0.bsdf.alpha_x", "shape0.bsdf.alpha_y"} <= set(params.keys())
-    hashes, images = [], []
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        for a in [0.05, 0.3, 0.9]:
-            params["shape0.bsdf.alpha_x"] = a
-            params.update()
-            dr.kernel_history()  # clear
-            images.append(h.render(mi, scene))
-            hashes.append({k["hash"] for k in dr.kernel_history() if k.get("operation_count", 0) > 100})
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    hashes, images = h.kernels_over(mi, scene, "shape0.bsdf.alpha_x", [0.05, 0.3, 0.9])
     assert len(hashes[0]) == 1 and hashes[0] == hashes[1] == hashes[2]
     assert not np.array_equal(images[0], images[1])
 
