@@ -21,14 +21,10 @@ __version__ = "0.1.0"
 
 DEFAULT_VARIANT = "llvm_ad_rgb"
 
-#: Plugin name -> (module, class name, Mitsuba registration function).
-#: shading_model before course_phong, whose class derives from it.
-PLUGINS = {
-    "shading_model": ("plugins.shading_model", "ShadingModelBSDF", "register_bsdf"),
-    "course_phong": ("plugins.course_phong", "CoursePhong", "register_bsdf"),
-    "hemisphere": ("plugins.hemisphere", "Hemisphere", "register_emitter"),
-    "course": ("plugins.course", "CourseIntegrator", "register_integrator"),
-}
+#: The plugin modules (``mitsuba_phong.plugins``), each registering its plugin
+#: next to its class; shading_model before course_phong, whose class derives
+#: from it.
+PLUGINS = ("shading_model", "course_phong", "hemisphere", "course")
 
 _registered_variants: set[str] = set()
 
@@ -81,12 +77,11 @@ def register():
         llvm.check_loaded()
     if variant in _registered_variants:
         return
-    for name, (module_name, class_name, register_fn) in PLUGINS.items():
+    for name in PLUGINS:
         # The classes derive from variant types: build them anew for each variant
-        module = importlib.import_module(f".{module_name}", __name__)
+        module = importlib.import_module(f".plugins.{name}", __name__)
         if getattr(module, "VARIANT", variant) != variant:
             module = importlib.reload(module)
         module.VARIANT = variant
-        cls = getattr(module, class_name)
-        getattr(mi, register_fn)(name, lambda props, cls=cls: cls(props))
+        module.register()
     _registered_variants.add(variant)

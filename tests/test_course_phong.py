@@ -476,3 +476,20 @@ def test19_textured_shininess(mi):
     params["shape0.bsdf.shininess.color0.value"] = 64.0
     params.update()
     np.testing.assert_allclose(h.render(mi, textured), constant[64], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("options", [{}, {"specular_mode": "metal", "lobe": "blinn_phong",
+                                          "normalization": "energy"}])
+def test20_the_plugin_is_the_registered_course_model(mi, options):
+    """course_phong is the short name of shading_model with model
+    "course_phong": the same pixels, bit for bit, and the same parameters."""
+    bsdf = dict({"shininess": 24.0, "diffuse_reflectance": h.rgb([0.6, 0.3, 0.2])}, **options)
+    images, keys = [], []
+    for plugin in [{"type": "course_phong"}, {"type": "shading_model", "model": "course_phong"}]:
+        scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": dict(plugin, **bsdf)}],
+                                     width=24, height=24))
+        images.append(h.render(mi, scene))
+        keys.append(sorted(k for k in mi.traverse(scene).keys() if ".bsdf." in k))
+    np.testing.assert_array_equal(images[0], images[1])
+    assert keys[0] == keys[1] == ["shape0.bsdf.diffuse_reflectance.value", "shape0.bsdf.shininess",
+                                  "shape0.bsdf.specular_reflectance.value"]

@@ -210,3 +210,8 @@ class CourseIntegrator(mi.SamplingIntegrator):
     def to_string(self):
         return (f"CourseIntegrator[falloff=\"{self.falloff}\", shadows={self.shadows}, "
                 f"ambient_samples={self.ambient_samples}]")
+
+
+def register():
+    """Register ``course`` for the variant in force."""
+    mi.register_integrator("course", lambda props: CourseIntegrator(props))

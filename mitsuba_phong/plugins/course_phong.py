@@ -68,3 +68,8 @@ class CoursePhong(ShadingModelBSDF):
 
     def __init__(self, props: mi.Properties):
         ShadingModelBSDF.__init__(self, props, model="course_phong")
+
+
+def register():
+    """Register ``course_phong`` for the variant in force."""
+    mi.register_bsdf("course_phong", lambda props: CoursePhong(props))

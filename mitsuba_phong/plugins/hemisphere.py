@@ -110,3 +110,8 @@ class Hemisphere(mi.Emitter):
     def to_string(self):
         return (f"Hemisphere[\n  sky = {self.m_sky},\n  ground = {self.m_ground},\n"
                 f"  up = {self.m_up}\n]")
+
+
+def register():
+    """Register ``hemisphere`` for the variant in force."""
+    mi.register_emitter("hemisphere", lambda props: Hemisphere(props))

@@ -195,3 +195,8 @@ class ShadingModelBSDF(mi.BSDF):
         return (f"{type(self).__name__}[\n  model = \"{self.m_name}\",\n"
                 f"  diffuse_reflectance = {self.m_diffuse_reflectance},\n"
                 f"  specular_reflectance = {self.m_specular_reflectance}{parameters}\n]")
+
+
+def register():
+    """Register ``shading_model`` for the variant in force."""
+    mi.register_bsdf("shading_model", lambda props: ShadingModelBSDF(props))
