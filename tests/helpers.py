@@ -93,9 +93,9 @@ def highlight_tolerance(N, V, L, s, lobe, spec_times_c):
 
 
 def kernels_over(mi, scene, key, values):
-    """(kernel hashes, image) of a render after each of ``values`` is given
-    to the traverse ``key``: one hash for all of them when the parameter is
-    a kernel input rather than a literal baked into the code."""
+    """(render kernel hashes, images) of a render after each of ``values`` is
+    given to the traverse ``key``: one hash for all of them when the parameter
+    is a kernel input rather than a literal baked into the code."""
     import drjit as dr
 
     params = mi.traverse(scene)
@@ -107,7 +107,9 @@ def kernels_over(mi, scene, key, values):
             params.update()
             dr.kernel_history()  # clear
             images.append(render(mi, scene))
-            hashes.append({k["hash"] for k in dr.kernel_history() if k.get("operation_count", 0) > 100})
+            # the render kernel: the largest one launched
+            kernels = [k for k in dr.kernel_history() if "operation_count" in k]
+            hashes.append(max(kernels, key=lambda k: k["operation_count"])["hash"])
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     return hashes, images

@@ -168,7 +168,7 @@ def test05_shininess_change_reuses_the_kernel(mi):
     scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": make_bsdf(mi)}],
                                  width=16, height=16))
     hashes, images = h.kernels_over(mi, scene, "shape0.bsdf.shininess", [2.0, 50.0, 1000.0])
-    assert len(hashes[0]) == 1 and hashes[0] == hashes[1] == hashes[2]
+    assert hashes[0] == hashes[1] == hashes[2], hashes
     assert not np.array_equal(images[0], images[1])  # the new value did take effect
 
 

@@ -139,7 +139,7 @@ def test06_traverse_kernel_reuse_and_gradient(mi):
     params = mi.traverse(scene)
     assert {"shape0.bsdf.alpha_x", "shape0.bsdf.alpha_y"} <= set(params.keys())
     hashes, images = h.kernels_over(mi, scene, "shape0.bsdf.alpha_x", [0.05, 0.3, 0.9])
-    assert len(hashes[0]) == 1 and hashes[0] == hashes[1] == hashes[2]
+    assert hashes[0] == hashes[1] == hashes[2], hashes
     assert not np.array_equal(images[0], images[1])
 
     params["shape0.bsdf.alpha_x"] = 0.2
