@@ -56,7 +56,15 @@ def add_scene_options(command) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mitsuba-phong", description=__doc__.splitlines()[0])
+    from mitsuba_phong import __version__
+
+    p = argparse.ArgumentParser(
+        prog="mitsuba-phong",
+        description="The classic course lighting model (two-tone ambient, Lambert, Phong) as "
+                    "Mitsuba 3 plugins: render scenes, sweep a parameter, draw the lecture's "
+                    "figures, list the shading models.",
+        epilog="exit status: 0 success, 1 error, 2 usage, 130 interrupted (128 + the signal)")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = p.add_subparsers(dest="command", required=True)
     r = commands.add_parser("render", help="render a Mitsuba XML scene to EXR and a PNG preview")
     add_scene_options(r)

@@ -596,3 +596,20 @@ def test20_only_hdrfilm_pixel_formats_are_written(mi):
 
     with pytest.raises(ValueError, match="a IndependentSampler cannot be written as EXR; use an hdrfilm"):
         mitsuba_phong.io.pixel_format(mi.load_dict({"type": "independent"}))
+
+
+def test21_version_and_help_say_what_the_tool_is():
+    """--version is the package's one version (pyproject reads it from
+    mitsuba_phong.__version__); --help starts with what the tool does and
+    ends with the exit statuses."""
+    import importlib.metadata
+
+    import mitsuba_phong
+
+    result = run("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"mitsuba-phong {mitsuba_phong.__version__}"
+    assert importlib.metadata.version("mitsuba-phong") == mitsuba_phong.__version__
+    result = run("--help")
+    assert result.returncode == 0
+    assert "The classic course lighting model" in result.stdout
+    assert "exit status: 0 success, 1 error, 2 usage, 130 interrupted" in result.stdout
