@@ -362,7 +362,9 @@ def sweep_command(args) -> None:
             # the progress bar ends its line before the message
             with contextlib.closing(sweep(scene, args.param, values, spp=args.spp, seed=args.seed,
                                           progress=True)) as frames:
-                for exr, (_, image) in zip(exrs, frames):
+                # frames first: zip then asks the sweep for one more, which ends
+                # it there (its progress at n/n, the scene's values back)
+                for (_, image), exr in zip(frames, exrs):
                     write_finite(image, exr, (), pixel_format)
                     images.append(image)
         except ValueError as error:  # an unknown parameter name

@@ -166,3 +166,12 @@ def test07_model_parameter_sweeps_frozen(mi, monkeypatch, model, name, values):
     params[key] = values[-1]
     params.update()
     np.testing.assert_allclose(frames[-1], np.array(mi.render(scene)), rtol=1e-6, atol=1e-7)
+
+
+def test08_progress_ends_at_n_of_n(tmp_path):
+    """The command's progress bar ends at 3/3 (it stopped at 2/3)."""
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "sweep", str(SCENES / "sphere.xml"),
+                             "--param", "shininess", "--values", "1,2,3", "-D", "res=8", "-o",
+                             str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "3/3" in result.stderr and "2/3" not in result.stderr.split("\r")[-1]

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import gc
+
 import drjit as dr
 import mitsuba as mi
 
@@ -90,6 +92,20 @@ class CourseIntegrator(mi.SamplingIntegrator):
         return hemispheres, points
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
+        # Python's cyclic collector, run in the middle of this trace (BSDF calls
+        # are symbolic, and may be a dr.freeze recording), can free Mitsuba
+        # objects of earlier renders, which drjit aborts on (seen in a sweep):
+        # it waits until the trace is done
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            return self.trace(scene, sampler, ray, active)
+        finally:
+            if collecting:
+                gc.enable()
+
+    def trace(self, scene, sampler, ray, active):
+        """sample() while the collector waits."""
         # colour = tex·ambient + Σ_lights c·π·eval(V, L): the course formula.
         # Which terms exist is decided here, in Python, once per trace: a scene
         # without ambient or lights has no code for them in the kernel.
