@@ -297,7 +297,7 @@ def render_command(args) -> None:
     mi, scene, inputs = load_scene(args)
     from mitsuba_phong import io, rendering
 
-    check_not_inputs([output, io.preview_path(output)], inputs)
+    check_not_inputs(outputs_of(output), inputs)
     global _outputs
     _outputs = Outputs([output], "image")
 
@@ -313,6 +313,19 @@ def render_command(args) -> None:
     write_finite(image, output, aovs, pixel_format)
 
 
+def nonfinite_path(output: str) -> str:
+    """Where :func:`write_finite` puts a render with NaN or infinite pixels."""
+    return os.path.splitext(output)[0] + ".nonfinite.exr"
+
+
+def outputs_of(output: str) -> list[str]:
+    """Every file a render to ``output`` may write: the EXR and its preview,
+    or the pair for inspection of a non-finite render."""
+    from mitsuba_phong import io
+
+    return [path for exr in (output, nonfinite_path(output)) for path in (exr, io.preview_path(exr))]
+
+
 def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb") -> None:
     """Write the EXR/PNG pair of a render at ``output`` — unless a pixel is NaN
     or infinite: then the pair goes to ``STEM.nonfinite.exr`` for inspection,
@@ -326,7 +339,7 @@ def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb") -> None
     if not bad.any():
         write(io.write_images, image, output, aovs, pixel_format)
         return
-    inspect = os.path.splitext(output)[0] + ".nonfinite.exr"
+    inspect = nonfinite_path(output)
     write(io.write_images, image, inspect, aovs, pixel_format)
     y, x = np.argwhere(bad)[0]
     raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
@@ -351,7 +364,7 @@ def sweep_command(args) -> None:
     stem = os.path.join(args.output, f"{os.path.splitext(os.path.basename(args.scene))[0]}_{args.param}")
     exrs = [f"{stem}_{name.replace(' ', '_')}.exr" for name in names]
     sheet = f"{stem}_sheet.png"
-    check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet], inputs)
+    check_not_inputs([*(path for exr in exrs for path in outputs_of(exr)), sheet], inputs)
     global _outputs
     _outputs = Outputs(exrs, "frames", sheet)
     images = []

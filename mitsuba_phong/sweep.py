@@ -15,11 +15,13 @@ from .rendering import check_render
 
 def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     """The traverse keys a sweep parameter means: the key itself, or every key
-    ending in ``.name`` (``shininess`` → all ``*.bsdf.shininess``)."""
+    ending in ``.name`` or ``.name.value`` (``shininess`` → all
+    ``*.bsdf.shininess``, ``tint`` → ``*.bsdf.tint.value``)."""
     params = mi.traverse(scene)
     if name in params.keys():
         return [name]
-    keys = [k for k in params.keys() if k.endswith("." + name)]
+    # a colour or texture parameter's value is traversed as NAME.value
+    keys = [k for k in params.keys() if k.endswith("." + name) or k.endswith(f".{name}.value")]
     if not keys:
         raise ValueError(f"sweep: the scene has no parameter '{name}'; its parameters: "
                          f"{', '.join(params.keys())}")

@@ -239,7 +239,8 @@ def _property(value):
 
 
 def _rgb(value):
-    return {"type": "rgb", "value": [float(value)] * 3}
+    """A grey colour of any magnitude (Mitsuba's rgb texture refuses channels above 1)."""
+    return {"type": "uniform", "value": float(value)}
 
 
 def _pairs(count: int, seed: int):

@@ -94,6 +94,7 @@ FINITE = Bounds()
 UP = Direction()
 COUNT = Bounds(1, what="a whole number")
 TRANSFORM = Bounds(what="a transform with finite entries")
+CLIP = Bounds(0.0, exclusive=True, what="a distance")
 
 
 # ---------------------------------------------------------------- properties
@@ -173,7 +174,12 @@ class Gate:
             if "." in key and key.split(".")[-1] not in ("value", "data"):
                 continue  # a texture's other parameters (its uv transform, ...)
             try:
-                self.bounds[name].check(self.plugin, name, np.array(params[key]))
+                value = np.array(params[key])
+                if key in self.accepted and value.size != np.array(self.accepted[key]).size:
+                    raise ValueError(f"{self.plugin}: '{name}' must keep its "
+                                     f"{np.array(self.accepted[key]).size} value(s) (one per "
+                                     f"channel or texel), got {value.size}")
+                self.bounds[name].check(self.plugin, name, value)
             except ValueError:
                 if key in self.accepted:
                     params[key] = self.accepted[key]
@@ -201,8 +207,9 @@ def check_film(film) -> None:
 
 def check_scene(scene: mi.Scene) -> None:
     """The values the lab reads from Mitsuba's own plugins: each point light's
-    intensity and position, each sensor's field of view, transform, film
-    size and sample count. (Not
+    intensity and position, each sensor's field of view, transform, clip
+    distances, principal point, film size and sample count, each shape's
+    transform. (Not
     inside a ``dr.freeze`` recording, where values cannot be read.)"""
     if dr.flag(dr.JitFlag.FreezingScope):
         return
@@ -223,3 +230,15 @@ def check_scene(scene: mi.Scene) -> None:
             FOV.check(plugin, "fov", np.array(params["x_fov"]))
         if "to_world" in params.keys():
             TRANSFORM.check(plugin, "to_world", np.array(params["to_world"].matrix))
+        for key in ("principal_point_offset_x", "principal_point_offset_y"):
+            if key in params.keys():
+                FINITE.check(plugin, key, np.array(params[key]))
+        if "near_clip" in params.keys():
+            near = float(np.array(params["near_clip"]).ravel()[0])
+            CLIP.check(plugin, "near_clip", near)
+            Bounds(near, exclusive=True, what="a distance beyond near_clip").check(
+                plugin, "far_clip", np.array(params["far_clip"]))
+    for shape in scene.shapes():
+        params = mi.traverse(shape)
+        if "to_world" in params.keys():
+            TRANSFORM.check(f"shape '{shape.id()}'", "to_world", np.array(params["to_world"].matrix))

@@ -214,3 +214,45 @@ def test09_a_bound_itself_is_allowed_after_float32_rounding(mi):
     params["roughness"] = mi.Float(1.7)
     with pytest.raises(ValueError, match="'roughness' must be a finite number >= 0 and <= 1.6, got 1.7"):
         params.update()
+
+
+def test10_found_by_trying_to_break_it(mi, tmp_path):
+    """What a hostile review found, each now refused or right: the file for
+    inspection of a non-finite render may not overwrite an input; an `up` of
+    1e20 or 1e-20 is the same direction as (0, 1, 0); a value of another
+    width; NaN clip distances and shape transforms; a colour parameter swept
+    by its name."""
+    from mitsuba_phong.sweep import parameter_keys
+
+    scene_file = tmp_path / "o.nonfinite.exr"
+    scene_file.write_text((SCENES / "sphere.xml").read_text())
+    result = run("render", scene_file, "-D", "res=8", "-D", "spp=1", "-o", tmp_path / "o.exr")
+    assert result.returncode == 1 and "would overwrite" in result.stderr, result.stderr
+    assert scene_file.read_text() == (SCENES / "sphere.xml").read_text()
+
+    scene = sphere_scene(mi)
+    params = mi.traverse(scene)
+    reference = render(mi, scene)
+    for up in ([0, 1e20, 0], [0, 1e-20, 0]):
+        params["environment.up"] = mi.Vector3f(up)
+        params.update()
+        np.testing.assert_allclose(render(mi, scene), reference, rtol=1e-6, atol=1e-7)
+    params["environment.up"] = mi.Vector3f(0, 1, 0)
+    params["sphere.bsdf.shininess"] = mi.Float([1.0, 2.0])
+    with pytest.raises(ValueError, match="'shininess' must keep its 1 value"):
+        params.update()
+    for key, value, message in [("camera.near_clip", NAN, "sensor 'camera': 'near_clip' must be a distance > 0"),
+                                ("sphere.to_world", mi.Transform4f().scale(NAN),
+                                 "shape 'sphere': 'to_world' must be a transform with finite entries")]:
+        scene = sphere_scene(mi)
+        params = mi.traverse(scene)
+        params[key] = value
+        params.update()
+        with pytest.raises(Exception) as info:
+            mi.render(scene, spp=1)
+        assert message in cause(info.value)
+    tinted = mi.load_dict({"type": "scene", "s": {"type": "sphere", "bsdf": {
+        "type": "shading_model", "model": "cool_warm"}}})
+    colour = [k for k in mi.traverse(tinted).keys() if k.endswith(".value")][0].split(".")[-2]
+    assert parameter_keys(tinted, colour) == [k for k in mi.traverse(tinted).keys()
+                                              if k.endswith(f".{colour}.value")]

@@ -14,6 +14,9 @@ MODELS: dict[str, type] = {}
 RESERVED = ("model", "diffuse_reflectance", "specular_reflectance")
 #: Entry-point group of third-party models (``name = "module:Class"``).
 ENTRY_POINT_GROUP = "mitsuba_phong.models"
+#: Largest channel of an RGB parameter without declared bounds (the gate's
+#: largest reflectance).
+MAX_CHANNEL = 1e6
 #: Share of uniform-hemisphere directions in the default sampler.
 UNIFORM_SHARE = 0.1
 
@@ -149,7 +152,13 @@ def register_model(name: str, model: type) -> None:
 
 
 def bounds_of(model: type, key: str) -> tuple[float, float]:
-    return tuple(model.bounds.get(key, (-math.inf, math.inf)))
+    """The declared bounds of ``key``; by default any finite float, and RGB
+    channels in [0, 1e6] (colours: light adds, as the validation gate has it)."""
+    if isinstance(model.parameters[key], (int, float)):
+        default = (-math.inf, math.inf)
+    else:
+        default = (0.0, MAX_CHANNEL)
+    return tuple(model.bounds.get(key, default))
 
 
 def load_entry_points() -> list[str]:
@@ -158,17 +167,32 @@ def load_entry_points() -> list[str]:
     names. A broken entry point is an error naming it."""
     from importlib.metadata import entry_points
 
+    global _loading
+    if _loading:  # a model's module that calls init() itself: loading already
+        return []
     names = []
-    for entry in entry_points(group=ENTRY_POINT_GROUP):
-        try:
-            model = entry.load()
-        except Exception as error:  # an import error of a third-party package, named
-            raise ImportError(f"mitsuba_phong: the model entry point '{entry.name} = "
-                              f"{entry.value}' failed to load: {error}") from error
-        if MODELS.get(entry.name, model) is not model:  # not silently replacing another
-            raise ImportError(f"mitsuba_phong: the model entry point '{entry.name} = "
-                              f"{entry.value}' takes a name already registered "
-                              f"({MODELS[entry.name].__module__}.{MODELS[entry.name].__name__})")
-        register_model(entry.name, model)
-        names.append(entry.name)
+    _loading = True
+    try:
+        for entry in entry_points(group=ENTRY_POINT_GROUP):
+            names.append(_load(entry))
+    finally:
+        _loading = False
     return names
+
+
+_loading = False
+
+
+def _load(entry) -> str:
+    """Register one entry point's model; returns its name."""
+    try:
+        model = entry.load()
+    except Exception as error:  # an import error of a third-party package, named
+        raise ImportError(f"mitsuba_phong: the model entry point '{entry.name} = "
+                          f"{entry.value}' failed to load: {error}") from error
+    if MODELS.get(entry.name, model) is not model:  # not silently replacing another
+        raise ImportError(f"mitsuba_phong: the model entry point '{entry.name} = "
+                          f"{entry.value}' takes a name already registered "
+                          f"({MODELS[entry.name].__module__}.{MODELS[entry.name].__name__})")
+    register_model(entry.name, model)
+    return entry.name
