@@ -124,7 +124,7 @@ def test04_the_harness_rejects_broken_models(lab):
 def test05_unknown_model_and_parameters_are_named(lab):
     with pytest.raises(Exception, match="shading_model: 'model' must be one of .*got \"gooch\""):
         lab.load_dict({"type": "shading_model", "model": "gooch"})
-    with pytest.raises(Exception, match="shading_model: 'roughness' must be a finite number >= 0 and <= 1.6, got 3.0"):
+    with pytest.raises(Exception, match="shading_model \\(oren_nayar\\): 'roughness' must be a finite number >= 0 and <= 1.6, got 3.0"):
         lab.load_dict({"type": "shading_model", "model": "oren_nayar", "roughness": 3.0})
     with pytest.raises(Exception, match="unreferenced property"):
         lab.load_dict({"type": "shading_model", "model": "oren_nayar", "bands": 3.0})

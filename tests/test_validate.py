@@ -53,9 +53,9 @@ def test02_shading_model_parameters_pass_the_gate(mi):
     bsdf = mi.load_dict({"type": "shading_model", "model": "oren_nayar"})
     params = mi.traverse(bsdf)
     params["diffuse_reflectance.value"] = mi.Float(NAN)
-    with pytest.raises(ValueError, match="shading_model: 'diffuse_reflectance' must be a colour"):
+    with pytest.raises(ValueError, match="shading_model \\(oren_nayar\\): 'diffuse_reflectance' must be a colour"):
         params.update()
-    with pytest.raises(Exception, match="shading_model: 'threshold' must be a finite number >= -1 and <= 1, got nan"):
+    with pytest.raises(Exception, match="shading_model \\(toon\\): 'threshold' must be a finite number >= -1 and <= 1, got nan"):
         mi.load_dict({"type": "shading_model", "model": "toon", "threshold": NAN})
 
 

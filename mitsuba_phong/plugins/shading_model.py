@@ -63,7 +63,8 @@ class ShadingModelBSDF(mi.BSDF):
             raise ValueError(f"shading_model: 'model' must be one of "
                              f"{', '.join(sorted(base.MODELS))}, got \"{name}\"")
         self.m_name, model_class = name, base.MODELS[name]
-        plugin = self.m_plugin
+        # errors name the model too: "shading_model (toon): 'bands' must be …"
+        plugin = self.m_plugin if model else f"shading_model ({name})"
 
         # ------------------------------- parameters: reflectances, then the model's
         self.m_diffuse_reflectance = validate.texture(plugin, props, "diffuse_reflectance", 0.5)
