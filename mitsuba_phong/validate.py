@@ -74,14 +74,17 @@ class Bounds:
 
 
 class Direction(Bounds):
-    """A finite vector of non-zero length (it gets normalized)."""
+    """A finite vector of non-zero length (it gets normalized): its largest
+    component at least float32's smallest normal number, 2^-126."""
 
     def __init__(self):
         super().__init__(what="a finite non-zero vector")
 
     def check(self, plugin: str, key: str, value) -> None:
         values = np.asarray(value, dtype=np.float64).ravel()
-        if not (np.all(np.isfinite(values)) and np.any(values != 0)):
+        # its largest component a normal float32 (>= 2^-126): smaller ones
+        # flush to zero in drjit's kernels
+        if not (np.all(np.isfinite(values)) and np.max(np.abs(values)) >= np.finfo(np.float32).tiny):
             raise ValueError(f"{plugin}: '{key}' must be {self.what}, got {_shown(values)}")
 
 

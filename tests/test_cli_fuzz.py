@@ -170,7 +170,9 @@ def test01_mutated_scenes_fail_cleanly_or_render_finite_images(worker, folder, m
 
 
 @pytest.mark.slow
-@settings(max_examples=3000, deadline=None,
+# derandomized too: CI must not fail by the draw (to look for new failures,
+# run it with derandomize=False)
+@settings(max_examples=3000, derandomize=True, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(mutant=mutants)
 def test02_many_more_mutants(worker, folder, mi, mutant):

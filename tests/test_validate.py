@@ -233,11 +233,13 @@ def test10_found_by_trying_to_break_it(mi, tmp_path):
     scene = sphere_scene(mi)
     params = mi.traverse(scene)
     reference = render(mi, scene)
-    for up in ([0, 1e20, 0], [0, 1e-20, 0]):
+    for up in ([0, 1e20, 0], [0, 1e-20, 0], [0, 3.4e38, 0], [0, 2e-38, 0], [1e-30, 1, 0]):
         params["environment.up"] = mi.Vector3f(up)
         params.update()
         np.testing.assert_allclose(render(mi, scene), reference, rtol=1e-6, atol=1e-7)
-    params["environment.up"] = mi.Vector3f(0, 1, 0)
+    params["environment.up"] = mi.Vector3f(0, 1e-39, 0)  # below float32's normal numbers
+    with pytest.raises(ValueError, match="'up' must be a finite non-zero vector"):
+        params.update()
     params["sphere.bsdf.shininess"] = mi.Float([1.0, 2.0])
     with pytest.raises(ValueError, match="'shininess' must keep its 1 value"):
         params.update()

@@ -63,9 +63,12 @@ class Hemisphere(mi.Emitter):
     def parameters_changed(self, keys=[]):
         self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
         # Derived state: the unit up vector and the share of sky samples
-        # scaled by its largest component first: the squared length of 1e20
-        # or 1e-20 over- or underflows float32
-        self.m_up_unit = dr.normalize(self.m_up / dr.max(dr.abs(self.m_up)))
+        # scaled first by the power of two nearest its largest component: the
+        # squared length of 1e20 or 1e-20 over- or underflows float32, and
+        # dividing by 1e38 itself goes through a reciprocal that flushes to 0
+        exponent = dr.clip(dr.floor(dr.log2(dr.max(dr.abs(self.m_up)))), -126.0, 126.0)
+        scale = dr.exp2(-exponent)
+        self.m_up_unit = dr.normalize(self.m_up * scale)
         self.m_sky_weight = ambient.sky_sampling_weight(self.m_sky, self.m_ground)
         dr.make_opaque(self.m_sky, self.m_ground, self.m_up_unit, self.m_sky_weight)
 
