@@ -2,7 +2,8 @@
 whichever way it came — XML, a dict, ``-D``, a sweep, ``params.update()``.
 
 - The plugins' constructors read their properties through :func:`number`,
-  :func:`colour`, :func:`texture` and :func:`choice`.
+  :func:`texture` and :func:`choice`, then run their
+  :class:`Gate` (a texture's values are checked there, once).
 - Their ``parameters_changed`` (which ``params.update()`` calls, and so does
   a sweep before its first frame) runs a :class:`Gate` over the exposed
   parameters: a bad value is refused and the last accepted one put back, so
@@ -121,34 +122,14 @@ def number(plugin: str, props: mi.Properties, key: str, default: float, bounds: 
     return float(value)
 
 
-def colour(plugin: str, props: mi.Properties, key: str, default: float,
-           bounds: Bounds = RADIANCE) -> mi.ScalarColor3f:
-    """The RGB property ``key`` as a colour, refused outside ``bounds``."""
-    value = mi.ScalarColor3f(props.get(key, default))
-    bounds.check(plugin, key, list(value))
-    return value
-
-
-def check_texture(plugin: str, key: str, texture: mi.Texture, bounds: Bounds = REFLECTANCE) -> None:
-    """Every constant colour in ``texture`` (also a checkerboard's colours) and
-    a bitmap's data, against ``bounds``."""
-    params = mi.traverse(texture)
-    for name in params.keys():
-        if name.split(".")[-1] in ("value", "data"):
-            bounds.check(plugin, key, np.array(params[name]))
-
-
-def texture(plugin: str, props: mi.Properties, key: str, default: float,
-            bounds: Bounds = REFLECTANCE) -> mi.Texture:
-    """A colour or texture property, refused when a value in it is outside
-    ``bounds`` (Mitsuba itself refuses rgb values outside [0, 1] but lets NaN
-    through)."""
+def texture(plugin: str, props: mi.Properties, key: str, default: float) -> mi.Texture:
+    """A colour or texture property, Mitsuba's own refusals (an rgb value
+    outside [0, 1]) as one line naming the key. Its values pass the plugin's
+    :class:`Gate`, which its constructor runs (Mitsuba lets NaN through)."""
     try:
-        result = props.get_texture(key, default)
+        return props.get_texture(key, default)
     except RuntimeError as error:
         raise ValueError(f"{plugin}: '{key}': {str(error).split('] ')[-1]}") from None
-    check_texture(plugin, key, result, bounds)
-    return result
 
 
 # ---------------------------------------------------------------- params.update()

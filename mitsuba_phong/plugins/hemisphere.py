@@ -50,10 +50,10 @@ class Hemisphere(mi.Emitter):
 
     def __init__(self, props: mi.Properties):
         mi.Emitter.__init__(self, props)
-        self.m_sky = mi.Color3f(validate.colour("hemisphere", props, "sky", 1.0))
-        self.m_ground = mi.Color3f(validate.colour("hemisphere", props, "ground", 0.0))
+        # checked, with up, by the gate that parameters_changed() runs
+        self.m_sky = mi.Color3f(mi.ScalarColor3f(props.get("sky", 1.0)))
+        self.m_ground = mi.Color3f(mi.ScalarColor3f(props.get("ground", 0.0)))
         up = mi.ScalarVector3f(props.get("up", mi.ScalarVector3f(0, 1, 0)))
-        validate.UP.check("hemisphere", "up", list(up))
         self.m_up = mi.Vector3f(up)
         self.m_gate = validate.Gate("hemisphere", {"sky": validate.RADIANCE,
                                                    "ground": validate.RADIANCE, "up": validate.UP})

@@ -80,13 +80,13 @@ class ShadingModelBSDF(mi.BSDF):
                     value = validate.number(plugin, props, key, default, bounds)
                     self.m_parameters[key] = dr.opaque(mi.Float, value)
                 elif key in props:
-                    self.m_parameters[key] = validate.texture(plugin, props, key, default, bounds)
+                    self.m_parameters[key] = validate.texture(plugin, props, key, default)
                 else:
                     self.m_parameters[key] = dr.opaque(mi.Float, float(default))
             else:
                 bounds = validate.Bounds(minimum, maximum, what="a colour with finite channels")
                 if key in props:
-                    self.m_parameters[key] = validate.texture(plugin, props, key, 0.0, bounds)
+                    self.m_parameters[key] = validate.texture(plugin, props, key, 0.0)
                 else:
                     self.m_parameters[key] = mi.load_dict({"type": "rgb", "value": list(default)})
             gate[key] = bounds
