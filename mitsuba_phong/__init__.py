@@ -2,7 +2,7 @@
 
     import mitsuba_phong
     mi = mitsuba_phong.init()          # variant llvm_ad_rgb, plugins registered
-    scene = mi.load_file("scenes/sphere.xml")
+    scene = mi.load_file(mitsuba_phong.scene_path("sphere"))   # a bundled scene
 
 Plugins (``mitsuba_phong.plugins``): BSDFs ``shading_model`` (any registered
 shading model, see ``mitsuba_phong.models``) and ``course_phong`` (its short
@@ -15,8 +15,9 @@ import importlib
 import os
 
 from . import llvm
+from .bundled import scene_path
 
-__all__ = ["DEFAULT_VARIANT", "PLUGINS", "init", "register"]
+__all__ = ["DEFAULT_VARIANT", "PLUGINS", "init", "register", "scene_path"]
 __version__ = "0.1.0"
 
 DEFAULT_VARIANT = "llvm_ad_rgb"

@@ -1,10 +1,14 @@
-"""Command line: ``mitsuba-phong render SCENE.xml -o OUT.exr [options]``,
-``mitsuba-phong sweep SCENE.xml --param P --values A,B,... -o DIR``,
+"""Command line: ``mitsuba-phong render SCENE [-o OUT.exr] [options]``,
+``mitsuba-phong sweep SCENE --param P --values A,B,... -o DIR``,
+``mitsuba-phong gallery DIR``, ``mitsuba-phong scenes`` (the bundled scenes),
 ``mitsuba-phong models`` (the registered shading models, with what they
-declare), ``mitsuba-phong llvm`` (the libLLVM drjit will use).
+declare), ``mitsuba-phong llvm`` (the libLLVM drjit will use). SCENE is a
+scene file or, where no such file exists, a bundled scene's name.
 
 Follows the ``mitsuba`` command's conventions (``-D name=value`` substitutes
-``$name`` in the XML). Every error is one line on stderr and exit status 1.
+``$name`` in the XML; the image is written beside the scene file). Output
+folders that do not exist are created. Every error is one line on stderr and
+exit status 1; a usage error (an unknown option) is exit status 2.
 Ctrl-C, SIGTERM and SIGHUP, at any moment from the start of ``main`` (so
 while mitsuba and drjit load too), remove temporary files and end with one
 line saying what was written, exit status 128 + the signal's number (130 for
@@ -43,7 +47,8 @@ def parse_define(text: str) -> tuple[str, str]:
 
 
 def add_scene_options(command) -> None:
-    command.add_argument("scene", help="Mitsuba XML scene file")
+    command.add_argument("scene", help="Mitsuba XML scene file, or the name of a bundled scene "
+                                       "(see `mitsuba-phong scenes`)")
     command.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
     command.add_argument("--seed", type=int, default=0,
                          help="sampler seed: the same seed gives the same image, bit for bit "
@@ -62,13 +67,14 @@ def parser() -> argparse.ArgumentParser:
         prog="mitsuba-phong",
         description="The classic course lighting model (two-tone ambient, Lambert, Phong) as "
                     "Mitsuba 3 plugins: render scenes, sweep a parameter, draw the lecture's "
-                    "figures, list the shading models.",
+                    "figures, list the bundled scenes and the shading models.",
         epilog="exit status: 0 success, 1 error, 2 usage, 130 interrupted (128 + the signal)")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = p.add_subparsers(dest="command", required=True)
     r = commands.add_parser("render", help="render a Mitsuba XML scene to EXR and a PNG preview")
     add_scene_options(r)
-    r.add_argument("-o", "--output", help="output EXR (default: SCENE name in the working folder)")
+    r.add_argument("-o", "--output", help="output EXR (default: SCENE.exr beside the scene file; "
+                                          "a bundled scene's in the working folder)")
     r.add_argument("--pixel-centers", action="store_true",
                    help="one sample at each pixel centre, box filter (rasterizer parity)")
     w = commands.add_parser("sweep", help="render one scene for several values of a parameter, "
@@ -85,6 +91,7 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--res", type=int, default=256, help="image size in pixels (default: 256)")
     g.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
     g.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
+    commands.add_parser("scenes", help="list the bundled scenes, which SCENE may name")
     m = commands.add_parser("models", help="list the registered shading models (built-in and "
                                            "installed packages'): parameters, defaults, bounds, "
                                            "options, components, claims")
@@ -93,18 +100,41 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def check_scene(scene: str) -> None:
-    if not os.path.isfile(scene):
-        raise CLIError(f"scene file '{scene}' does not exist")
-    if not os.access(scene, os.R_OK):
-        raise CLIError(f"scene file '{scene}' is not readable")
+def resolve_scene(args) -> None:
+    """``args.scene``: a scene file, or a bundled scene's name (its file)."""
+    from mitsuba_phong import bundled
+
+    try:
+        args.scene = bundled.resolve(args.scene)
+    except ValueError as error:
+        raise CLIError(str(error)) from None
+    if not os.path.isfile(args.scene):
+        raise CLIError(f"scene '{args.scene}' is not a file")
+    if not os.access(args.scene, os.R_OK):
+        raise CLIError(f"scene file '{args.scene}' is not readable")
 
 
 def check_folder(folder: str) -> None:
-    if not os.path.isdir(folder):
-        raise CLIError(f"output folder '{folder}' does not exist")
-    if not os.access(folder, os.W_OK):
-        raise CLIError(f"output folder '{folder}' is not writable")
+    """A folder the command may write into: one that exists and is writable,
+    or one that :func:`make_folder` can create (its nearest existing parent a
+    writable folder)."""
+    existing = os.path.abspath(folder)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise CLIError(f"output folder '{folder}': '{existing}' is a file, not a folder")
+    if not os.access(existing, os.W_OK):
+        raise CLIError(f"output folder '{folder}' is not writable"
+                       + (f" ('{existing}' is not)" if existing != os.path.abspath(folder) else ""))
+
+
+def make_folder(folder: str) -> None:
+    """Create the output folder (and its parents) once the inputs are checked."""
+    try:
+        os.makedirs(folder or ".", exist_ok=True)
+    except OSError as error:
+        raise CLIError(f"cannot create the output folder '{folder}': "
+                       f"{error.strerror or error}") from None
 
 
 def check_output(output: str) -> None:
@@ -112,7 +142,7 @@ def check_output(output: str) -> None:
         raise CLIError(f"output '{output}' is a folder; give a file name ending in .exr")
     if not output.endswith(".exr"):
         raise CLIError(f"output '{output}' must end in .exr (a PNG preview is written beside it)")
-    check_folder(os.path.dirname(os.path.abspath(output)))
+    check_folder(os.path.dirname(output) or ".")
 
 
 def read_scene_xml(path: str, params: dict[str, str]):
@@ -252,7 +282,7 @@ def init_variant(variant):
 
 def load_scene(args):
     """Check the shared options, set the variant, load and repair the scene."""
-    check_scene(args.scene)
+    resolve_scene(args)
     if args.spp is not None and args.spp < 1:
         raise CLIError(f"--spp must be a positive integer, got {args.spp}")
     if not 0 <= args.seed < 2 ** 32:
@@ -291,13 +321,26 @@ def plugin_errors():
         raise CLIError(one_line(str(cause))) from None
 
 
+def default_output(scene: str) -> str:
+    """SCENE.exr beside the scene file, as Mitsuba's ``mitsuba`` writes it; a
+    bundled scene's in the working folder (not inside the installed package)."""
+    from mitsuba_phong import bundled
+
+    output = os.path.splitext(scene)[0] + ".exr"
+    if os.path.realpath(os.path.dirname(scene)) == os.path.realpath(bundled.SCENES):
+        return os.path.basename(output)
+    return output
+
+
 def render_command(args) -> None:
-    output = args.output or os.path.splitext(os.path.basename(args.scene))[0] + ".exr"
+    resolve_scene(args)
+    output = args.output or default_output(args.scene)
     check_output(output)
     mi, scene, inputs = load_scene(args)
     from mitsuba_phong import io, rendering
 
     check_not_inputs(outputs_of(output), inputs)
+    make_folder(os.path.dirname(output))
     global _outputs
     _outputs = Outputs([output], "image")
 
@@ -365,6 +408,7 @@ def sweep_command(args) -> None:
     exrs = [f"{stem}_{name.replace(' ', '_')}.exr" for name in names]
     sheet = f"{stem}_sheet.png"
     check_not_inputs([*(path for exr in exrs for path in outputs_of(exr)), sheet], inputs)
+    make_folder(args.output)
     global _outputs
     _outputs = Outputs(exrs, "frames", sheet)
     images = []
@@ -392,12 +436,14 @@ def gallery_command(args) -> None:
         raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
     init_variant(args.variant)
     from mitsuba_phong import io
-    from mitsuba_phong.gallery import SCENES, figures, gallery
+    from mitsuba_phong.bundled import scene_path
+    from mitsuba_phong.gallery import figures, gallery
 
     exrs = [os.path.join(args.output, f"{stem}.exr") for _, stem, _ in figures(args.res)]
     sheet = os.path.join(args.output, "gallery.png")
     check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet],
-                     scene_inputs(str(SCENES / "ambient.xml"), {}))
+                     scene_inputs(scene_path("ambient"), {}))
+    make_folder(args.output)
     global _outputs
     _outputs = Outputs(exrs, "figures", sheet)
     with plugin_errors():
@@ -519,6 +565,14 @@ def models_listing() -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+def scenes_command(args) -> None:
+    from mitsuba_phong import bundled
+
+    rows = [(name, bundled.describe(name)) for name in bundled.names()]
+    sys.stdout.write("\n".join(table(rows, indent="")) + "\n")
+    print(f"(in {bundled.SCENES}; e.g. mitsuba-phong render sphere)")
+
+
 def models_command(args) -> None:
     init_variant(args.variant)  # registers the installed packages' models too
     sys.stdout.write(models_listing())
@@ -567,6 +621,7 @@ def main(argv=None) -> int:
     try:
         args = parser().parse_args(argv)
         {"render": render_command, "sweep": sweep_command, "gallery": gallery_command,
+         "scenes": scenes_command,
          "models": models_command, "llvm": llvm_command}[args.command](args)
     except KeyboardInterrupt:
         return _interrupted()

@@ -4,7 +4,6 @@ an EXR and all into one labelled contact sheet, ``OUT_DIR/gallery.png``."""
 from __future__ import annotations
 
 import os
-import pathlib
 
 import mitsuba as mi
 import numpy as np
@@ -12,9 +11,9 @@ import trimesh
 from tqdm import tqdm
 
 from . import io, rendering
+from .bundled import scene_path
 from .meshes import mesh_from_trimesh
 
-SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 GOLD = [1.0, 0.71, 0.29]
 #: Non-uniform scale of the ellipsoid figures.
 SQUASH = np.diag([1.3, 0.6, 1.0])
@@ -56,7 +55,7 @@ def _ellipsoid(inverse_transpose: bool):
 
 def figures(res: int):
     """(title, file stem, scene) for each figure, built lazily."""
-    ambient = str(SCENES / "ambient.xml")
+    ambient = scene_path("ambient")
     yield "flat ambient", "ambient_flat", lambda: mi.load_file(
         ambient, res=str(res), ground="0.85, 0.9, 1.0")
     yield "two-tone ambient", "ambient_two_tone", lambda: mi.load_file(ambient, res=str(res))
