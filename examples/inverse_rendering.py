@@ -1,7 +1,7 @@
 """Inverse rendering: recover the shininess and the diffuse colour of a sphere
 from a target image by gradient descent through the course integrator.
 
-    .venv/bin/python examples/inverse_rendering.py [--res 64] [--iterations 150] [--out DIR]
+    python examples/inverse_rendering.py [--res 64] [--iterations 150] [--out DIR]
 
 Starts far from the truth (s = 2, grey) and writes the loss curve as a PNG.
 The shininess is optimized as log s, so that steps are relative."""
@@ -21,7 +21,7 @@ START = {"shininess": 2.0, "colour": [0.5, 0.5, 0.5]}
 def recover(res=64, iterations=150, learning_rate=0.1, seed=0):
     """(history of losses, recovered shininess, recovered colour)."""
     mi = mitsuba_phong.init()
-    scene = mi.load_file(str(pathlib.Path(__file__).parent.parent / "scenes" / "sphere.xml"),
+    scene = mi.load_file(mitsuba_phong.scene_path("sphere"),
                          res=str(res), spp="4", shininess=str(TRUTH["shininess"]))
     params = mi.traverse(scene)
     colour_key, shininess_key = "sphere.bsdf.diffuse_reflectance.value", "sphere.bsdf.shininess"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import types
 
 from . import llvm
 from .bundled import scene_path
@@ -37,7 +38,7 @@ except llvm.LLVMError:
     pass
 
 
-def init(variant: str | None = None):
+def init(variant: str | None = None) -> types.ModuleType:
     """Select a variant and register the plugins for it; returns the ``mitsuba``
     module. ``variant`` defaults to $MITSUBA_PHONG_VARIANT, then llvm_ad_rgb."""
     variant = variant or os.environ.get("MITSUBA_PHONG_VARIANT") or DEFAULT_VARIANT
@@ -63,7 +64,7 @@ def init(variant: str | None = None):
     return mi
 
 
-def register():
+def register() -> None:
     """Register the plugins for the variant already set (again: harmless)."""
     import mitsuba as mi
 

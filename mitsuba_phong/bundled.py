@@ -53,6 +53,8 @@ def resolve(scene: str) -> str:
     (how the command line reads its SCENE argument); ValueError for neither."""
     if os.path.exists(scene):
         return scene
+    if os.sep in scene or "/" in scene:
+        raise ValueError(f"scene file '{scene}' does not exist")
     try:
         return scene_path(scene)
     except ValueError:

@@ -1,9 +1,9 @@
 """Writing files, in one place: the atomic writers (an error or Ctrl-C
-leaves the earlier file, never a partial one: :func:`atomic_write`) and the
-lab's output formats — renders as a float EXR + PNG preview pair, renamed
-together (:func:`write_images`), contact sheets of previews, and the reports
-of the benchmark and docs scripts (markdown, JSON, a matplotlib figure:
-:func:`write_report`).
+leaves the earlier file, never a partial one: :func:`atomic_write`; missing
+folders are created) and the lab's output formats — renders as a float EXR +
+PNG preview pair, renamed together (:func:`write_images`), contact sheets of
+previews, and the reports of the benchmark and docs scripts (markdown, JSON,
+a matplotlib figure: :func:`write_report`).
 
 This module is ``mitsuba_phong.io``: ``import io``, here as anywhere, is
 still the standard library's (imports are absolute)."""
@@ -33,8 +33,10 @@ def _umask() -> int:
 @contextlib.contextmanager
 def _temporary(path: str):
     """A temporary file name beside ``path`` (so that a rename is atomic), with
-    the mode a new file gets; removed unless it was renamed away."""
+    the mode a new file gets; removed unless it was renamed away. The folder
+    is created where it is missing."""
     folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.",
                                suffix=os.path.splitext(path)[1], dir=folder)
     os.close(fd)

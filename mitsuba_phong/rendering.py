@@ -137,7 +137,8 @@ def check_render(sensor: mi.Sensor, integrator: mi.Integrator, lanes: int, image
 
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
            progress: bool = False, max_lanes: int = MAX_LANES,
-           integrator: mi.Integrator | None = None, pass_seconds: float | None = PASS_SECONDS):
+           integrator: mi.Integrator | None = None,
+           pass_seconds: float | None = PASS_SECONDS) -> mi.TensorXf:
     """Render the scene's first sensor (``spp`` overrides its sampler's count;
     ``pixel_centers`` takes one sample at each pixel centre instead).
 

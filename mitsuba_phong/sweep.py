@@ -5,6 +5,8 @@ kernels are reused as well)."""
 
 from __future__ import annotations
 
+from collections.abc import Generator, Iterable, Sequence
+
 import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
@@ -28,8 +30,9 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     return keys
 
 
-def sweep(scene: mi.Scene, name: str, values, spp: int | None = None, seed: int = 0,
-          progress: bool = False):
+def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
+          spp: int | None = None, seed: int = 0,
+          progress: bool = False) -> Generator[tuple[float | Sequence[float], mi.TensorXf], None, None]:
     """Yield (value, image) for each of ``values`` given to the scene
     parameter(s) ``name`` (see :func:`parameter_keys`): numbers, or anything
     the parameter's type takes (a colour, a point, a transform); a number goes

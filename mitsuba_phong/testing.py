@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
 import drjit as dr
 import mitsuba as mi
 import numpy as np
@@ -23,7 +25,7 @@ def _incidences(theta, count):
 
 
 def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed: int = 0,
-                       ctx: mi.BSDFContext | None = None):
+                       ctx: mi.BSDFContext | None = None) -> tuple[np.ndarray, np.ndarray]:
     """White-furnace albedo ∫ eval(wi, wo) dωo for incidence angles ``theta_i``
     (radians, measured from the normal, in the φ = 0 plane), estimated as the
     mean of ``sample`` weights: the radiance the BSDF reflects under a white
@@ -40,7 +42,7 @@ def directional_albedo(bsdf: mi.BSDF, theta_i, sample_count: int = 1 << 18, seed
 
 
 def radiance_samples(scene: mi.Scene, integrator: mi.Integrator, origins, directions,
-                     spp: int, seed: int = 0):
+                     spp: int, seed: int = 0) -> np.ndarray:
     """``spp`` independent estimates of the radiance ``integrator`` returns
     along each ray (origins, unit directions: arrays of shape (n, 3)), as an
     array of shape (n, spp, 3): per-ray means and standard errors follow."""
@@ -63,7 +65,8 @@ def radiance_samples(scene: mi.Scene, integrator: mi.Integrator, origins, direct
 Z = 5.0
 
 
-def check_sampling(bsdf_dict: dict, incidence_degrees=(0, 45, 80), res: int = 101, ires: int = 16):
+def check_sampling(bsdf_dict: dict, incidence_degrees: Sequence[float] = (0, 45, 80), res: int = 101,
+                   ires: int = 16) -> None:
     """Mitsuba's χ² test of ``sample`` against ``pdf`` at each incidence.
     Quiet: nothing is printed and no chi2_data.py is written (the working
     folder is left alone). Raises AssertionError naming the incidence that
@@ -86,8 +89,9 @@ def check_sampling(bsdf_dict: dict, incidence_degrees=(0, 45, 80), res: int = 10
                                  f"{' '.join(messages.split())}")
 
 
-def check_energy(bsdf: mi.BSDF, claims_conservation: bool, incidence_degrees=(0, 30, 60, 85),
-                 sample_count: int = 1 << 17, ctx: mi.BSDFContext | None = None):
+def check_energy(bsdf: mi.BSDF, claims_conservation: bool,
+                 incidence_degrees: Sequence[float] = (0, 30, 60, 85), sample_count: int = 1 << 17,
+                 ctx: mi.BSDFContext | None = None) -> np.ndarray:
     """White furnace. The albedo from the BSDF's own sampler must equal an
     independent estimate (2π·eval over uniform directions) within Z standard
     errors — a sampler that misses part of eval or mis-weights shows here —
@@ -114,7 +118,7 @@ def check_energy(bsdf: mi.BSDF, claims_conservation: bool, incidence_degrees=(0,
     return sampled
 
 
-def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0):
+def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0) -> None:
     """eval, pdf and sample give finite values for random directions mixed
     with the hard ones: the normal, grazing (z = 0 and z = 1e-5), below the
     horizon, and wo = wi and its mirror."""
@@ -145,7 +149,8 @@ def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0):
                                  f"below the horizon or mirrored)")
 
 
-def check_closed_form(bsdf_dict: dict, expected, res: int = 32, tolerance: float = 5e-5):
+def check_closed_form(bsdf_dict: dict, expected: Callable[..., np.ndarray], res: int = 32,
+                      tolerance: float = 5e-5) -> None:
     """Render a unit sphere with ``bsdf_dict`` through the ``course``
     integrator (one point light at (2, 3, 4) of colour 1, no ambient) at the
     pixel centres and compare with ``expected(N, V, L)`` (numpy arrays of unit
@@ -264,7 +269,7 @@ def _eval(bsdf, wi, wo):
     return np.array(value, dtype=np.float64).T.reshape(len(wi), 3)
 
 
-def check_reciprocity(bsdf: mi.BSDF, count: int = PAIR_COUNT, seed: int = 3):
+def check_reciprocity(bsdf: mi.BSDF, count: int = PAIR_COUNT, seed: int = 3) -> None:
     """f(wi, wo)/cos θo == f(wo, wi)/cos θi over random direction pairs of the
     upper hemisphere, within :data:`RECIPROCITY_RTOL` (eval is f·cos θo)."""
     wi, wo = _pairs(count, seed)
@@ -324,7 +329,8 @@ def _derivative(quantity, theta: float, bounds):
     return (-3 * q0 + 4 * q1 - q2) / (2 * step) if step else 0.0
 
 
-def check_gradients(bsdf: mi.BSDF, keys, bounds=None, count: int = PAIR_COUNT, seed: int = 5):
+def check_gradients(bsdf: mi.BSDF, keys: Sequence[str], bounds: dict | None = None,
+                    count: int = PAIR_COUNT, seed: int = 5) -> dict:
     """For each traversed parameter in ``keys`` (a float or a constant
     colour, moved along (1, 1, 1)), the AD derivative of Q = mean over fixed
     random direction pairs of the sum of eval's channels against central
@@ -371,7 +377,7 @@ def check_gradients(bsdf: mi.BSDF, keys, bounds=None, count: int = PAIR_COUNT, s
     return results
 
 
-def check_model(model, /, **parameters) -> list[str]:
+def check_model(model: str | type, /, **parameters) -> list[str]:
     """The whole harness on a shading model (a registered name or a
     ShadingModel subclass, registered for the checks under a private name if
     it is not). ``parameters``: plugin properties — the model's parameters

@@ -67,7 +67,7 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
 
 @pytest.mark.parametrize("case", ["missing scene", "malformed xml", "unknown plugin",
                                   "unknown parameter", "bad parameter value", "undefined $name",
-                                  "unused -D", "bad -D syntax", "missing output folder",
+                                  "unused -D", "bad -D syntax", "output folder is a file",
                                   "output not exr", "output is a folder", "bad spp", "bad seed",
                                   "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
                                   "unsupported emitter", "environment map", "sample_count 0",
@@ -111,7 +111,8 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
             "undefined parameter: $radius"),
         "unused -D": (["render", good, "-o", out, "-D", "colour=1"], "unused parameters: $colour=1"),
         "bad -D syntax": (["render", good, "-o", out, "-D", "spp"], "-D expects name=value"),
-        "missing output folder": (["render", good, "-o", tmp_path / "no" / "x.exr"], "does not exist"),
+        "output folder is a file": (["render", good, "-o", tmp_path / "bad.obj" / "x.exr"],
+                                    "is a file, not a folder"),
         "output not exr": (["render", good, "-o", tmp_path / "x.png"], "must end in .exr"),
         "bad spp": (["render", good, "-o", out, "--spp", "0"], "--spp must be a positive integer"),
         "output is a folder": (["render", good, "-o", tmp_path / "dir.exr"], "is a folder"),
@@ -292,8 +293,55 @@ def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
     exrs = sorted(p.name for p in tmp_path.glob("*.exr"))
     assert len(exrs) == 12 and "ellipsoid_wrong.exr" in exrs and "gold_metal.exr" in exrs
     assert (tmp_path / "gallery.png").stat().st_size > 10000
-    result = run("gallery", tmp_path / "missing")
-    assert result.returncode == 1 and "output folder" in result.stderr and "does not exist" in result.stderr
+
+
+
+def test10b_missing_output_folders_are_created_after_the_checks(tmp_path):
+    """render -o, sweep -o and gallery create their output folder (and its
+    parents) — once the scene is loaded: a failing command creates none."""
+    scene = str(SCENES / "sphere.xml")
+    assert run("render", scene, "-D", "res=8", "--spp", 1, "-o", tmp_path / "a" / "b" / "x.exr").returncode == 0
+    assert (tmp_path / "a" / "b" / "x.exr").is_file() and (tmp_path / "a" / "b" / "x.png").is_file()
+    result = run("sweep", scene, "-D", "res=8", "--spp", 1, "--param", "shininess", "--values", "4,8",
+                 "-o", tmp_path / "s" / "t")
+    assert result.returncode == 0 and len(list((tmp_path / "s" / "t").glob("*.exr"))) == 2
+    assert run("gallery", tmp_path / "g" / "h", "--res", 4, "--spp", 1).returncode == 0
+    assert (tmp_path / "g" / "h" / "gallery.png").is_file()
+    result = run("render", scene, "-D", "nonsense=1", "-o", tmp_path / "never" / "x.exr")
+    assert result.returncode == 1 and not (tmp_path / "never").exists()
+
+
+def test10c_bundled_scenes_by_name(mi, tmp_path):
+    """A bundled scene's name renders it, writing SCENE.exr in the working
+    folder; a file of that name comes first; `scenes` lists them; a scene
+    file's default output is beside it, as with Mitsuba's `mitsuba`."""
+    import mitsuba_phong
+    from mitsuba_phong import bundled
+
+    listing = run("scenes")
+    assert listing.returncode == 0
+    assert [line.split()[0] for line in listing.stdout.splitlines()[:-1]] == bundled.names()
+    assert "sphere" in bundled.names() and "textured" in bundled.names()
+    assert pathlib.Path(mitsuba_phong.scene_path("sphere")).read_bytes() == \
+        (SCENES / "sphere.xml").read_bytes()
+    result = run("render", "sphere", "-D", "res=8", "--spp", 1, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "sphere.exr").is_file() and (tmp_path / "sphere.png").is_file()
+    # a file named like a bundled scene is the one rendered (here: a 4x2 film)
+    write(tmp_path / "sphere", MINIMAL.replace('value="8"/><integer name="height" value="8"/>',
+                                             'value="4"/><integer name="height" value="2"/>')
+          .format(body='<shape type="sphere"/>'))
+    result = run("render", "sphere", "-o", tmp_path / "own.exr", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert tuple(mi.Bitmap(str(tmp_path / "own.exr")).size()) == (4, 2)
+    (tmp_path / "sub").mkdir()
+    own = write(tmp_path / "sub" / "mine.xml", MINIMAL.format(body='<shape type="sphere"/>'))
+    assert run("render", own).returncode == 0
+    assert (tmp_path / "sub" / "mine.exr").is_file()
+    result = run("render", "nonesuch")
+    assert result.returncode == 1 and "neither a scene file nor a bundled scene" in result.stderr
+    with pytest.raises(ValueError, match="not a bundled scene; the bundled scenes are: ambient"):
+        mitsuba_phong.scene_path("../scenes/sphere")
 
 
 #: Runs the command line with a pause (it prints "paused" and sleeps) at one
