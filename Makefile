@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 CPU_SENSITIVE := tests/test_stability.py tests/test_course.py tests/test_course_phong.py \
                  tests/test_hemisphere.py tests/test_validate.py
 
-.PHONY: demo test docs setup llvm clean
+.PHONY: demo test lint lowest docs setup llvm clean
 
 demo: setup
 	mkdir -p out
@@ -20,6 +20,18 @@ test: setup
 	@# between instruction sets (where this CPU has AVX-512; see llvm.TARGETS)
 	@if grep -qw avx512f /proc/cpuinfo; then \
 	    MITSUBA_PHONG_LLVM_TARGET=avx2 $(BIN)/python -m pytest $(CPU_SENSITIVE); fi
+
+lint: setup
+	$(BIN)/ruff check .
+
+# The lowest versions pyproject.toml declares, laid over the venv's: the tests
+# of what those packages do for the lab (meshes, images, the command line)
+LOWEST := numpy==2.0.0 trimesh==5.0.0 matplotlib==3.9.0 tqdm==4.70.0 OpenEXR==3.5.0
+lowest: setup
+	rm -rf $(VENV)/lowest
+	$(BIN)/pip install --quiet --no-deps --target $(VENV)/lowest $(LOWEST)
+	PYTHONPATH=$(VENV)/lowest $(BIN)/python -m pytest -p no:cacheprovider \
+	    tests/test_meshes.py tests/test_scenes.py tests/test_cli.py tests/test_display.py
 
 # The energy and ambient-occlusion tables and plots in docs/ (about a minute)
 docs: setup
