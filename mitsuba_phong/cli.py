@@ -55,6 +55,26 @@ def add_scene_options(command) -> None:
                          help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
 
 
+def display_option(name: str):
+    """The display transform named by --display (argparse's type)."""
+    from mitsuba_phong.display import named
+
+    try:
+        return named(name)
+    except ValueError as error:  # argparse shows only this kind's message
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def add_display_option(command) -> None:
+    from mitsuba_phong.display import DISPLAYS, SRGB
+
+    command.add_argument("--display", type=display_option, default=SRGB.name,
+                         metavar="{" + ",".join(DISPLAYS) + "}",
+                         help="how the PNG previews are made 8-bit: srgb, the sRGB encoding a "
+                              "viewer expects, or shader, the value itself as the lecture's GL "
+                              "shader writes it (default: srgb; the EXR stays linear)")
+
+
 def parser() -> argparse.ArgumentParser:
     from mitsuba_phong import __version__
 
@@ -71,6 +91,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", help="output EXR (default: SCENE name in the working folder)")
     r.add_argument("--pixel-centers", action="store_true",
                    help="one sample at each pixel centre, box filter (rasterizer parity)")
+    add_display_option(r)
     w = commands.add_parser("sweep", help="render one scene for several values of a parameter, "
                                           "one EXR and PNG each and a contact sheet")
     add_scene_options(w)
@@ -79,11 +100,13 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--values", required=True,
                    help="comma-separated numbers, e.g. 1,4,16,64, or vectors: '0 4 5,2 4 5'")
     w.add_argument("-o", "--output", default=".", help="output folder (default: the working folder)")
+    add_display_option(w)
     g = commands.add_parser("gallery", help="render the lecture's figures into a folder, with a "
                                             "labelled contact sheet gallery.png")
     g.add_argument("output", help="output folder")
     g.add_argument("--res", type=int, default=256, help="image size in pixels (default: 256)")
     g.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
+    add_display_option(g)
     g.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
     m = commands.add_parser("models", help="list the registered shading models (built-in and "
                                            "installed packages'): parameters, defaults, bounds, "
@@ -310,7 +333,7 @@ def render_command(args) -> None:
         image = rendering.render(scene, spp=args.spp, pixel_centers=args.pixel_centers,
                                  seed=args.seed, progress=True)
     aovs = [] if args.pixel_centers else scene.integrator().aov_names()
-    write_finite(image, output, aovs, pixel_format)
+    write_finite(image, output, aovs, pixel_format, display=args.display)
 
 
 def nonfinite_path(output: str) -> str:
@@ -326,21 +349,22 @@ def outputs_of(output: str) -> list[str]:
     return [path for exr in (output, nonfinite_path(output)) for path in (exr, io.preview_path(exr))]
 
 
-def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb") -> None:
-    """Write the EXR/PNG pair of a render at ``output`` — unless a pixel is NaN
-    or infinite: then the pair goes to ``STEM.nonfinite.exr`` for inspection,
-    ``output`` is left as it was, and a CLIError says how many pixels are bad
-    and where the first one is."""
+def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb", *, display) -> None:
+    """Write the EXR/PNG pair of a render at ``output``, the PNG by the display
+    transform ``display`` — unless a pixel is NaN or infinite: then the pair
+    goes to ``STEM.nonfinite.exr`` for inspection, ``output`` is left as it
+    was, and a CLIError says how many pixels are bad and where the first one
+    is."""
     import numpy as np
 
     from mitsuba_phong import io
 
     bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
     if not bad.any():
-        write(io.write_images, image, output, aovs, pixel_format)
+        write(io.write_images, image, output, aovs, pixel_format, display)
         return
     inspect = nonfinite_path(output)
-    write(io.write_images, image, inspect, aovs, pixel_format)
+    write(io.write_images, image, inspect, aovs, pixel_format, display)
     y, x = np.argwhere(bad)[0]
     raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
                    f"first at x={x}, y={y}; written to {inspect} for inspection, {output} left as it was")
@@ -378,11 +402,12 @@ def sweep_command(args) -> None:
                 # frames first: zip then asks the sweep for one more, which ends
                 # it there (its progress at n/n, the scene's values back)
                 for (_, image), exr in zip(frames, exrs):
-                    write_finite(image, exr, (), pixel_format)
+                    write_finite(image, exr, (), pixel_format, display=args.display)
                     images.append(image)
         except ValueError as error:  # an unknown parameter name
             raise CLIError(str(error)) from None
-    write(io.contact_sheet, images, sheet, [f"{args.param} = {name}" for name in names])
+    write(lambda *a: io.contact_sheet(*a, display=args.display), images, sheet,
+          [f"{args.param} = {name}" for name in names])
     print(sheet)
 
 
@@ -401,7 +426,8 @@ def gallery_command(args) -> None:
     global _outputs
     _outputs = Outputs(exrs, "figures", sheet)
     with plugin_errors():
-        write(lambda *_: gallery(args.output, args.res, args.spp), None, args.output)
+        write(lambda *_: gallery(args.output, args.res, args.spp, display=args.display), None,
+              args.output)
 
 
 def write(writer, *args) -> None:

@@ -12,6 +12,7 @@ import trimesh
 from tqdm import tqdm
 
 from . import io, rendering
+from .display import SRGB, Display
 from .meshes import mesh_from_trimesh
 
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
@@ -75,17 +76,18 @@ def figures(res: int):
             res, _sphere(normalization=norm, shininess=64.0))
 
 
-def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True) -> list[str]:
+def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,
+            display: Display = SRGB) -> list[str]:
     """Render every figure to OUT_DIR/STEM.exr (and .png) and the contact sheet
-    OUT_DIR/gallery.png; returns the paths written."""
+    OUT_DIR/gallery.png, the PNGs by ``display``; returns the paths written."""
     written, images, titles = [], [], []
     # with: an error or Ctrl-C ends the progress bar's line before the message
     with tqdm(list(figures(res)), desc="gallery", unit="figure", disable=not progress) as bar:
         for title, stem, make in bar:
             image = rendering.render(make(), spp=spp)
-            written += io.write_images(image, os.path.join(out_dir, f"{stem}.exr"))
+            written += io.write_images(image, os.path.join(out_dir, f"{stem}.exr"), display=display)
             images.append(np.array(image)[..., :3])
             titles.append(title)
     sheet = os.path.join(out_dir, "gallery.png")
-    io.contact_sheet(images, sheet, titles, columns=4)
+    io.contact_sheet(images, sheet, titles, columns=4, display=display)
     return written + [sheet]

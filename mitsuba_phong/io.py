@@ -1,7 +1,8 @@
 """Writing files, in one place: the atomic writers (an error or Ctrl-C
 leaves the earlier file, never a partial one: :func:`atomic_write`) and the
 lab's output formats — renders as a float EXR + PNG preview pair, renamed
-together (:func:`write_images`), contact sheets of previews, and the reports
+together (:func:`write_images`), contact sheets of previews (both 8-bit by a
+display transform: :mod:`mitsuba_phong.display`), and the reports
 of the benchmark and docs scripts (markdown, JSON, a matplotlib figure:
 :func:`write_report`).
 
@@ -22,6 +23,8 @@ import threading
 
 import mitsuba as mi
 import numpy as np
+
+from .display import SRGB, Display
 
 
 def _umask() -> int:
@@ -147,11 +150,13 @@ def pixel_format(film: mi.Film) -> str:
     return match[1]
 
 
-def write_images(image, exr_path: str, aov_names=(), pixel_format: str = "rgb") -> tuple[str, str]:
+def write_images(image, exr_path: str, aov_names=(), pixel_format: str = "rgb",
+                 display: Display = SRGB) -> tuple[str, str]:
     """Write a rendered tensor as a float EXR — the ``pixel_format``'s
     channels (R, G, B; Y, A; …, see PIXEL_FORMATS) and, after them, the
-    integrator's AOV channels named ``aov_names`` as layers — and an 8-bit
-    sRGB PNG preview of the colour beside it (same name, .png), atomically and
+    integrator's AOV channels named ``aov_names`` as layers, linear whatever
+    the ``display`` — and an 8-bit PNG preview of the colour by ``display``
+    beside it (same name, .png), atomically and
     as a pair: both are written to temporary files, then renamed with Ctrl-C
     held back, the second rename's failure undoing the first; an error or an
     interrupt leaves the earlier pair (or no file) or the new one. OSErrors
@@ -163,9 +168,8 @@ def write_images(image, exr_path: str, aov_names=(), pixel_format: str = "rgb") 
         raise ValueError(f"the image has {pixels.shape[-1]} channels, {len(names)} names given")
     png_path = preview_path(exr_path)
     preview = mi.MemoryStream()  # encoded here, written by Python: see write_exr
-    mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
-              getattr(mi.Bitmap.PixelFormat, pixel_format.upper())).convert(
-        mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True).write(
+    display.encode(mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
+                             getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))).write(
         preview, mi.Bitmap.FileFormat.PNG)
     with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
             _temporary(exr_path) as exr_backup, _temporary(png_path) as png_backup:
@@ -186,9 +190,11 @@ def figure_png(fig, dpi: int = 80) -> bytes:
     return png.getvalue()
 
 
-def contact_sheet(images, path: str, labels, columns: int | None = None) -> None:
-    """Labelled sRGB previews of ``images`` in rows of ``columns`` (default:
-    one row), written atomically as a PNG at ``path`` (matplotlib)."""
+def contact_sheet(images, path: str, labels, columns: int | None = None,
+                  display: Display = SRGB) -> None:
+    """Labelled 8-bit previews of ``images`` by ``display`` in rows of
+    ``columns`` (default: one row), written atomically as a PNG at ``path``
+    (matplotlib)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -200,8 +206,8 @@ def contact_sheet(images, path: str, labels, columns: int | None = None) -> None
     for ax in axes.flat:
         ax.axis("off")
     for ax, image, label in zip(axes.flat, images, labels):
-        rgb = np.array(mi.Bitmap(np.ascontiguousarray(np.array(image)[..., :3], dtype=np.float32))
-                       .convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt8, srgb_gamma=True))
+        rgb = np.array(display.encode(
+            mi.Bitmap(np.ascontiguousarray(np.array(image)[..., :3], dtype=np.float32))))
         ax.imshow(rgb)
         ax.set_title(label, fontsize=9)
     fig.tight_layout()
