@@ -1,7 +1,7 @@
 <!-- Ambient on a detailed mesh with per-vertex normals (meshes/bumpy_sphere.obj,
      made by `python -m mitsuba_phong.meshes`), lit by the ambient term alone.
      Two-tone by default: the bumps show. Flat ambient (ground = sky) loses them:
-       mitsuba-phong render scenes/ambient.xml -D ground="0.85, 0.9, 1.0" -o out/flat.exr -->
+       mitsuba-phong render ambient -D ground="0.85, 0.9, 1.0" -o out/flat.exr -->
 <scene version="3.0.0">
     <default name="spp" value="16"/>
     <default name="res" value="512"/>

@@ -1,7 +1,7 @@
 <!-- A grey sphere resting on a grey plane under the two-tone hemisphere, ambient
      only. The course's ambient ignores the plane; render it with Mitsuba's path
      integrator to see what the plane hides:
-       mitsuba-phong render scenes/sphere_on_plane.xml -D integrator=path -D spp=256 -o out/ao.exr -->
+       mitsuba-phong render sphere_on_plane -D integrator=path -D spp=256 -o out/ao.exr -->
 <scene version="3.0.0">
     <default name="spp" value="16"/>
     <default name="res" value="512"/>
