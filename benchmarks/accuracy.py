@@ -13,11 +13,12 @@
 """
 
 
+import common
 import drjit as dr
 import numpy as np
 
-import common
 import mitsuba_phong
+
 import reference as ref
 
 SCENES = common.HERE.parent / "scenes"

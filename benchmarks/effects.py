@@ -9,9 +9,9 @@ time of the render kernel.
 import itertools
 import statistics
 
+import common
 import drjit as dr
 
-import common
 import mitsuba_phong
 
 TERMS = ["shadows", "texture", "highlight", "point light", "ambient"]

@@ -12,9 +12,9 @@ images are apart at the pixel centres (rasterizer parity).
     .venv/bin/python benchmarks/opengl.py [--smoke]
 """
 
+import common
 import numpy as np
 
-import common
 import mitsuba_phong
 
 EYE, TARGET, UP, FOV = np.array([0, 0.6, 4.5]), np.zeros(3), np.array([0, 1.0, 0]), 35.0

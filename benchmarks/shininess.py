@@ -11,10 +11,10 @@
     .venv/bin/python benchmarks/shininess.py [--smoke]
 """
 
+import common
 import drjit as dr
 import numpy as np
 
-import common
 import mitsuba_phong
 
 

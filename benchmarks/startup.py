@@ -33,7 +33,7 @@ def main():
     with tempfile.TemporaryDirectory() as folder:
         out = os.path.join(folder, "sphere.exr")
         cold, warm = [], []
-        for i in range(args.repeats):
+        for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as home:
                 cold.append(run_once(home, out, res))   # empty kernel cache
                 warm.append(run_once(home, out, res))   # the cache the first run filled

@@ -7,9 +7,9 @@ integrator with depth only), and per frame in sweep mode.
 Targets from the issue: course/direct <= 0.75 at 512², 16 spp; course/aov <= 1.3.
 """
 
+import common
 import drjit as dr
 
-import common
 import mitsuba_phong
 
 

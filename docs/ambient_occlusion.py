@@ -16,9 +16,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from report import write_report  # noqa: E402
 
 import mitsuba_phong  # noqa: E402
-from report import write_report  # noqa: E402
 
 HERE = pathlib.Path(__file__).parent
 SCENE = HERE.parent / "scenes" / "sphere_on_plane.xml"

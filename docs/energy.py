@@ -14,9 +14,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from report import write_report  # noqa: E402
 
 import mitsuba_phong  # noqa: E402
-from report import write_report  # noqa: E402
 
 HERE = pathlib.Path(__file__).parent
 SHININESS = [1, 4, 16, 64, 256, 1024]

@@ -314,9 +314,8 @@ def load_scene(args):
 
     mi = init_variant(args.variant)  # first: it refuses a libLLVM that would abort
     check_scene_files(args.scene, defines)
-    from mitsuba_phong.meshes import check_faces, repair_normals
-
     from mitsuba_phong import validate
+    from mitsuba_phong.meshes import check_faces, repair_normals
 
     with plugin_errors():
         scene = mi.load_file(args.scene, **defines)

@@ -2,8 +2,9 @@
 
 import numpy as np
 
-import reference as ref
 from mitsuba_phong.testing import Z  # the lab's z bound for Monte Carlo comparisons  # noqa: F401
+
+import reference as ref
 
 WIDTH, HEIGHT, FOV = 64, 48, 40
 EYE = np.array([0.0, 0.5, 5.0])

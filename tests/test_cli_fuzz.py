@@ -20,7 +20,8 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 #: Each bundled scene made small (16 pixels high, 2 samples): the mutants

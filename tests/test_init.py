@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 
-
 def python(code, **env):
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120, env=dict(os.environ, **env))

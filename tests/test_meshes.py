@@ -46,8 +46,8 @@ def test03_a_refined_mesh_sphere_converges_to_the_analytic_one(mi):
     closer to the closed form of the analytic sphere at every level."""
     import trimesh
 
-    from mitsuba_phong.rendering import render
     from mitsuba_phong.meshes import mesh_from_trimesh
+    from mitsuba_phong.rendering import render
 
     o, d = h.rays()
     _, hit, p, N, _ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)

@@ -8,9 +8,9 @@ import pathlib
 import subprocess
 import sys
 import textwrap
-import tomllib
 
 import pytest
+import tomllib
 
 ROOT = pathlib.Path(__file__).parent.parent
 SCENES = ROOT / "scenes"

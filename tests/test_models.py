@@ -239,9 +239,9 @@ def test10_components_follow_the_model(lab):
     """A model with only a specular component: one glossy component, the
     course integrator's diffuse AOV stays black and its specular AOV holds the
     whole light term; a context asking for the diffuse component gets zero."""
-    import helpers as h
-
     from mitsuba_phong.models import ShadingModel, register_model
+
+    import helpers as h
 
     class Sheen(ShadingModel):
         def specular(self, wi, wo, p):

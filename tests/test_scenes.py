@@ -44,8 +44,9 @@ def test03_ambient_mesh_uses_its_vertex_normals(mi):
 def test04_default_scene_at_pixel_centres_is_the_closed_form(mi):
     """scenes/sphere.xml through the rasterizer-parity sensor equals the float64
     course model at the pixel centres (the values the README states)."""
-    import reference as ref
     from mitsuba_phong.rendering import render
+
+    import reference as ref
 
     res, eye = 48, np.array([0.0, 0.6, 4.5])
     scene = mi.load_file(str(SCENES / "sphere.xml"), res=str(res))

@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import helpers as h
 import reference as ref
@@ -20,6 +21,7 @@ def model_outputs(mi, wi, wo, tex, spec, s, u1, u2, mode, lobe, norm, mode_ad):
     """eval, pdf and a sampled direction of the maths, with AD on the
     reflectances, the shininess and both directions (per lane)."""
     import drjit as dr
+
     from mitsuba_phong.models import CoursePhong, ShadingPoint
 
     wi, wo = mi.Vector3f(wi.T), mi.Vector3f(wo.T)
@@ -374,6 +376,7 @@ def test09_power_limits_and_the_log0_trap(mi):
     d/ds is 0 there (the limit of x^s·log x as x → 0), not log(0)·0 = NaN.
     Next to the peak (versine 2^-24) x^s and d/ds = x^s·log x are exact."""
     import drjit as dr
+
     from mitsuba_phong.models.lobes import power as lobe_power
 
     versine = [1.0, 2.0, 2.0 ** -24, 0.0]
@@ -437,9 +440,9 @@ def test11_same_seed_same_image_and_threads_agree(mi):
     """rendering.render with a seed gives a bitwise identical image on every
     run, and renders from several Python threads at once equal the same
     renders one at a time (box filter; 12 spp is rendered as 8 + 4)."""
+    import pathlib
     from concurrent.futures import ThreadPoolExecutor
 
-    import pathlib
     from mitsuba_phong.rendering import render
 
     path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"

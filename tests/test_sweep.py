@@ -38,9 +38,9 @@ def test02_one_kernel_for_the_whole_sweep(mi, monkeypatch):
     the integrator's Python code is not traced per frame: dr.freeze replays
     the recording (it records on its first calls, here at most 3 of 8)."""
     import drjit as dr
-    from mitsuba_phong.sweep import sweep
 
     from mitsuba_phong.plugins import course
+    from mitsuba_phong.sweep import sweep
 
     traced = []
     sample = course.CourseIntegrator.sample
@@ -135,10 +135,11 @@ def test07_model_parameter_sweeps_frozen(mi, monkeypatch, model, name, values):
     frame different and equal to a render with that value set by
     traverse/update."""
     import drjit as dr
-    import helpers as h
-    from mitsuba_phong.sweep import sweep
 
     from mitsuba_phong.plugins import course
+    from mitsuba_phong.sweep import sweep
+
+    import helpers as h
 
     traced = []
     sample = course.CourseIntegrator.sample

@@ -25,8 +25,8 @@ group ``mitsuba_phong.models``. Check a model with
 """
 
 from .base import MODELS, ShadingModel, ShadingPoint, load_entry_points, register_model
-from .course_phong import CoursePhong
 from .cool_warm import CoolWarm
+from .course_phong import CoursePhong
 from .oren_nayar import OrenNayar
 from .toon import Toon
 from .ward import Ward

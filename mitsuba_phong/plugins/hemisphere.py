@@ -60,7 +60,7 @@ class Hemisphere(mi.Emitter):
         self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
         self.parameters_changed()
 
-    def parameters_changed(self, keys=[]):
+    def parameters_changed(self, keys=()):
         self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
         # Derived state: the unit up vector and the share of sky samples
         # scaled first by the power of two nearest its largest component: the

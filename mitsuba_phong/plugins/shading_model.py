@@ -107,7 +107,7 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_gate = validate.Gate(plugin, gate)
         self.parameters_changed()
 
-    def parameters_changed(self, keys=[]):
+    def parameters_changed(self, keys=()):
         self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML
         # float parameters stay kernel inputs rather than literals baked into the code
         for value in self.m_parameters.values():
