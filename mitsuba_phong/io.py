@@ -20,6 +20,7 @@ import re
 import signal
 import tempfile
 import threading
+from collections.abc import Sequence
 
 import mitsuba as mi
 import numpy as np
@@ -152,8 +153,8 @@ def pixel_format(film: mi.Film) -> str:
     return match[1]
 
 
-def write_images(image, exr_path: str, aov_names=(), pixel_format: str = "rgb",
-                 display: Display = SRGB) -> tuple[str, str]:
+def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequence[str] = (),
+                 pixel_format: str = "rgb", display: Display = SRGB) -> tuple[str, str]:
     """Write a rendered tensor as a float EXR — the ``pixel_format``'s
     channels (R, G, B; Y, A; …, see PIXEL_FORMATS) and, after them, the
     integrator's AOV channels named ``aov_names`` as layers, linear whatever
@@ -192,8 +193,8 @@ def figure_png(fig, dpi: int = 80) -> bytes:
     return png.getvalue()
 
 
-def contact_sheet(images, path: str, labels, columns: int | None = None,
-                  display: Display = SRGB) -> None:
+def contact_sheet(images: Sequence[mi.TensorXf | np.ndarray], path: str, labels: Sequence[str],
+                  columns: int | None = None, display: Display = SRGB) -> None:
     """Labelled 8-bit previews of ``images`` by ``display`` in rows of
     ``columns`` (default: one row), written atomically as a PNG at ``path``
     (matplotlib)."""
