@@ -61,18 +61,6 @@ def mesh_from_trimesh(mesh: trimesh.Trimesh, name: str = "mesh", bsdf=None) -> m
     return result
 
 
-def file_has_vertex_normals(path: str) -> bool:
-    """Whether an OBJ has ``vn`` lines or a PLY has nx/ny/nz vertex properties."""
-    extension = os.path.splitext(path)[1].lower()
-    with open(path, "rb") as f:
-        head = f.read(1 << 20)
-    if extension == ".obj":
-        return b"\nvn " in b"\n" + head
-    if extension == ".ply":
-        return b"property float nx" in head.split(b"end_header")[0]
-    return False
-
-
 def check_mesh_file(path: str) -> None:
     """Refuse an empty OBJ, PLY or STL file, one that is not of its type, or
     one without faces, before a loader reads it: Mitsuba's fail on them with
@@ -127,24 +115,20 @@ def load_mesh(path: str, bsdf=None, name: str | None = None) -> mi.Mesh:
     Broken files are refused with a ValueError naming the file."""
     check_mesh_file(path)
     try:
-        mesh = trimesh.load(path, force="mesh", process=False, maintain_order=True)
+        scene = trimesh.load_scene(path, process=False, maintain_order=True)
     except IndexError as error:  # trimesh's OBJ loader indexes the vertices first
         raise ValueError(f"mesh file '{path}' has a face index past its vertices: {error}") from None
     except (ValueError, KeyError, ImportError) as error:
         raise ValueError(f"mesh file '{path}' cannot be read: {error}") from None
+    # Each instance in place, as Scene.to_mesh() places it, but copied with its
+    # cache: trimesh's loaders cache the normals they read (OBJ 'vn' lines, PLY
+    # nx/ny/nz properties of any type), and to_mesh() would drop them
+    parts = [scene.geometry[key].copy(include_cache=True).apply_transform(transform)
+             for transform, key in map(scene.graph.get, scene.graph.nodes_geometry)
+             if isinstance(scene.geometry[key], trimesh.Trimesh)]
+    mesh = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
     check_faces(mesh.faces, len(mesh.vertices), path)
-    if file_has_vertex_normals(path):
-        # trimesh.load recomputes normals from the faces: take the file's from
-        # its loader, in the file's vertex order
-        loader = {".obj": trimesh.exchange.obj.load_obj, ".ply": trimesh.exchange.ply.load_ply}[
-            os.path.splitext(path)[1].lower()]
-        with open(path, "rb") as f:
-            loaded = loader(f, maintain_order=True) if loader is trimesh.exchange.obj.load_obj \
-                else loader(f)
-        loaded = next(iter(loaded["geometry"].values())) if "geometry" in loaded else loaded
-        mesh = trimesh.Trimesh(loaded["vertices"], loaded["faces"], process=False,
-                               vertex_normals=loaded["vertex_normals"], visual=mesh.visual)
-    else:
+    if not all("vertex_normals" in part._cache for part in parts):
         print(f"mitsuba_phong: {path} has no vertex normals; using smooth ones computed from "
               f"its faces", file=sys.stderr)
         # merge the corners that faces share (an STL repeats them), or every

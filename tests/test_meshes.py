@@ -1,6 +1,8 @@
 """Meshes: the file's normals arrive, missing ones are computed, refinement converges."""
 
 import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -23,22 +25,123 @@ def test01_obj_vertex_normals_are_the_files(mi):
     np.testing.assert_allclose(normals, vn / np.linalg.norm(vn, axis=1, keepdims=True), atol=1e-6)
 
 
-def test02_missing_normals_are_computed_with_a_message(mi, tmp_path, capsys):
+def write_ply(path, vertices, faces, normals=None, fmt="ascii", kind="double"):
+    """A PLY file of ``vertices`` (and ``normals``) as properties of type
+    ``kind``, written without trimesh (whose exporter writes float only)."""
+    names = ["x", "y", "z"] + (["nx", "ny", "nz"] if normals is not None else [])
+    header = "".join(["ply\n", f"format {fmt} 1.0\n", f"element vertex {len(vertices)}\n",
+                      *(f"property {kind} {n}\n" for n in names), f"element face {len(faces)}\n",
+                      "property list uchar int vertex_indices\nend_header\n"])
+    columns = np.hstack([vertices] + ([normals] if normals is not None else []))
+    if fmt == "ascii":
+        body = "".join(" ".join(map(repr, map(float, row))) + "\n" for row in columns)
+        body += "".join("3 " + " ".join(map(str, face)) + "\n" for face in faces)
+        path.write_bytes((header + body).encode())
+        return
+    order = {"binary_little_endian": "<", "binary_big_endian": ">"}[fmt]
+    width = {"double": "f8", "float64": "f8", "float": "f4", "float32": "f4"}[kind]
+    face_rows = np.zeros(len(faces), dtype=[("n", "u1"), ("i", f"{order}i4", 3)])
+    face_rows["n"], face_rows["i"] = 3, faces
+    path.write_bytes(header.encode() + columns.astype(order + width).tobytes() + face_rows.tobytes())
+
+
+def random_normals(count, seed=1):
+    """Unit vectors in random directions: unlike any normals computed from faces."""
+    normals = np.random.default_rng(seed).normal(size=(count, 3))
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+def loaded_normals(mi, mesh):
+    return np.array(mi.traverse(mesh)["vertex_normals"]).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".obj", ".ply"])
+def test02_missing_normals_are_computed_with_a_message(mi, tmp_path, capsys, suffix):
     import trimesh
 
     from mitsuba_phong.meshes import load_mesh
 
     sphere = trimesh.creation.icosphere(subdivisions=2)
-    path = tmp_path / "sphere.stl"
-    sphere.export(str(path))
+    path = tmp_path / f"sphere{suffix}"
+    if suffix == ".stl":
+        sphere.export(str(path))
+    elif suffix == ".obj":  # positions and faces only
+        path.write_text("".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in sphere.vertices)
+                        + "".join(f"f {a} {b} {c}\n" for a, b, c in sphere.faces + 1))
+    else:
+        write_ply(path, sphere.vertices, sphere.faces)
     mesh = load_mesh(str(path))
     assert "has no vertex normals; using smooth ones" in capsys.readouterr().err
     params = mi.traverse(mesh)
     positions = np.array(params["vertex_positions"]).reshape(-1, 3)
-    normals = np.array(params["vertex_normals"]).reshape(-1, 3)
+    normals = loaded_normals(mi, mesh)
     # smooth normals of an icosphere point (nearly) outwards, not along faces
     radial = positions / np.linalg.norm(positions, axis=1, keepdims=True)
     assert np.min(np.sum(normals * radial, axis=1)) > 0.99
+
+
+def test05_normals_anywhere_in_a_large_obj_are_the_files(mi, tmp_path, capsys):
+    """A 5.8 MB OBJ whose 'vn' lines come last, after 4.5 MB of 'v' and 'f'
+    lines: its normals (random directions, far from the faces' normals) are
+    the ones loaded, as written (6 decimals) and renormalized."""
+    import trimesh
+
+    from mitsuba_phong.meshes import load_mesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=6)  # 40,962 vertices
+    normals = np.round(random_normals(len(sphere.vertices)), 6)
+    head = ("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in sphere.vertices)
+            + "".join(f"f {a}//{a} {b}//{b} {c}//{c}\n" for a, b, c in sphere.faces + 1))
+    path = tmp_path / "large.obj"
+    path.write_text(head + "".join(f"vn {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in normals))
+    assert len(head) > 1 << 20 and path.stat().st_size > 5 << 20  # past the old 1 MiB sniff
+    loaded = loaded_normals(mi, load_mesh(str(path)))
+    assert "has no vertex normals" not in capsys.readouterr().err
+    np.testing.assert_allclose(loaded, normals / np.linalg.norm(normals, axis=1, keepdims=True),
+                               atol=1e-6)
+    # the file's normals are not what the faces give (the sphere's radial directions)
+    assert np.mean(np.sum(loaded * sphere.vertices, axis=1)) < 0.1
+
+
+@pytest.mark.parametrize("fmt, kind", [("ascii", "double"), ("binary_little_endian", "double"),
+                                       ("binary_big_endian", "float64"),
+                                       ("binary_little_endian", "float32")])
+def test06_ply_normals_of_any_type_are_the_files(mi, tmp_path, capsys, fmt, kind):
+    """nx, ny, nz of any PLY type and encoding: the file's (random) normals,
+    exact up to float32 when the file's are float64."""
+    import trimesh
+
+    from mitsuba_phong.meshes import load_mesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    normals = random_normals(len(sphere.vertices))
+    path = tmp_path / "sphere.ply"
+    write_ply(path, sphere.vertices, sphere.faces, normals, fmt, kind)
+    loaded = loaded_normals(mi, load_mesh(str(path)))
+    assert "has no vertex normals" not in capsys.readouterr().err
+    np.testing.assert_allclose(loaded, normals, atol=1e-7)
+
+
+def test07_trimeshs_log_is_left_as_the_program_set_it():
+    """Importing every module and loading a mesh leave the 'trimesh' logger
+    (level, handlers) and the root logger as they were."""
+    code = """
+import logging, pkgutil, importlib, trimesh
+state = lambda: [(l.level, list(l.handlers), l.disabled) for l in
+                 (logging.getLogger("trimesh"), logging.getLogger())]
+before = state()
+import mitsuba_phong
+mitsuba_phong.init()
+for module in pkgutil.walk_packages(mitsuba_phong.__path__, "mitsuba_phong."):
+    if not module.name.endswith("__main__"):
+        importlib.import_module(module.name)
+from mitsuba_phong.meshes import load_mesh
+load_mesh("scenes/meshes/bumpy_sphere.obj")
+print(state() == before)
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, cwd=SCENES.parent)
+    assert result.stdout.strip() == "True", result.stderr
 
 
 def test03_a_refined_mesh_sphere_converges_to_the_analytic_one(mi):
