@@ -125,7 +125,8 @@ def test06_ply_normals_of_any_type_are_the_files(mi, tmp_path, capsys, fmt, kind
 def test07_trimeshs_log_is_left_as_the_program_set_it():
     """Importing every module and loading a mesh leave the 'trimesh' logger
     (level, handlers) and the root logger as they were."""
-    code = """
+    mesh = str(SCENES / "meshes" / "bumpy_sphere.obj")
+    code = f"""
 import logging, pkgutil, importlib, trimesh
 state = lambda: [(l.level, list(l.handlers), l.disabled) for l in
                  (logging.getLogger("trimesh"), logging.getLogger())]
@@ -136,11 +137,11 @@ for module in pkgutil.walk_packages(mitsuba_phong.__path__, "mitsuba_phong."):
     if not module.name.endswith("__main__"):
         importlib.import_module(module.name)
 from mitsuba_phong.meshes import load_mesh
-load_mesh("scenes/meshes/bumpy_sphere.obj")
+load_mesh({mesh!r})
 print(state() == before)
 """
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            timeout=120, cwd=SCENES.parent)
+                            timeout=120)
     assert result.stdout.strip() == "True", result.stderr
 
 
