@@ -43,7 +43,7 @@ def init(variant: str | None = None):
     # $MITSUBA_PHONG_LLVM_TARGET=avx2 makes drjit generate AVX2 code on an
     # AVX-512 machine (see llvm.TARGETS): how the tests cover both.
     if variant.startswith("llvm_"):
-        llvm.configure()  # raises LLVMError with the install command
+        llvm.configure()  # raises LLVMError for a DRJIT_LIBLLVM_PATH known to fail
     import mitsuba as mi
 
     if variant not in mi.variants():
@@ -52,6 +52,11 @@ def init(variant: str | None = None):
     try:
         mi.set_variant(variant)
     except ImportError as error:  # e.g. a CUDA variant on a machine without a GPU
+        if variant.startswith("llvm_"):  # drjit found no libLLVM it could load
+            path = os.environ.get("DRJIT_LIBLLVM_PATH")
+            where = f"DRJIT_LIBLLVM_PATH={path}" if path else "none found by its own search"
+            raise llvm.LLVMError(f"mitsuba_phong: variant '{variant}' needs a libLLVM, and drjit "
+                                 f"could not use one ({where}); {llvm.install_hint()}") from None
         raise RuntimeError(f"mitsuba_phong: cannot use variant '{variant}': {error}") from None
     if variant.startswith("llvm_") and os.environ.get("MITSUBA_PHONG_LLVM_TARGET"):
         llvm.set_target(os.environ["MITSUBA_PHONG_LLVM_TARGET"])

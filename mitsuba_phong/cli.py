@@ -525,9 +525,9 @@ def models_command(args) -> None:
 
 
 def llvm_command(args) -> None:
-    from mitsuba_phong.llvm import LLVMError, configure
-    try:
-        print(configure())
+    from mitsuba_phong.llvm import LLVMError, configure, find_libllvm
+    try:  # none configured: find_libllvm() says what it found and what to install
+        print(configure() or find_libllvm())
     except LLVMError as error:
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
 

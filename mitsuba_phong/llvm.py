@@ -6,10 +6,13 @@ a render (``LLVM ERROR: Cannot select: ...``), LLVM 19 works, and the LLVM 23 of
 the ``karellen-llvm-core`` wheel is refused ("LLVM API initialization
 failed"). This module picks the newest library from 19 up to 22 (17, 18 and
 20-22 were not available to test) and points ``DRJIT_LIBLLVM_PATH`` at it. A
-path the user set is honoured unless its version is one known to fail.
+path the user set is honoured unless its version is one known to fail. Where
+its search finds none (macOS, conda and other layouts it does not know), drjit
+searches itself, and :func:`check_loaded` refuses what it loaded if that is a
+version known to fail.
 
 ``mitsuba-phong llvm`` prints the choice (exit status 1 and the install command
-when there is none).
+when this module's search finds none).
 """
 
 from __future__ import annotations
@@ -88,10 +91,11 @@ def find_libllvm(search_dirs=SEARCH_DIRS) -> str:
                     f"refused); {install_hint()}")
 
 
-def configure(search_dirs=SEARCH_DIRS) -> str:
+def configure(search_dirs=SEARCH_DIRS) -> str | None:
     """Point ``DRJIT_LIBLLVM_PATH`` at a supported libLLVM unless the user set it,
-    and return the path in force. Raises :class:`LLVMError` when the user's
-    library is missing or of a version known to crash, or when none is found."""
+    and return the path in force; None when ``search_dirs`` hold no supported
+    one (drjit then searches itself). Raises :class:`LLVMError` when the
+    user's library is missing or of a version known to crash."""
     user_path = os.environ.get("DRJIT_LIBLLVM_PATH")
     if user_path:
         if not os.path.isfile(user_path):
@@ -103,7 +107,10 @@ def configure(search_dirs=SEARCH_DIRS) -> str:
                             f"which drjit cannot use (LLVM <= {OLDEST_WORKING - 1} aborts "
                             f"renders, > {NEWEST_VERSION} is refused); {install_hint()}")
         return user_path
-    path = find_libllvm(search_dirs)
+    try:
+        path = find_libllvm(search_dirs)
+    except LLVMError:
+        return None
     os.environ["DRJIT_LIBLLVM_PATH"] = path
     return path
 
@@ -120,17 +127,20 @@ def loaded_libraries() -> set[str]:
 def check_loaded() -> None:
     """Raise :class:`LLVMError` when drjit seems to run on a broken libLLVM: the
     configured library is not mapped but one of a version known to fail is
-    (the variant was set before ``import mitsuba_phong`` could choose). Another
-    library's LLVM beside drjit's (Mesa's llvmpipe links LLVM 15) is fine."""
+    (the variant was set before ``import mitsuba_phong`` could choose), or,
+    with none configured (drjit searched itself), every one mapped is of such
+    a version. Another library's LLVM beside drjit's (Mesa's llvmpipe links
+    LLVM 15) is fine."""
     loaded = loaded_libraries()
     configured = os.environ.get("DRJIT_LIBLLVM_PATH")
     if configured and os.path.realpath(configured) in loaded:
         return
     broken = sorted(p for p in loaded if is_known_broken(major_version(p)))
-    if broken:
+    if broken and (configured or len(broken) == len(loaded)):
+        advice = "import mitsuba_phong before setting the variant, or " if configured else ""
         raise LLVMError(f"mitsuba_phong: drjit loaded {broken[0]} (LLVM "
-                        f"{major_version(broken[0])}), which aborts renders; import "
-                        f"mitsuba_phong before setting the variant, or {install_hint()}")
+                        f"{major_version(broken[0])}), which aborts renders; "
+                        f"{advice}{install_hint()}")
 
 
 # ---------------------------------------------------------------- instruction-set target

@@ -77,9 +77,9 @@ def test06_old_llvm_gets_a_message_not_a_crash(tmp_path):
     assert "which drjit cannot use" in result.stderr and "apt-get install libllvm19" in result.stderr
     assert "LLVM ERROR" not in result.stderr
     (tmp_path / "x.xml").write_text("<scene version='3.0.0'/>")
-    cli = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", "x.xml", "-o",
-                          str(tmp_path / "x.exr")], env=env, capture_output=True, text=True,
-                         timeout=120, cwd=tmp_path)
+    cli = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", str(tmp_path / "x.xml"),
+                          "-o", str(tmp_path / "x.exr")], env=env, capture_output=True, text=True,
+                         timeout=120)
     assert cli.returncode == 1 and len(cli.stderr.strip().splitlines()) == 1
     assert "apt-get install libllvm19" in cli.stderr
     check = subprocess.run([sys.executable, "-m", "mitsuba_phong", "llvm"], env=env,
@@ -121,3 +121,72 @@ def test10_unknown_target_is_a_clear_error():
                             timeout=120)
     assert result.returncode != 0
     assert "MITSUBA_PHONG_LLVM_TARGET must be one of avx2, got 'sse9'" in result.stderr
+
+
+def test11_our_search_finding_none_leaves_drjit_to_search(tmp_path, monkeypatch):
+    """No DRJIT_LIBLLVM_PATH and no supported library in the search folders
+    (empty, or only versions known to fail): no error, nothing set."""
+    monkeypatch.delenv("DRJIT_LIBLLVM_PATH", raising=False)
+    assert llvm.configure([str(tmp_path / "empty")]) is None
+    assert llvm.configure(fake_libraries(tmp_path, ["libLLVM-15.so.1", "libLLVM-23.so"])) is None
+    assert "DRJIT_LIBLLVM_PATH" not in os.environ
+
+
+def test12_init_runs_on_the_library_drjit_finds_itself():
+    """init() with our search finding nothing: drjit's own pick (here the
+    system's, which the Makefile installs where missing) is loaded and checked."""
+    code = ("import os, mitsuba_phong; from mitsuba_phong import llvm; "
+            "del os.environ['DRJIT_LIBLLVM_PATH']; search = llvm.configure; "
+            "llvm.configure = lambda: search([]); mitsuba_phong.init(); "
+            "print(os.environ.get('DRJIT_LIBLLVM_PATH'), *llvm.loaded_libraries())")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    configured, *loaded = result.stdout.split()
+    assert configured == "None" and loaded
+    assert not any(llvm.is_known_broken(llvm.major_version(p)) for p in loaded)
+
+
+def test13_drjit_finding_no_library_is_one_line_naming_the_package(tmp_path):
+    """Where drjit can load no libLLVM (here: an empty file of a good name),
+    init() and the CLI end with one line naming the package; drjit's own two
+    diagnostics (jit_find_library, jitc_llvm_init) come before it."""
+    (tmp_path / "libLLVM-19.so").write_bytes(b"")
+    env = dict(os.environ, DRJIT_LIBLLVM_PATH=str(tmp_path / "libLLVM-19.so"))
+    result = subprocess.run([sys.executable, "-c", "import mitsuba_phong; mitsuba_phong.init()"],
+                            env=env, capture_output=True, text=True, timeout=120)
+    assert "mitsuba_phong.llvm.LLVMError: mitsuba_phong: variant 'llvm_ad_rgb' needs a libLLVM, " \
+           "and drjit could not use one" in result.stderr
+    (tmp_path / "x.xml").write_text("<scene version='3.0.0'/>")
+    cli = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", str(tmp_path / "x.xml"),
+                          "-o", str(tmp_path / "x.exr")], env=env, capture_output=True, text=True,
+                         timeout=120)
+    last = cli.stderr.strip().splitlines()[-1]
+    assert cli.returncode == 1 and "Traceback" not in cli.stderr
+    assert last.startswith("mitsuba-phong: error: variant 'llvm_ad_rgb' needs a libLLVM")
+    assert "apt-get install libllvm19" in last and str(tmp_path / "libLLVM-19.so") in last
+
+
+def test14_drjits_own_pick_is_refused_only_if_known_to_fail(monkeypatch):
+    """None configured: a known-broken library alone is drjit's (refused with
+    the install command); beside one of another version, it is another
+    library's (Mesa's llvmpipe links LLVM 15)."""
+    monkeypatch.delenv("DRJIT_LIBLLVM_PATH", raising=False)
+    monkeypatch.setattr(llvm, "loaded_libraries", lambda: {"/x/libLLVM-15.so.1"})
+    with pytest.raises(llvm.LLVMError, match="drjit loaded /x/libLLVM-15.so.1 .LLVM 15., which "
+                                             "aborts renders; install LLVM 19"):
+        llvm.check_loaded()
+    monkeypatch.setattr(llvm, "loaded_libraries", lambda: {"/x/libLLVM-15.so.1", "/y/libLLVM.so.19.1"})
+    llvm.check_loaded()
+
+
+def test15_cli_fails_when_our_search_finds_none(monkeypatch, capsys):
+    """`mitsuba-phong llvm` (the Makefile installs libllvm19 when it fails)
+    exits 1 with what it found and what to install."""
+    from mitsuba_phong import cli
+
+    monkeypatch.delenv("DRJIT_LIBLLVM_PATH", raising=False)
+    monkeypatch.setattr(llvm, "candidates", lambda search_dirs: [(15, "/x/libLLVM-15.so.1")])
+    assert cli.main(["llvm"]) == 1
+    err = capsys.readouterr().err
+    assert "no libLLVM that drjit can use was found (found: 15 (/x/libLLVM-15.so.1)" in err
+    assert "apt-get install libllvm19" in err and len(err.strip().splitlines()) == 1
