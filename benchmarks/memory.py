@@ -27,10 +27,12 @@ dr.eval(render(scene, spp=int(sys.argv[3]), max_lanes=1 << 40))
 def peak_rss(command):
     """(seconds, peak RSS in GB) of a child process."""
     start = time.perf_counter()
-    pid = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE).pid
-    _, status, usage = os.wait4(pid, 0)
+    with subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) as child:
+        errors = child.stderr.read().decode()  # to its end: a full pipe would stall the child
+        _, status, usage = os.wait4(child.pid, 0)
+        child.returncode = os.waitstatus_to_exitcode(status)  # reaped here, not by Popen
     if status != 0:
-        raise RuntimeError(f"{command} failed with status {status}")
+        raise RuntimeError(f"{command} failed with status {status}: {errors[-2000:]}")
     return time.perf_counter() - start, usage.ru_maxrss / 2 ** 20  # KB -> GB
 
 

@@ -89,6 +89,7 @@ class Worker:
 
     def run(self, args, timeout=120):
         if self.process is None or self.process.poll() is not None:
+            self.close()  # a worker that died: its pipes
             self.process = subprocess.Popen(
                 [sys.executable, str(pathlib.Path(__file__).with_name("fuzz_worker.py"))],
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -102,9 +103,9 @@ class Worker:
         return {"status": f"died: {self.process.wait(timeout)}", "stderr": ""}
 
     def close(self):
+        """End of input (the worker exits), then its pipes closed and its status read."""
         if self.process is not None:
-            self.process.stdin.close()
-            self.process.wait(60)
+            self.process.communicate(timeout=60)
 
 
 @pytest.fixture(scope="module")

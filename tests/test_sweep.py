@@ -175,3 +175,20 @@ def test08_progress_ends_at_n_of_n(tmp_path):
                              str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     assert "3/3" in result.stderr and "2/3" not in result.stderr.split("\r")[-1]
+
+
+@pytest.mark.parametrize("command", [
+    ["sweep", str(SCENES / "sphere.xml"), "--param", "shininess", "--values", "1,8", "-D", "res=8",
+     "-o", "{out}"],
+    ["render", str(SCENES / "sphere_on_plane.xml"), "-D", "res=8", "-o", "{out}/x.exr"],
+    ["gallery", "{out}", "--res", "8", "--spp", "1"],
+])
+def test09_no_file_is_left_unclosed(tmp_path, command):
+    """In development mode (-X dev), with ResourceWarning an error: a file
+    left to the garbage collector is printed as "Exception ignored in: …
+    ResourceWarning: unclosed file" (the exit status stays 0), one warned
+    about in the command's own flow ends it with a traceback."""
+    result = subprocess.run([sys.executable, "-X", "dev", "-W", "error::ResourceWarning", "-m",
+                             "mitsuba_phong", *(a.format(out=tmp_path) for a in command)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and "ResourceWarning" not in result.stderr, result.stderr
