@@ -122,7 +122,8 @@ def load_mesh(path: str, bsdf=None, name: str | None = None) -> mi.Mesh:
         raise ValueError(f"mesh file '{path}' cannot be read: {error}") from None
     # Each instance in place, as Scene.to_mesh() places it, but copied with its
     # cache: trimesh's loaders cache the normals they read (OBJ 'vn' lines, PLY
-    # nx/ny/nz properties of any type), and to_mesh() would drop them
+    # nx/ny/nz properties of any type), which to_mesh() (and concatenating a
+    # single mesh) would drop
     parts = [scene.geometry[key].copy(include_cache=True).apply_transform(transform)
              for transform, key in map(scene.graph.get, scene.graph.nodes_geometry)
              if isinstance(scene.geometry[key], trimesh.Trimesh)]
