@@ -9,7 +9,7 @@ import sys
 import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
-SCRIPTS = ["effects", "throughput", "shininess", "accuracy", "startup", "memory", "opengl"]
+SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "startup", "memory", "opengl"]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)

@@ -1,0 +1,122 @@
+"""Where the render kernel's operations go: the course integrator's kernel on
+the course scene (sphere, point light, hemisphere) against the floor, the
+``aov`` integrator with depth only (camera ray, intersection, film), with
+the stages switched on one after another by scene variations, so each
+stage's operations show as the difference to the row above; then stages
+switched on or off one at a time from the full scene. Operation counts
+from drjit's kernel history (the largest kernel of a render); times as
+ratios to the floor, measured in one run.
+
+    .venv/bin/python benchmarks/kernel_budget.py [--smoke]
+
+Target from issue 12: course / floor <= 1.15 on the full scene.
+"""
+
+import statistics
+import time
+
+import common
+import drjit as dr
+
+import mitsuba_phong
+
+LIGHT = {"type": "point", "position": [3, 4, 5]}
+ENV = {"type": "hemisphere", "sky": [0.3, 0.36, 0.48], "ground": [0.12, 0.09, 0.06]}
+
+
+def scene_dict(mi, res, integrator, light=True, env=True, specular=True, bsdf_type="course_phong"):
+    bsdf = {"type": bsdf_type}
+    if bsdf_type == "course_phong":
+        bsdf["shininess"] = 32.0
+        if not specular:
+            bsdf["specular_reflectance"] = {"type": "rgb", "value": [0, 0, 0]}
+    d = {"type": "scene", "integrator": integrator, "sensor": common.sensor(mi, res),
+         "sphere": {"type": "sphere", "bsdf": bsdf}}
+    if light:
+        d["light"] = LIGHT
+    if env:
+        d["env"] = ENV
+    return d
+
+
+FLOOR = {"type": "aov", "aovs": "dd.y:depth"}
+COURSE = {"type": "course"}
+#: (stage, scene arguments): each row adds one stage to the row above
+CUMULATIVE = [
+    ("floor: aov depth only", dict(integrator=FLOOR, light=False, env=False)),
+    ("course: two-tone ambient and background", dict(integrator=COURSE, light=False)),
+    ("+ point light, diffuse (black specular)", dict(integrator=COURSE, specular=False)),
+    ("+ highlight x^s (the course scene)", dict(integrator=COURSE)),
+    ("+ shadow ray", dict(integrator=dict(COURSE, shadows=True))),
+    ("+ falloff inverse_square", dict(integrator=dict(COURSE, shadows=True, falloff="inverse_square"))),
+]
+#: from the course scene, one stage changed
+ALONE = [
+    ("course scene without the hemisphere", dict(integrator=COURSE, env=False)),
+    ("course scene, point light only, diffuse", dict(integrator=COURSE, env=False, specular=False)),
+    ("course scene, falloff inverse_square", dict(integrator=dict(COURSE, falloff="inverse_square"))),
+    ("course scene, Mitsuba's diffuse BSDF", dict(integrator=COURSE, bsdf_type="diffuse")),
+]
+
+
+def render(mi, case, res, spp):
+    """(operations, execution ms, wall s) of the largest kernel of a render,
+    after an untimed one (which compiles the first time). The scene is loaded
+    here and dropped after: a virtual call (shape, BSDF) is traced for every
+    live instance of its type, so other scenes alive would add theirs."""
+    scene = mi.load_dict(scene_dict(mi, res, **case))
+    dr.eval(mi.render(scene, spp=spp))
+    dr.sync_thread()
+    dr.kernel_history()  # clear
+    start = time.perf_counter()
+    dr.eval(mi.render(scene, spp=spp))
+    dr.sync_thread()
+    wall = time.perf_counter() - start
+    k = max(dr.kernel_history(), key=lambda k: k.get("operation_count", 0))
+    return k["operation_count"], k["execution_time"], wall
+
+
+def main():
+    args = common.arguments(__doc__)
+    mi = mitsuba_phong.init()
+    res, spp = (64, 2) if args.smoke else (512, 16)
+    cases = CUMULATIVE + ALONE
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    # Interleaved rounds: every case is timed in each round, so slow phases of
+    # the shared machine hit all alike; ratios to the floor per round
+    ops, wall, exec_ms = [0] * len(cases), [[] for _ in cases], [[] for _ in cases]
+    for _ in range(args.repeats):
+        for i, (_, case) in enumerate(cases):
+            ops[i], ms, seconds = render(mi, case, res, spp)
+            wall[i].append(seconds)
+            exec_ms[i].append(ms)
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    results = []
+    for i, (name, _) in enumerate(cases):
+        ratios = [w / f for w, f in zip(wall[i], wall[0])]
+        results.append({"stage": name, "operations": ops[i],
+                        "added": ops[i] - ops[i - 1] if 0 < i < len(CUMULATIVE) else None,
+                        "wall_ms": statistics.median(wall[i]) * 1e3,
+                        "kernel_ms": statistics.median(exec_ms[i]),
+                        "wall_over_floor": statistics.median(ratios),
+                        "wall_over_floor_range": [min(ratios), max(ratios)]})
+    rows = [[r["stage"], r["operations"], "—" if r["added"] is None else f"{r['added']:+d}",
+             f"{r['kernel_ms']:.1f}", f"{r['wall_ms']:.1f}",
+             f"{r['wall_over_floor']:.2f} ({r['wall_over_floor_range'][0]:.2f}–"
+             f"{r['wall_over_floor_range'][1]:.2f})"] for r in results]
+    rows.insert(len(CUMULATIVE), ["*one change from the course scene:*", "", "", "", "", ""])
+    table = (f"Render kernel budget at {res}², {spp} spp: sphere, point light, hemisphere "
+             f"(medians of {args.repeats} interleaved rounds, each render after an untimed one)\n\n"
+             + common.markdown_table(["stage", "operations", "added", "kernel ms", "render ms",
+                                      "render / floor"], rows))
+    plt = common.pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.barh([r["stage"] for r in results][::-1], [r["operations"] for r in results][::-1])
+    ax.set_xlabel("operations in the render kernel")
+    fig.tight_layout()
+    common.write_results(args, "kernel_budget", {"resolution": res, "spp": spp, "results": results},
+                         table, fig)
+
+
+if __name__ == "__main__":
+    main()
