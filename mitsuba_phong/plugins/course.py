@@ -113,7 +113,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         hemispheres, points = self.lights(scene)
         si, hit = self.shading_point(scene, mi.Ray3f(ray), active)
         front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
-        bsdf = si.bsdf(ray)
+        bsdf = self.bsdf(scene, si, ray)
         wanted = set(self.aovs)
         tex = bsdf.eval_diffuse_reflectance(si, front) if hemispheres or "albedo" in wanted else None
 
@@ -149,6 +149,17 @@ class CourseIntegrator(mi.SamplingIntegrator):
             si.sh_frame = dr.select(no_frame, mi.Frame3f(si.n), si.sh_frame)
             si.wi = dr.select(no_frame, si.to_local(-ray.d), si.wi)
         return si, hit
+
+    def bsdf(self, scene, si, ray):
+        """The BSDF at the hits: the scene's only BSDF itself where all its
+        shapes share one, else the per-lane pointer. Calling one BSDF directly
+        inlines it into the render kernel; through the pointer every call is a
+        virtual function call (with its arguments and parameters passed
+        through memory), which costs more than a Phong lobe."""
+        bsdfs = [shape.bsdf() for shape in scene.shapes()]
+        if bsdfs and all(b is bsdfs[0] for b in bsdfs):
+            return bsdfs[0]  # the callers mask every call with the lanes that hit
+        return si.bsdf(ray)
 
     def ambient(self, scene, sampler, si, hit, front, active, tex, hemispheres):
         """tex · mix(ground, sky, ½(N·up + 1)) on surfaces, the environment
