@@ -196,22 +196,31 @@ class CourseIntegrator(mi.SamplingIntegrator):
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
             L = dr.select(lit, ds.d, si.n)
             if self.falloff == "none":
-                # the light's colour c itself, seen from one unit away (not
-                # (c/d²)·d², whose derivative overflows near the light) — or
-                # from |l|/16 for a far light: a unit step from |l| = 4e9
-                # rounds to nothing in float32
-                far = dr.maximum(1.0, dr.max(dr.abs(ds.p)) * 0.0625)
-                unit = dr.zeros(mi.Interaction3f)
-                unit.p = ds.p - L * far
-                unit.time = si.time
-                _, c = emitter.sample_direction(unit, mi.Point2f(0.5), lit)
-                scale = dr.pi * c * dr.square(far)
+                scale = dr.pi * self.colour(emitter)
             else:
                 scale = radiance
             for name, ctx in contexts.items():
                 f = bsdf.eval(ctx, si, si.to_local(L), lit)
                 terms[name] += dr.select(lit, f * scale, 0.0)
         return terms
+
+    @staticmethod
+    def colour(emitter):
+        """A point light's colour c: its radiance seen from one unit away (not
+        (c/d²)·d², whose derivative overflows near the light), or from |l|/16
+        for a far light (a unit step from |l| = 4e9 rounds to nothing in
+        float32). Mitsuba's point light shines alike in all directions: c is
+        queried once, at width 1, and evaluated now (a tiny kernel of its
+        own; left lazy, its operations would run in every lane of the render
+        kernel)."""
+        l = emitter.sample_direction(dr.zeros(mi.Interaction3f), mi.Point2f(0.5))[0].p
+        far = dr.maximum(1.0, dr.max(dr.abs(l)) * 0.0625)
+        unit = dr.zeros(mi.Interaction3f)
+        unit.p = l - mi.Vector3f(far, 0.0, 0.0)
+        _, c = emitter.sample_direction(unit, mi.Point2f(0.5))
+        c = c * dr.square(far)
+        dr.eval(c)
+        return c
 
     def aov_names(self):
         return [f"{name}.{axis}" for name in self.aovs
