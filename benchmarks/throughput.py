@@ -1,16 +1,31 @@
 """Throughput: the course integrator against Mitsuba's direct integrator (with
 diffuse and with plastic), against the primary-visibility floor (the aov
-integrator with depth only), and per frame in sweep mode.
+integrator with depth only), and per frame in sweep mode. Then equal work
+(issue 12): ``course`` with shadows and the inverse-square falloff against
+``direct`` with one emitter sample and no BSDF sample on a sphere resting on
+a plane under a point light (the images are checked equal), and ``course``
+against ``direct`` + ``diffuse`` under a point light only.
 
     .venv/bin/python benchmarks/throughput.py [--smoke]
 
-Targets from the issue: course/direct <= 0.75 at 512², 16 spp; course/aov <= 1.3.
+Targets from the issues: course/direct <= 0.75 at 512², 16 spp; course/aov <= 1.3
+(issue 12: <= 1.15); equal work: course/direct <= 0.85; point light only,
+course/(direct + diffuse) <= 0.75. The pairs are timed in alternation.
 """
+
+import statistics
+import time
 
 import common
 import drjit as dr
+import numpy as np
 
 import mitsuba_phong
+
+COURSE_BSDF = {"type": "course_phong", "shininess": 32.0}
+LIGHT = {"type": "point", "position": [3, 4, 5], "intensity": {"type": "rgb", "value": [20, 20, 20]}}
+EQUAL_WORK = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}
+SHADOWED = {"type": "course", "shadows": True, "falloff": "inverse_square"}
 
 
 def scene_dict(mi, bsdf, res):
@@ -19,6 +34,80 @@ def scene_dict(mi, bsdf, res):
             "env": {"type": "hemisphere", "sky": [0.3, 0.36, 0.48], "ground": [0.12, 0.09, 0.06]},
             "light": {"type": "point", "position": [3, 4, 5]},
             "sphere": {"type": "sphere", "bsdf": bsdf}}
+
+
+def sphere_on_plane(mi, res, shared):
+    """A sphere resting on a plane under a point light, one course_phong BSDF
+    for both (``shared``: the course integrator calls it directly) or one each."""
+    d = {"type": "scene", "sensor": common.sensor(mi, res), "light": LIGHT,
+         "sphere": {"type": "sphere", "center": [0, 0, 0], "radius": 0.8},
+         "plane": {"type": "rectangle", "to_world": mi.ScalarTransform4f().translate([0, -0.8, 0])
+                   .rotate([1, 0, 0], -90).scale(3)}}
+    if shared:
+        d["material"] = dict(COURSE_BSDF, id="material")
+        d["sphere"]["bsdf"] = d["plane"]["bsdf"] = {"type": "ref", "id": "material"}
+    else:
+        d["sphere"]["bsdf"] = dict(COURSE_BSDF, specular_mode="metal", lobe="blinn_phong")
+        d["plane"]["bsdf"] = dict(COURSE_BSDF, shininess=8.0)
+    return d
+
+
+def alternating(frames, repeats):
+    """Median ms of each of two frame functions timed in alternation after a
+    warm-up (a slow phase of the shared machine hits both), and the median of
+    the per-round ratios first / second."""
+    for frame in frames:
+        frame()
+    runs = [[], []]
+    for _ in range(repeats):
+        for run, frame in zip(runs, frames):
+            start = time.perf_counter()
+            frame()
+            run.append(time.perf_counter() - start)
+    return ([statistics.median(run) * 1e3 for run in runs],
+            statistics.median(a / b for a, b in zip(*runs)))
+
+
+def equal_work(mi, args, res, spp):
+    """{pair: (course ms, other ms, course / other, largest image difference
+    or None)}: course against direct on equal work, whose images must agree,
+    and against direct + diffuse under a point light only."""
+    light_only = {"type": "scene", "sensor": common.sensor(mi, res), "light": LIGHT}
+    one, two = sphere_on_plane(mi, res, True), sphere_on_plane(mi, res, False)
+    pairs = {
+        "sphere on plane, one BSDF": [(one, SHADOWED), (one, EQUAL_WORK)],
+        "sphere on plane, two BSDFs": [(two, SHADOWED), (two, EQUAL_WORK)],
+        "point light only": [(dict(light_only, sphere={"type": "sphere", "bsdf": COURSE_BSDF}),
+                              {"type": "course"}),
+                             (dict(light_only, sphere={"type": "sphere", "bsdf": {"type": "diffuse"}}),
+                              {"type": "direct"})],
+    }
+    results = {}
+    for name, cases in pairs.items():
+        images, frames, scenes = [None, None], [], {}
+        for k, (scene_d, integrator) in enumerate(cases):
+            # one scene for both integrators where they share it
+            if id(scene_d) not in scenes:
+                scenes[id(scene_d)] = mi.load_dict(scene_d)
+            scene = scenes[id(scene_d)]
+            integ = mi.load_dict(integrator)
+
+            def frame(k=k, scene=scene, integ=integ):
+                images[k] = mi.render(scene, integrator=integ, spp=spp)
+                dr.eval(images[k])
+                dr.sync_thread()
+
+            frames.append(frame)
+        (course_ms, other_ms), ratio = alternating(frames, args.repeats)
+        difference = None
+        if cases[1][1] is EQUAL_WORK:
+            course_image, direct_image = (np.array(image) for image in images)
+            assert np.count_nonzero(direct_image) > course_image.size // 10
+            # the same operations on the same float32 inputs: equal up to a few ulps
+            np.testing.assert_allclose(course_image, direct_image, rtol=4 * 2.0 ** -23, atol=1e-7)
+            difference = float(np.abs(course_image - direct_image).max())
+        results[name] = (course_ms, other_ms, ratio, difference)
+    return results
 
 
 def main():
@@ -70,6 +159,8 @@ def main():
     overhead = {"median": sorted(overheads)[len(overheads) // 2], "min": min(overheads),
                 "max": max(overheads)}
 
+    pairs = equal_work(mi, args, res, spp)
+
     course = timings["course"]["median"]
     rows = [[name, f"{t['median'] * 1e3:.1f}", f"{t['min'] * 1e3:.1f}–{t['max'] * 1e3:.1f}",
              f"{course / t['median']:.2f}"] for name, t in timings.items()]
@@ -77,8 +168,16 @@ def main():
                  f"{overhead['median']:.3f}, {overhead['min']:.3f}–{overhead['max']:.3f})",
                  f"{per_frame['median'] * 1e3:.2f}",
                  f"{per_frame['min'] * 1e3:.2f}–{per_frame['max'] * 1e3:.2f}", "—"])
+    pair_rows = [[name, "`direct + diffuse`" if difference is None else "`direct`", f"{c:.1f}",
+                  f"{d:.1f}", f"{ratio:.2f}", "— (not equal work)" if difference is None else f"{difference:.1e}"]
+                 for name, (c, d, ratio, difference) in pairs.items()]
     table = (f"Throughput at {res}², {spp} spp (median of {args.repeats} after a warm-up)\n\n"
-             + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this"], rows))
+             + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this"], rows)
+             + "\n\nEqual work: `course` with shadows and falloff inverse_square against `direct` "
+             "(emitter_samples 1, bsdf_samples 0), images equal to float32 rounding; and the "
+             "course scene under a point light only\n\n"
+             + common.markdown_table(["scene", "against", "course ms", "other ms", "course / other (per round)",
+                                      "max image difference"], pair_rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(7, 3))
     ax.barh([name for name in timings], [t["median"] * 1e3 for t in timings.values()])
@@ -86,7 +185,10 @@ def main():
     fig.tight_layout()
     common.write_results(args, "throughput", {"resolution": res, "spp": spp, "timings": timings,
                                               "sweep_per_frame": per_frame,
-                                              "sweep_wall_over_kernels": overhead}, table, fig)
+                                              "sweep_wall_over_kernels": overhead,
+                                              "equal_work": {name: dict(zip(
+                                                  ("course_ms", "other_ms", "ratio", "max_difference"), v))
+                                                  for name, v in pairs.items()}}, table, fig)
 
 
 if __name__ == "__main__":
