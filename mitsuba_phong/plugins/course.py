@@ -113,7 +113,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         hemispheres, points = self.lights(scene)
         si, hit = self.shading_point(scene, mi.Ray3f(ray), active)
         front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
-        bsdf = si.bsdf(ray)
+        bsdf = self.bsdf(scene, si, ray)
         wanted = set(self.aovs)
         tex = bsdf.eval_diffuse_reflectance(si, front) if hemispheres or "albedo" in wanted else None
 
@@ -150,6 +150,17 @@ class CourseIntegrator(mi.SamplingIntegrator):
             si.wi = dr.select(no_frame, si.to_local(-ray.d), si.wi)
         return si, hit
 
+    def bsdf(self, scene, si, ray):
+        """The BSDF at the hits: the scene's only BSDF itself where all its
+        shapes share one, else the per-lane pointer. Calling one BSDF directly
+        inlines it into the render kernel; through the pointer every call is a
+        virtual function call (with its arguments and parameters passed
+        through memory), which costs more than a Phong lobe."""
+        bsdfs = [shape.bsdf() for shape in scene.shapes()]
+        if bsdfs and all(b is bsdfs[0] for b in bsdfs):
+            return bsdfs[0]  # the callers mask every call with the lanes that hit
+        return si.bsdf(ray)
+
     def ambient(self, scene, sampler, si, hit, front, active, tex, hemispheres):
         """tex · mix(ground, sky, ½(N·up + 1)) on surfaces, the environment
         behind them (or occlusion-aware Monte Carlo ambient)."""
@@ -185,22 +196,31 @@ class CourseIntegrator(mi.SamplingIntegrator):
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
             L = dr.select(lit, ds.d, si.n)
             if self.falloff == "none":
-                # the light's colour c itself, seen from one unit away (not
-                # (c/d²)·d², whose derivative overflows near the light) — or
-                # from |l|/16 for a far light: a unit step from |l| = 4e9
-                # rounds to nothing in float32
-                far = dr.maximum(1.0, dr.max(dr.abs(ds.p)) * 0.0625)
-                unit = dr.zeros(mi.Interaction3f)
-                unit.p = ds.p - L * far
-                unit.time = si.time
-                _, c = emitter.sample_direction(unit, mi.Point2f(0.5), lit)
-                scale = dr.pi * c * dr.square(far)
+                scale = dr.pi * self.colour(emitter)
             else:
                 scale = radiance
             for name, ctx in contexts.items():
                 f = bsdf.eval(ctx, si, si.to_local(L), lit)
                 terms[name] += dr.select(lit, f * scale, 0.0)
         return terms
+
+    @staticmethod
+    def colour(emitter):
+        """A point light's colour c: its radiance seen from one unit away (not
+        (c/d²)·d², whose derivative overflows near the light), or from |l|/16
+        for a far light (a unit step from |l| = 4e9 rounds to nothing in
+        float32). Mitsuba's point light shines alike in all directions: c is
+        queried once, at width 1, and evaluated now (a tiny kernel of its
+        own; left lazy, its operations would run in every lane of the render
+        kernel)."""
+        l = emitter.sample_direction(dr.zeros(mi.Interaction3f), mi.Point2f(0.5))[0].p
+        far = dr.maximum(1.0, dr.max(dr.abs(l)) * 0.0625)
+        unit = dr.zeros(mi.Interaction3f)
+        unit.p = l - mi.Vector3f(far, 0.0, 0.0)
+        _, c = emitter.sample_direction(unit, mi.Point2f(0.5))
+        c = c * dr.square(far)
+        dr.eval(c)
+        return c
 
     def aov_names(self):
         return [f"{name}.{axis}" for name in self.aovs
