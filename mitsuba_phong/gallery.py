@@ -20,8 +20,8 @@ GOLD = [1.0, 0.71, 0.29]
 SQUASH = np.diag([1.3, 0.6, 1.0])
 
 
-def _scene(res, shapes, ambient=True, light=True):
-    d = {"type": "scene", "integrator": {"type": "course"},
+def _scene(res, shapes, ambient=True, light=True, shading="pixel"):
+    d = {"type": "scene", "integrator": {"type": "course", "shading": shading},
          "camera": {"type": "perspective", "fov": 35,
                     "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0.6, 4.5], target=[0, 0, 0],
                                                                up=[0, 1, 0]),
@@ -54,6 +54,15 @@ def _ellipsoid(inverse_transpose: bool):
     return {"ellipsoid": mesh_from_trimesh(mesh, "ellipsoid", bsdf)}
 
 
+def _coarse_sphere():
+    """An icosphere of 80 triangles with smooth vertex normals: coarse enough
+    for per-vertex lighting to lose the highlight."""
+    sphere = trimesh.creation.icosphere(subdivisions=1)
+    mesh = trimesh.Trimesh(sphere.vertices, sphere.faces, vertex_normals=sphere.vertices, process=False)
+    bsdf = mi.load_dict(_sphere()["sphere"]["bsdf"])
+    return {"coarse_sphere": mesh_from_trimesh(mesh, "coarse_sphere", bsdf)}
+
+
 def figures(res: int):
     """(title, file stem, scene) for each figure, built lazily."""
     ambient = scene_path("ambient")
@@ -73,6 +82,9 @@ def figures(res: int):
     for norm in ("course", "energy"):
         yield f"{norm} normalization, s = 64", f"normalization_{norm}", lambda norm=norm: _scene(
             res, _sphere(normalization=norm, shininess=64.0))
+    for title, shading in (("flat", "flat"), ("Gouraud", "vertex"), ("Phong", "pixel")):
+        yield f"{title} shading, 80 triangles", f"shading_{shading}", lambda shading=shading: _scene(
+            res, _coarse_sphere(), shading=shading)
 
 
 def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,

@@ -291,7 +291,7 @@ def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
     result = run("gallery", tmp_path, "--res", "16", "--spp", "1")
     assert result.returncode == 0, result.stderr
     exrs = sorted(p.name for p in tmp_path.glob("*.exr"))
-    assert len(exrs) == 12 and "ellipsoid_wrong.exr" in exrs and "gold_metal.exr" in exrs
+    assert len(exrs) == 15 and "shading_vertex.exr" in exrs and "ellipsoid_wrong.exr" in exrs and "gold_metal.exr" in exrs
     assert (tmp_path / "gallery.png").stat().st_size > 10000
 
 
@@ -471,7 +471,7 @@ def test13_interrupted_sweep_and_gallery_say_what_was_written(tmp_path):
     status, lines = signalled("write_images 2", signal.SIGINT, "gallery", gallery, "--res", 8,
                               "--spp", 1)
     assert (status, lines) == (130, [
-        f"mitsuba-phong: interrupted; wrote 1 of 12 figures ({gallery / 'ambient_flat.exr'}, with its "
+        f"mitsuba-phong: interrupted; wrote 1 of 15 figures ({gallery / 'ambient_flat.exr'}, with its "
         f".png preview); the contact sheet {gallery / 'gallery.png'} was not written"])
     assert sorted(os.listdir(gallery)) == ["ambient_flat.exr", "ambient_flat.png"]
 

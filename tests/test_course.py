@@ -1,5 +1,7 @@
 """The `course` integrator against the float64 closed form (tests/reference.py)."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -303,3 +305,108 @@ def test12_aovs_sum_to_the_colour_and_cost_nothing_when_off(mi):
     assert counts[0] == plain and counts[0] < counts[1] < counts[2], (plain, counts)
     with pytest.raises(Exception, match="course: 'aovs' must be \"all\" or a comma-separated list"):
         mi.load_dict({"type": "course", "aovs": "depth"})
+
+
+#: One triangle facing the eye, with vertex normals tilted apart (so that
+#: pixel, vertex and flat shading differ everywhere on it).
+TRIANGLE = np.array([[-1.6, -1.1, 0.0], [1.6, -1.0, 0.2], [0.1, 1.4, -0.1]])
+TRIANGLE_NORMALS = ref.normalize(np.array([[-0.4, -0.3, 1.0], [0.5, -0.2, 1.0], [0.0, 0.6, 1.0]]))
+
+
+def triangle_scene(mi, tmp_path, shading, normals=TRIANGLE_NORMALS, s=16.0, lights=(h.LIGHT,)):
+    import trimesh
+
+    vertices = TRIANGLE.astype(np.float32).astype(np.float64)
+    mesh = trimesh.Trimesh(vertices, [[0, 1, 2]], vertex_normals=normals, process=False)
+    path = tmp_path / "triangle.ply"
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, vertex_normal=True))
+    shape = {"type": "ply", "filename": str(path), "bsdf": bsdf_dict(mi, "plastic", "phong", False, s=s)}
+    return h.scene(mi, [shape], lights=lights, integrator={"type": "course", "shading": shading})
+
+
+def barycentrics(p):
+    """(b0, b1, b2) of points ``p`` in TRIANGLE, float64."""
+    v0, v1, v2 = TRIANGLE
+    e1, e2, d = v1 - v0, v2 - v0, p - v0
+    d11, d12, d22 = e1 @ e1, e1 @ e2, e2 @ e2
+    d1, d2 = ref.dot(d, e1), ref.dot(d, e2)
+    det = d11 * d22 - d12 * d12
+    b1, b2 = (d22 * d1 - d12 * d2) / det, (d11 * d2 - d12 * d1) / det
+    return np.stack([1 - b1 - b2, b1, b2], axis=-1)
+
+
+MATERIAL = ref.Material(tex=np.array([0.7, 0.35, 0.2]), spec=np.array([0.9, 0.8, 0.7]))
+
+
+def test13_flat_shading_uses_the_face_normal(mi, tmp_path):
+    """shading="flat": the course formula at each hit with the triangle's face
+    normal, whatever the vertex normals say (within float32 rounding, as the
+    other closed-form tests: h.ABSOLUTE)."""
+    image = h.render(mi, triangle_scene(mi, tmp_path, "flat"))
+    o, d = h.rays()
+    _, hit, p, _, _ = ref.intersect_mesh(o, d, TRIANGLE, np.array([[0, 1, 2]]), TRIANGLE_NORMALS)
+    face = ref.normalize(np.cross(TRIANGLE[1] - TRIANGLE[0], TRIANGLE[2] - TRIANGLE[0]))
+    expected = ref.shade(p, np.broadcast_to(face, p.shape), h.EYE, MATERIAL, [h.LIGHT], h.SKY, h.GROUND)
+    mask = hit & ~ref.silhouette_band(hit)
+    assert mask.sum() > 500
+    assert np.abs(image - expected)[mask].max() <= h.ABSOLUTE
+    # the pixel (Phong) shading of the same triangle is another image
+    pixel = h.render(mi, triangle_scene(mi, tmp_path, "pixel"))
+    assert np.abs(pixel - expected)[mask].max() > 1e-2
+
+
+def test14_vertex_shading_interpolates_the_vertices_colours(mi, tmp_path):
+    """shading="vertex" (Gouraud): the course formula evaluated at the three
+    vertices (their positions and normals, the eye seen from each vertex)
+    and mixed with the hit's barycentric coordinates. Tolerance: h.ABSOLUTE,
+    the float32 rounding of the vertex colours (s = 16) and of the weights."""
+    image = h.render(mi, triangle_scene(mi, tmp_path, "vertex"))
+    assert np.isfinite(image).all()  # misses too: they have no triangle to mix
+    o, d = h.rays()
+    _, hit, p, _, _ = ref.intersect_mesh(o, d, TRIANGLE, np.array([[0, 1, 2]]), TRIANGLE_NORMALS)
+    at_vertices = ref.shade(TRIANGLE, TRIANGLE_NORMALS, h.EYE, MATERIAL, [h.LIGHT], h.SKY, h.GROUND)
+    expected = barycentrics(p) @ at_vertices
+    mask = hit & ~ref.silhouette_band(hit)
+    assert np.abs(image - expected)[mask].max() <= h.ABSOLUTE
+    pixel = h.render(mi, triangle_scene(mi, tmp_path, "pixel"))
+    assert np.abs(pixel - expected)[mask].max() > 1e-2
+
+
+def test15_gouraud_loses_a_highlight_inside_a_triangle(mi, tmp_path):
+    """A sharp highlight (s = 256) whose mirror point lies inside the triangle,
+    far from its vertices: per-pixel shading shows it, per-vertex shading
+    interpolates three colours without it. Flat normals, so the only
+    difference is where the model is evaluated; a light colour of 1 makes
+    the highlight's peak spec·1 (0.9 in red) in closed form."""
+    flat = np.tile([0.0, 0.0, 1.0], (3, 1))
+    # the light where the eye's mirror ray off the centroid (normal +z) goes
+    centre = TRIANGLE.mean(axis=0) * [1, 1, 0]
+    light = ([float(2 * centre[0] - h.EYE[0]), float(2 * centre[1] - h.EYE[1]), float(h.EYE[2])],
+             [1.0, 1.0, 1.0])
+    images = {mode: h.render(mi, triangle_scene(mi, tmp_path, mode, normals=flat, s=256.0, lights=[light]))
+              for mode in ("pixel", "vertex")}
+    peak = {mode: image[..., 0].max() for mode, image in images.items()}
+    assert peak["pixel"] - peak["vertex"] > 0.5  # most of the 0.9 highlight is gone
+    at_vertices = ref.shade(TRIANGLE, flat, h.EYE,
+                            ref.Material(tex=MATERIAL.tex, spec=MATERIAL.spec, shininess=256.0),
+                            [light], h.SKY, h.GROUND)
+    assert peak["vertex"] <= at_vertices[:, 0].max() + h.ABSOLUTE  # a mix of the vertices' colours
+
+
+def test16_vertex_shading_needs_meshes(mi, tmp_path):
+    scene = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": bsdf_dict(mi, "plastic", "phong", False)}],
+                                 integrator={"type": "course", "shading": "vertex"}))
+    with pytest.raises(RuntimeError) as error:
+        mi.render(scene)  # mi.render reports the integrator's error as the cause
+    assert re.search("shading \"vertex\" needs triangle meshes; shape '.*' is a Sphere", str(error.value.__cause__))
+    bare = mi.Mesh("bare", 3, 1, has_vertex_normals=False)
+    params = mi.traverse(bare)
+    params["vertex_positions"] = mi.Float(TRIANGLE.ravel())
+    params["faces"] = mi.UInt32([0, 1, 2])
+    params.update()
+    scene = mi.load_dict(h.scene(mi, [bare], integrator={"type": "course", "shading": "vertex"}))
+    with pytest.raises(RuntimeError) as error:
+        mi.render(scene)
+    assert "shading \"vertex\" needs vertex normals; mesh 'shape0' has none" in str(error.value.__cause__)
+    with pytest.raises(Exception, match="'shading' must be one of \"pixel\", \"vertex\", \"flat\", got \"gouraud\""):
+        mi.load_dict({"type": "course", "shading": "gouraud"})

@@ -17,6 +17,78 @@ AOVS = ("ambient", "diffuse", "specular", "normal", "position", "albedo")
 NEAR = 2.0 ** -20
 
 
+class PixelShading:
+    """Phong shading: the model at every pixel's hit, with the interpolated
+    (shading) normal — what the lecture's fragment shader does."""
+
+    name = "pixel"
+
+    def points(self, si, ray, hit):
+        """(weight, shading point) pairs whose weighted sum is the pixel's
+        light; a weight of None is 1."""
+        return [(None, si)]
+
+
+class FlatShading:
+    """Flat shading: the model at the hit with the face's (geometric) normal."""
+
+    name = "flat"
+
+    def points(self, si, ray, hit):
+        flat = mi.SurfaceInteraction3f(si)
+        flat.sh_frame = mi.Frame3f(si.n)
+        flat.wi = flat.to_local(-ray.d)
+        return [(None, flat)]
+
+
+class VertexShading:
+    """Gouraud shading: the model at the hit triangle's three vertices (their
+    positions and normals, the same lights and eye), its results interpolated
+    barycentrically across the triangle, as OpenGL's fixed function did.
+    Triangle meshes with vertex normals only. Textures are read at the
+    pixel's uv, as OpenGL applied them per fragment to Gouraud colours."""
+
+    name = "vertex"
+
+    def points(self, si, ray, hit):
+        mesh = mi.MeshPtr(si.shape)
+        face = mesh.face_indices(si.prim_index, hit)
+        P = [mesh.vertex_position(face[k], hit) for k in range(3)]
+        # barycentric coordinates of the hit in its triangle
+        e1, e2, d = P[1] - P[0], P[2] - P[0], si.p - P[0]
+        d11, d12, d22 = dr.dot(e1, e1), dr.dot(e1, e2), dr.dot(e2, e2)
+        d1, d2 = dr.dot(d, e1), dr.dot(d, e2)
+        # never 0 where a triangle is hit (degenerate ones never are); 0 at misses
+        inv = dr.select(hit, dr.rcp(d11 * d22 - d12 * d12), 0.0)
+        b1, b2 = (d22 * d1 - d12 * d2) * inv, (d11 * d2 - d12 * d1) * inv
+        weights = [1.0 - b1 - b2, b1, b2]
+        points = []
+        for k in range(3):
+            vertex = mi.SurfaceInteraction3f(si)  # textures are still read at the pixel's uv
+            vertex.p = P[k]
+            vertex.sh_frame = mi.Frame3f(dr.normalize(mesh.vertex_normal(face[k], hit)))
+            vertex.wi = vertex.to_local(dr.normalize(ray.o - P[k]))  # the eye, seen from the vertex
+            points.append((weights[k], vertex))
+        return points
+
+    @staticmethod
+    def check(scene):
+        """Vertex shading needs vertices: every shape a triangle mesh with
+        vertex normals."""
+        for shape in scene.shapes():
+            if not shape.is_mesh():
+                raise ValueError(f"course: shading \"vertex\" needs triangle meshes; shape "
+                                 f"'{shape.id()}' is a {shape.class_name()} (use \"pixel\" or "
+                                 f"\"flat\", or a mesh of it)")
+            if not shape.has_vertex_normals():
+                raise ValueError(f"course: shading \"vertex\" needs vertex normals; mesh "
+                                 f"'{shape.id()}' has none (use \"flat\" for its faces)")
+
+
+#: Where the model is evaluated, by the ``shading`` property.
+SHADINGS = {shading.name: shading for shading in (PixelShading(), VertexShading(), FlatShading())}
+
+
 class CourseIntegrator(mi.SamplingIntegrator):
     r"""
     .. _integrator-course:
@@ -44,6 +116,14 @@ class CourseIntegrator(mi.SamplingIntegrator):
          ``normal``, ``position``, ``albedo``, or ``all``. Channels not asked
          for are not computed. (Default: none)
 
+     * - shading
+       - |string|
+       - Where the model is evaluated: ``"pixel"`` at each pixel's hit with the
+         interpolated normal (Phong shading, the lecture's fragment shader);
+         ``"vertex"`` at the hit triangle's three vertices, the results
+         interpolated barycentrically (Gouraud shading; triangle meshes
+         only); ``"flat"`` with the face's normal. (Default: ``"pixel"``)
+
      * - ambient_samples
        - |int|
        - 0: the analytic two-tone ambient (no rays); N > 0: Monte Carlo ambient
@@ -62,6 +142,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
     def __init__(self, props: mi.Properties):
         mi.SamplingIntegrator.__init__(self, props)
         self.falloff = validate.choice("course", props, "falloff", FALLOFFS)
+        self.shading = SHADINGS[validate.choice("course", props, "shading", tuple(SHADINGS))]
         self.shadows = props.get("shadows", False)
         if not isinstance(self.shadows, bool):
             raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
@@ -111,23 +192,34 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # without ambient or lights has no code for them in the kernel.
         validate.check_scene(scene)  # Mitsuba's point lights and sensor accept NaN
         hemispheres, points = self.lights(scene)
-        si, hit = self.shading_point(scene, mi.Ray3f(ray), active)
-        front = hit & (si.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
+        if self.shading is SHADINGS["vertex"]:
+            VertexShading.check(scene)
+        ray = mi.Ray3f(ray)
+        si, hit = self.shading_point(scene, ray, active)
         bsdf = self.bsdf(scene, si, ray)
-        wanted = set(self.aovs)
-        tex = bsdf.eval_diffuse_reflectance(si, front) if hemispheres or "albedo" in wanted else None
-
-        terms = {"ambient": self.ambient(scene, sampler, si, hit, front, active, tex, hemispheres)}
         # one light term, or two (the BSDF's diffuse and glossy components, by
         # their flags) when AOVs split them
-        split = bool(wanted & {"diffuse", "specular"})
-        terms.update(self.direct(scene, si, bsdf, front, points, split))
+        split = bool(set(self.aovs) & {"diffuse", "specular"})
+
+        # ------------------- the model at the shading points (one, or a triangle's three)
+        terms = {}
+        for weight, point in self.shading.points(si, ray, hit):
+            front = hit & (point.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
+            tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
+            shaded = {"ambient": self.ambient(scene, sampler, point, front, tex, hemispheres),
+                      **self.direct(scene, point, bsdf, front, points, split)}
+            for name, value in shaded.items():
+                value = value if weight is None else weight * value
+                terms[name] = terms[name] + value if name in terms else value
+        for emitter in hemispheres:
+            terms["ambient"] += emitter.eval(si, active & ~hit)  # the background
         colour = terms["ambient"] + sum(v for k, v in terms.items() if k != "ambient")
 
         # ------------------------------- AOVs: only those asked for are computed
         channels = {**terms, "normal": lambda: dr.select(hit, si.sh_frame.n, 0.0),
                     "position": lambda: dr.select(hit, si.p, 0.0),
-                    "albedo": lambda: dr.select(hit, tex, 0.0)}
+                    "albedo": lambda: dr.select(hit, bsdf.eval_diffuse_reflectance(
+                        si, hit & (si.wi.z > 0.0)), 0.0)}
         aovs = [channel for name in self.aovs
                 for channel in (channels[name]() if callable(channels[name]) else channels[name])]
         return colour, hit, aovs
@@ -161,19 +253,16 @@ class CourseIntegrator(mi.SamplingIntegrator):
             return bsdfs[0]  # the callers mask every call with the lanes that hit
         return si.bsdf(ray)
 
-    def ambient(self, scene, sampler, si, hit, front, active, tex, hemispheres):
-        """tex · mix(ground, sky, ½(N·up + 1)) on surfaces, the environment
-        behind them (or occlusion-aware Monte Carlo ambient)."""
-        term = dr.zeros(mi.Spectrum)
-        if hemispheres:
-            if self.ambient_samples:
-                ambient = self.occluded_ambient(scene, sampler, si, front, hemispheres)
-            else:
-                ambient = sum(emitter.ambient(si.sh_frame.n) for emitter in hemispheres)
-            term = dr.select(front, tex * ambient, 0.0)
-            for emitter in hemispheres:
-                term += emitter.eval(si, active & ~hit)  # background
-        return term
+    def ambient(self, scene, sampler, si, front, tex, hemispheres):
+        """tex · mix(ground, sky, ½(N·up + 1)) on surfaces (or occlusion-aware
+        Monte Carlo ambient)."""
+        if not hemispheres:
+            return dr.zeros(mi.Spectrum)
+        if self.ambient_samples:
+            ambient = self.occluded_ambient(scene, sampler, si, front, hemispheres)
+        else:
+            ambient = sum(emitter.ambient(si.sh_frame.n) for emitter in hemispheres)
+        return dr.select(front, tex * ambient, 0.0)
 
     def direct(self, scene, si, bsdf, front, points, split: bool) -> dict:
         """The point lights: π·eval·c (``falloff="none"``, the course) or
@@ -244,7 +333,8 @@ class CourseIntegrator(mi.SamplingIntegrator):
         return total / self.ambient_samples
 
     def to_string(self):
-        return (f"CourseIntegrator[falloff=\"{self.falloff}\", shadows={self.shadows}, "
+        return (f"CourseIntegrator[falloff=\"{self.falloff}\", shading=\"{self.shading.name}\", "
+                f"shadows={self.shadows}, "
                 f"ambient_samples={self.ambient_samples}]")
 
 
