@@ -211,8 +211,8 @@ class CourseIntegrator(mi.SamplingIntegrator):
             for name, value in shaded.items():
                 value = value if weight is None else weight * value
                 terms[name] = terms[name] + value if name in terms else value
-        for emitter in hemispheres:
-            terms["ambient"] += emitter.eval(si, active & ~hit)  # the background
+        for emitter in hemispheres:  # the background, where the ray goes
+            terms["ambient"] += dr.select(active & ~hit, emitter.radiance(ray.d), 0.0)
         colour = terms["ambient"] + sum(v for k, v in terms.items() if k != "ambient")
 
         # ------------------------------- AOVs: only those asked for are computed
