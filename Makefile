@@ -8,7 +8,7 @@ BIN    := $(VENV)/bin
 CPU_SENSITIVE := tests/test_stability.py tests/test_course.py tests/test_course_phong.py \
                  tests/test_hemisphere.py tests/test_validate.py
 
-.PHONY: demo test lint lowest docs setup llvm clean
+.PHONY: demo test lint lowest gl docs setup llvm clean
 
 demo: setup
 	mkdir -p out
@@ -20,6 +20,14 @@ test: setup
 	@# between instruction sets (where this CPU has AVX-512; see llvm.TARGETS)
 	@if grep -qw avx512f /proc/cpuinfo; then \
 	    MITSUBA_PHONG_LLVM_TARGET=avx2 $(BIN)/python -m pytest $(CPU_SENSITIVE); fi
+
+# The optional OpenGL comparison (benchmarks/opengl.py, its smoke test):
+# Mesa's EGL (llvmpipe, on the CPU) and moderngl
+GL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libgl1
+gl: setup
+	@$(BIN)/python -c "import moderngl; moderngl.create_standalone_context(backend='egl')" \
+	    2>/dev/null || { sh scripts/apt-install.sh "$(GL_PACKAGES)" \
+	    "the OpenGL comparison needs Mesa's EGL" && $(BIN)/pip install --quiet -e '.[gl]'; }
 
 lint: setup
 	$(BIN)/ruff check .

@@ -46,6 +46,48 @@ void main() {
 """
 
 
+#: Gouraud: the same formula per vertex, its colour interpolated (perspective-
+#: correct, i.e. barycentrically in 3D) by the rasterizer
+GOURAUD_VERTEX = """
+#version 330
+uniform mat4 mvp;
+uniform vec3 eye, light, c, sky, ground, up, tex, spec;
+uniform float s;
+in vec3 position; in vec3 normal;
+out vec3 shaded;
+void main() {
+    vec3 N = normalize(normal), V = normalize(eye - position), L = normalize(light - position);
+    vec3 R = reflect(-L, N);
+    vec3 ambient = mix(ground, sky, 0.5 * (dot(N, up) + 1.0));
+    float diffuse_pct = max(dot(N, L), 0.0);
+    float spec_pct = diffuse_pct > 0.0 ? pow(max(dot(V, R), 0.0), s) : 0.0;
+    // one-sided, as the course integrator's BSDFs: nothing where the eye is below N
+    shaded = dot(N, V) > 0.0 ? tex * (ambient + c * diffuse_pct) + spec * c * spec_pct : vec3(0.0);
+    gl_Position = mvp * vec4(position, 1.0);
+}
+"""
+GOURAUD_FRAGMENT = """
+#version 330
+in vec3 shaded;
+out vec4 colour;
+void main() { colour = vec4(shaded, 1.0); }
+"""
+
+
+def parity(course_image, gl_image):
+    """(interior pixel count, largest difference but the outliers, outliers
+    above 1e-4) at the pixel centres two pixels or more inside the silhouette."""
+    covered = gl_image.sum(-1) > 0  # the OpenGL clear colour is black, the course background is not
+    interior = covered.copy()
+    for axis in (0, 1):
+        for shift in (-2, -1, 1, 2):
+            interior &= np.roll(covered, shift, axis=axis)
+    differences = np.abs(course_image - gl_image).max(-1)[interior]
+    outliers = int((differences > 1e-4).sum())
+    difference = float(np.sort(differences)[-outliers - 1]) if outliers < len(differences) else np.inf
+    return len(differences), difference, outliers
+
+
 def view_projection(res):
     forward = (TARGET - EYE) / np.linalg.norm(TARGET - EYE)
     right = np.cross(forward, UP)
@@ -85,27 +127,33 @@ def main():
     normals = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
 
     # ---- OpenGL: the course shader into an RGBA32F framebuffer, read back
-    program = ctx.program(vertex_shader=VERTEX, fragment_shader=FRAGMENT)
-    for name, value in [("eye", EYE), ("light", LIGHT), ("c", C), ("sky", SKY), ("ground", GROUND),
-                        ("up", UP), ("tex", TEX), ("spec", SPEC)]:
-        program[name].value = tuple(float(v) for v in value)
-    program["s"].value = S
-    program["mvp"].write(view_projection(res).T.astype("f4").tobytes())  # column-major
     vbo = ctx.buffer(np.hstack([vertices, normals]).astype("f4").tobytes())
     ibo = ctx.buffer(sphere.faces.astype("i4").tobytes())
-    vao = ctx.vertex_array(program, [(vbo, "3f 3f", "position", "normal")], ibo)
     fbo = ctx.framebuffer(color_attachments=[ctx.texture((res, res), 4, dtype="f4")],
                           depth_attachment=ctx.depth_renderbuffer((res, res)))
     fbo.use()
     ctx.enable(moderngl.DEPTH_TEST)
 
-    def gl_frame():
-        fbo.clear(0.0, 0.0, 0.0, 1.0)
-        vao.render()
-        return np.frombuffer(fbo.read(components=4, dtype="f4"), "f4").reshape(res, res, 4)[::-1, :, :3]
+    def gl_draw(vertex_shader, fragment_shader):
+        """A function drawing the mesh with the course uniforms and these shaders."""
+        program = ctx.program(vertex_shader=vertex_shader, fragment_shader=fragment_shader)
+        for name, value in [("eye", EYE), ("light", LIGHT), ("c", C), ("sky", SKY), ("ground", GROUND),
+                            ("up", UP), ("tex", TEX), ("spec", SPEC)]:
+            program[name].value = tuple(float(v) for v in value)
+        program["s"].value = S
+        program["mvp"].write(view_projection(res).T.astype("f4").tobytes())  # column-major
+        vao = ctx.vertex_array(program, [(vbo, "3f 3f", "position", "normal")], ibo)
 
+        def frame():
+            fbo.clear(0.0, 0.0, 0.0, 1.0)
+            vao.render()
+            return np.frombuffer(fbo.read(components=4, dtype="f4"), "f4").reshape(res, res, 4)[::-1, :, :3]
+        return frame
+
+    gl_frame = gl_draw(VERTEX, FRAGMENT)
     gl_time = common.timed(gl_frame, args.repeats)
     gl_image = gl_frame()
+    gl_gouraud = gl_draw(GOURAUD_VERTEX, GOURAUD_FRAGMENT)()
 
     # ---- the course integrator on the same triangles, sweep mode, 1 spp
     mesh = mi.Mesh("icosphere", len(vertices), len(sphere.faces), has_vertex_normals=True)
@@ -118,12 +166,13 @@ def main():
                               "diffuse_reflectance": {"type": "rgb", "value": TEX.tolist()},
                               "specular_reflectance": {"type": "rgb", "value": SPEC.tolist()}})
     mesh.set_bsdf(mesh_bsdf)
-    scene = mi.load_dict({"type": "scene", "integrator": {"type": "course"},
-                          "sensor": common.sensor(mi, res),
-                          "environment": {"type": "hemisphere", "sky": SKY.tolist(), "ground": GROUND.tolist()},
-                          "light": {"type": "point", "position": LIGHT.tolist(),
-                                    "intensity": {"type": "rgb", "value": C.tolist()}},
-                          "icosphere": mesh})
+    scene_dict = {"type": "scene", "integrator": {"type": "course"},
+                  "sensor": common.sensor(mi, res),
+                  "environment": {"type": "hemisphere", "sky": SKY.tolist(), "ground": GROUND.tolist()},
+                  "light": {"type": "point", "position": LIGHT.tolist(),
+                            "intensity": {"type": "rgb", "value": C.tolist()}},
+                  "icosphere": mesh}
+    scene = mi.load_dict(scene_dict)
     frames = 8 if args.smoke else 32
 
     def course_sweep():
@@ -134,16 +183,12 @@ def main():
     sweep_time = common.timed(course_sweep, args.repeats)
     course_frame = {k: v / frames for k, v in sweep_time.items() if k != "runs"}
     course_image = np.array(render(scene, pixel_centers=True))
+    vertex_scene = mi.load_dict({**scene_dict, "integrator": {"type": "course", "shading": "vertex"}})
+    course_gouraud = np.array(render(vertex_scene, pixel_centers=True))
 
     # ---- parity at the pixel centres, away from the silhouette
-    covered = gl_image.sum(-1) > 0  # the OpenGL clear colour is black, the course background is not
-    interior = covered.copy()
-    for axis in (0, 1):
-        for shift in (-2, -1, 1, 2):
-            interior &= np.roll(covered, shift, axis=axis)
-    differences = np.abs(course_image - gl_image).max(-1)[interior]
-    outliers = int((differences > 1e-4).sum())
-    difference = float(np.sort(differences)[-outliers - 1]) if outliers < len(differences) else np.inf
+    interior, difference, outliers = parity(course_image, gl_image)
+    interior_v, difference_v, outliers_v = parity(course_gouraud, gl_gouraud)
 
     ratio = course_frame["median"] / gl_time["median"]
     rows = [["OpenGL (llvmpipe), draw + read back", f"{gl_time['median'] * 1e3:.2f}",
@@ -152,8 +197,9 @@ def main():
              f"{course_frame['min'] * 1e3:.2f}–{course_frame['max'] * 1e3:.2f}"]]
     table = (f"The same {len(sphere.faces)}-triangle icosphere with the course shader, {res}² "
              f"(ms per frame, median of {args.repeats}). course / OpenGL = {ratio:.2f}. At the "
-             f"{len(differences)} interior pixel centres the images agree to {difference:.1e}, "
-             f"but for {outliers} pixel(s) above 1e-4\n\n"
+             f"{interior} interior pixel centres the images agree to {difference:.1e}, "
+             f"but for {outliers} pixel(s) above 1e-4; Gouraud (`shading=\"vertex\"` against a "
+             f"per-vertex shader) to {difference_v:.1e} at {interior_v}, but for {outliers_v}\n\n"
              + common.markdown_table(["renderer", "ms per frame", "spread"], rows))
     plt = common.pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(9, 3.2))
@@ -166,9 +212,12 @@ def main():
     axes[2].axis("off")
     fig.tight_layout()
     common.write_results(args, "opengl", {"resolution": res, "opengl": gl_time, "course_sweep": course_frame,
-                                          "ratio": ratio, "interior_pixels": int(len(differences)),
+                                          "ratio": ratio, "interior_pixels": interior,
                                           "max_difference_but_outliers": difference,
-                                          "outliers_above_1e-4": outliers}, table, fig)
+                                          "outliers_above_1e-4": outliers,
+                                          "gouraud": {"interior_pixels": interior_v,
+                                                      "max_difference_but_outliers": difference_v,
+                                                      "outliers_above_1e-4": outliers_v}}, table, fig)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,13 @@ def test01_smoke(tmp_path, name):
     assert result.returncode == 0, result.stderr[-2000:]
     if name == "opengl" and result.stdout.startswith("skipped"):
         pytest.skip(result.stdout.strip())  # optional: needs moderngl and Mesa's EGL
+    if name == "opengl":
+        # rasterizer parity at the interior pixel centres, per pixel (Phong) and
+        # per vertex (Gouraud): all but a few pixels (a ray slipping between
+        # triangles, a rasterization tie) within 1e-4, float32 shading of both
+        data = json.loads((tmp_path / "opengl.json").read_text())
+        for parity in (data, data["gouraud"]):
+            assert parity["outliers_above_1e-4"] <= 0.01 * parity["interior_pixels"], parity
     assert "|---|" in result.stdout  # it printed its markdown table
     data = json.loads((tmp_path / f"{name}.json").read_text())
     assert data["smoke"] is True and data["machine"]["cores"] >= 1
