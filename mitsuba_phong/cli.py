@@ -120,6 +120,20 @@ def parser() -> argparse.ArgumentParser:
                                            "options, components, claims")
     m.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
     commands.add_parser("llvm", help="print the libLLVM drjit will use, or what to install")
+    v = commands.add_parser("view", help="show a scene live in the browser: its parameters as "
+                                         "controls, switches, term views, a split view, save")
+    v.add_argument("scene", help="Mitsuba XML scene file, or the name of a bundled scene")
+    v.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
+                   help="substitute $NAME in the scene file (repeatable)")
+    v.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
+    v.add_argument("--port", type=int, default=8000, help="port to listen on (0: a free one; default: 8000)")
+    v.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default: 127.0.0.1, this machine only)")
+    v.add_argument("--no-browser", action="store_true", help="print the URL without opening a browser")
+    v.add_argument("-o", "--output", default=".",
+                   help="folder that Save writes into (default: the working folder)")
+    add_display_option(v)
+    v.set_defaults(spp=None, seed=0)
     return p
 
 
@@ -590,6 +604,36 @@ def models_listing() -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+def view_command(args) -> None:
+    import asyncio
+    import importlib.util
+    import webbrowser
+
+    if importlib.util.find_spec("aiohttp") is None:
+        raise CLIError("the viewer needs aiohttp; install it with pip install 'mitsuba-phong[view]'")
+    if not 0 <= args.port < 65536:
+        raise CLIError(f"--port must be from 0 (a free port) to 65535, got {args.port}")
+    check_folder(os.path.abspath(args.output))
+    load_scene(args)  # every check of the other commands, errors as one line
+    make_folder(args.output)
+    from mitsuba_phong.viewer.server import Viewer, serve
+    from mitsuba_phong.viewer.session import Session
+
+    with plugin_errors():
+        session = Session(args.scene, dict(parse_define(d) for d in args.defines), args.display,
+                          args.output)
+
+    def ready(url):
+        print(url, flush=True)
+        if not args.no_browser:
+            webbrowser.open(url)
+
+    try:
+        asyncio.run(serve(Viewer(session, args.host), args.port, ready))
+    except OSError as error:
+        raise CLIError(f"cannot listen on {args.host}:{args.port}: {error.strerror or error}") from None
+
+
 def scenes_command(args) -> None:
     from mitsuba_phong import bundled
 
@@ -647,7 +691,7 @@ def main(argv=None) -> int:
         args = parser().parse_args(argv)
         {"render": render_command, "sweep": sweep_command, "gallery": gallery_command,
          "scenes": scenes_command,
-         "models": models_command, "llvm": llvm_command}[args.command](args)
+         "models": models_command, "llvm": llvm_command, "view": view_command}[args.command](args)
     except KeyboardInterrupt:
         return _interrupted()
     except CLIError as error:

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
-SCRIPTS = ["effects", "throughput", "shininess", "accuracy", "startup", "memory", "opengl"]
+SCRIPTS = ["effects", "throughput", "shininess", "accuracy", "startup", "memory", "opengl", "viewer_latency"]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
@@ -17,8 +17,8 @@ def test01_smoke(tmp_path, name):
     result = subprocess.run([sys.executable, str(BENCHMARKS / f"{name}.py"), "--smoke", "--out", str(tmp_path)],
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
-    if name == "opengl" and result.stdout.startswith("skipped"):
-        pytest.skip(result.stdout.strip())  # optional: needs moderngl and Mesa's EGL
+    if name in ("opengl", "viewer_latency") and result.stdout.startswith("skipped"):
+        pytest.skip(result.stdout.strip())  # optional: moderngl and EGL; chromium and playwright
     assert "|---|" in result.stdout  # it printed its markdown table
     data = json.loads((tmp_path / f"{name}.json").read_text())
     assert data["smoke"] is True and data["machine"]["cores"] >= 1

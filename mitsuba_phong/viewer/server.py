@@ -1,0 +1,273 @@
+"""The viewer's web server (aiohttp): the page, its two assets, and one
+WebSocket per tab.
+
+Safe by default: it binds 127.0.0.1 unless told otherwise; a request whose
+Host is not the server's own address is refused (DNS rebinding), and so is a
+WebSocket handshake from another Origin or without the session's token
+(``?token=``, random per start, in the printed URL). It serves only its own
+files and saves only into the output folder given at start (names it
+chooses). Every value passes the validation gate (:mod:`.session`).
+
+Protocol. The page sends JSON text messages, at most ``MAX_MESSAGE`` bytes:
+``{"seq": N, "set": {KEY: VALUE}}``, ``{"seq": N, "switch": {NAME: CHOICE}}``,
+``{"seq": N, "view": TERM}``, ``{"seq": N, "split": null | {"switch": NAME,
+"choice": CHOICE}}``, ``{"seq": N, "save": true}``. Updates coalesce: those
+that arrive while a frame renders are merged, the latest value of each key
+winning. The server sends JSON text — ``{"type": "state", ...}`` (controls,
+switches, views), ``{"type": "error", "message": ...}`` (one line),
+``{"type": "busy", "on": bool}``, ``{"type": "saved", "files": [...]}`` — and
+binary frames: 4 bytes little-endian, the last ``seq`` of that tab's
+messages the frame includes, 4 bytes the samples per pixel, then a JPEG.
+A malformed message gets an error reply; an oversized one closes that tab's
+socket; the server keeps serving."""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import contextlib
+import json
+import pathlib
+import secrets
+import struct
+
+from aiohttp import WSMsgType, web
+
+STATIC = pathlib.Path(__file__).parent / "static"
+#: The files the server serves, and nothing else.
+ASSETS = {"viewer.js": "text/javascript", "viewer.css": "text/css"}
+#: Largest message a tab may send, in bytes.
+MAX_MESSAGE = 64 * 1024
+#: Seconds without a message after which frames accumulate towards the
+#: scene's spp (before: 1 spp a frame, so that a pass never delays a move).
+STILL = 0.25
+#: What a message may carry besides its sequence number.
+FIELDS = ("set", "switch", "view", "split", "save")
+
+
+class Viewer:
+    """The server's state: the session (used from one worker thread), the
+    connected tabs, the updates waiting for the next frame."""
+
+    def __init__(self, session, host: str = "127.0.0.1", token: str | None = None):
+        self.session, self.host = session, host
+        self.token = token or secrets.token_urlsafe(16)
+        self.port = None  # once bound
+        self.tabs: dict[web.WebSocketResponse, int] = {}  # tab -> last seq its frames include
+        self.pending: dict = {}  # merged updates, by field
+        self.senders: dict[web.WebSocketResponse, int] = {}  # seq of each tab's pending messages
+        self.saves: list[web.WebSocketResponse] = []
+        self.worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="viewer")
+        self.wake = asyncio.Event()
+        self.frames = 0  # rendered
+        self.last = None  # the latest frame: (spp, JPEG bytes)
+        self.moved = 0.0  # when the latest message came (the event loop's clock)
+        self.still = None  # the timer that resumes accumulating
+
+    # ---------------------------------------------------------------- HTTP
+
+    def allowed_hosts(self) -> set[str]:
+        names = {self.host} | ({"localhost", "127.0.0.1"} if self.host in ("127.0.0.1", "localhost") else set())
+        return {f"{name}:{self.port}" for name in names}
+
+    @web.middleware
+    async def check_host(self, request, handler):
+        if request.host not in self.allowed_hosts():
+            raise web.HTTPMisdirectedRequest(text=f"this server answers to {self.url()} only\n")
+        return await handler(request)
+
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/?token={self.token}"
+
+    async def index(self, request):
+        if request.query.get("token") != self.token:
+            raise web.HTTPForbidden(text="the viewer's URL carries its token: use the URL it printed\n")
+        return web.FileResponse(STATIC / "index.html")
+
+    async def asset(self, request):
+        name = request.match_info["name"]
+        if name not in ASSETS:
+            raise web.HTTPNotFound()
+        return web.FileResponse(STATIC / name, headers={"Content-Type": ASSETS[name]})
+
+    def app(self) -> web.Application:
+        app = web.Application(middlewares=[self.check_host], client_max_size=MAX_MESSAGE)
+        app.router.add_get("/", self.index)
+        app.router.add_get("/static/{name}", self.asset)
+        app.router.add_get("/ws", self.socket)
+        app.on_startup.append(self.start_loop)
+        app.on_cleanup.append(self.stop_loop)
+        return app
+
+    # ---------------------------------------------------------------- WebSocket
+
+    async def socket(self, request):
+        origin = request.headers.get("Origin")
+        if request.query.get("token") != self.token:
+            raise web.HTTPForbidden(text="updates need the session's token\n")
+        if origin not in {f"http://{host}" for host in self.allowed_hosts()}:
+            raise web.HTTPForbidden(text=f"WebSocket from origin {origin} refused\n")
+        ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=30)
+        await ws.prepare(request)
+        self.tabs[ws] = 0
+        try:
+            await ws.send_json({"type": "state", **await self.run(self.session.state)})
+            await self.send_frame(self.last, only=ws)  # what the others see
+            self.wake.set()
+            async for message in ws:
+                if message.type == WSMsgType.TEXT:
+                    error = self.receive(ws, message.data)
+                    if error:
+                        await ws.send_json({"type": "error", "message": error})
+                elif message.type == WSMsgType.BINARY:
+                    await ws.send_json({"type": "error", "message": "messages must be JSON text"})
+        finally:
+            self.tabs.pop(ws, None)
+            self.senders.pop(ws, None)
+        return ws
+
+    def receive(self, ws, text: str) -> str | None:
+        """Merge one message into the pending updates; a one-line error for a malformed one."""
+        try:
+            message = json.loads(text)
+        except ValueError as error:
+            return f"malformed message (not JSON: {error})"
+        if not isinstance(message, dict) or not set(message) - {"seq"} or \
+                not set(message) - {"seq"} <= set(FIELDS):
+            return f"a message is an object with 'seq' and one or more of {', '.join(FIELDS)}"
+        seq = message.get("seq", 0)
+        if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2 ** 32:
+            return "'seq' must be an integer from 0 to 2^32 - 1"
+        for field in ("set", "switch"):
+            if field in message and not (isinstance(message[field], dict) and
+                                         all(isinstance(k, str) for k in message[field])):
+                return f"'{field}' must be an object of names and values"
+        for field in ("set", "switch"):
+            if field in message:
+                merged = self.pending.setdefault(field, {})
+                for key, value in message[field].items():
+                    merged.pop(key, None)
+                    merged[key] = (value, ws)  # the latest wins
+        for field in ("view", "split"):
+            if field in message:
+                self.pending[field] = (message[field], ws)
+        if message.get("save"):
+            self.saves.append(ws)
+        self.senders[ws] = seq
+        self.moved = asyncio.get_running_loop().time()
+        self.wake.set()
+        return None
+
+    # ---------------------------------------------------------------- rendering
+
+    async def run(self, fn, *args):
+        return await asyncio.get_running_loop().run_in_executor(self.worker, fn, *args)
+
+    async def start_loop(self, app):
+        self.loop_task = asyncio.create_task(self.render_loop())
+
+    async def stop_loop(self, app):
+        self.loop_task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await self.loop_task
+        self.worker.shutdown(wait=True)
+
+    def apply(self, pending: dict) -> list[tuple]:
+        """Apply merged updates in the worker thread: switches, view, split,
+        then values. Returns (tab, error) pairs."""
+        errors = []
+        for name, (choice, ws) in pending.get("switch", {}).items():
+            try:
+                self.session.switch(name, choice)
+            except ValueError as error:
+                errors.append((ws, str(error)))
+        for field, setter in (("view", self.session.set_view), ("split", self.session.set_split)):
+            if field in pending:
+                value, ws = pending[field]
+                try:
+                    setter(value)
+                except (ValueError, RuntimeError) as error:
+                    errors.append((ws, str(error)))
+        values = pending.get("set", {})
+        if values:
+            refused = self.session.set({key: value for key, (value, _) in values.items()})
+            for message in refused:  # to the tab that sent the key
+                key = next((k for k in values if f"'{k}'" in message), None)
+                errors.append((values[key][1] if key else None, message))
+        return errors
+
+    async def broadcast(self, message, only=None) -> None:
+        for ws in [only] if only is not None else list(self.tabs):
+            if ws is not None and not ws.closed:
+                with contextlib.suppress(ConnectionError, RuntimeError):
+                    await ws.send_json(message)
+
+    async def send_frame(self, last, only=None) -> None:
+        """The frame ``last`` (spp, JPEG bytes) to every tab (or ``only``)."""
+        if last is None:
+            return
+        spp, frame = last
+        for ws in [only] if only is not None else list(self.tabs):
+            if not ws.closed:
+                with contextlib.suppress(ConnectionError, RuntimeError):
+                    await ws.send_bytes(struct.pack("<II", self.tabs.get(ws, 0), spp) + frame)
+
+    async def render_loop(self) -> None:
+        """Wait for updates; apply all that came (coalesced), render the next
+        pass and send it to every tab; once nothing has moved for ``STILL``
+        seconds, keep accumulating towards the scene's spp."""
+        loop = asyncio.get_running_loop()
+        while True:
+            await self.wake.wait()
+            self.wake.clear()
+            pending, self.pending = self.pending, {}
+            senders, self.senders = self.senders, {}
+            saves, self.saves = self.saves, []
+            rebuild = bool({"switch", "view", "split"} & set(pending))
+            if rebuild:
+                await self.broadcast({"type": "busy", "on": True})
+            if pending:
+                for ws, error in await self.run(self.apply, pending):
+                    await self.broadcast({"type": "error", "message": error}, only=ws)
+            for ws, seq in senders.items():
+                if ws in self.tabs:
+                    self.tabs[ws] = seq
+            for ws in saves:
+                try:
+                    files = await self.run(self.session.save)
+                    await self.broadcast({"type": "saved", "files": files}, only=ws)
+                except (OSError, ValueError, RuntimeError) as error:
+                    await self.broadcast({"type": "error", "message": f"save failed: {error}"}, only=ws)
+            try:
+                frame = await self.run(self.session.advance)
+            except (ValueError, RuntimeError) as error:
+                frame = None
+                await self.broadcast({"type": "error", "message": f"render failed: {error}"})
+            if frame is not None:
+                self.frames += 1
+                self.last = (self.session.samples, frame)
+                await self.send_frame(self.last)
+            elif senders:  # messages that changed nothing: their seq still gets a frame
+                await self.send_frame(self.last)
+            if pending:  # after the frame: it is what the latency waits for
+                await self.broadcast({"type": "state", **await self.run(self.session.state)})
+            if rebuild:
+                await self.broadcast({"type": "busy", "on": False})
+            if frame is not None and not self.pending:  # accumulate once still
+                if self.still is not None:
+                    self.still.cancel()
+                self.still = loop.call_at(max(loop.time(), self.moved + STILL), self.wake.set)
+
+
+async def serve(viewer: Viewer, port: int, ready) -> None:
+    """Serve until cancelled; ``ready(url)`` once the socket listens."""
+    runner = web.AppRunner(viewer.app(), access_log=None)
+    await runner.setup()
+    site = web.TCPSite(runner, viewer.host, port)
+    await site.start()
+    viewer.port = runner.addresses[0][1]
+    ready(viewer.url())
+    try:
+        await asyncio.Event().wait()
+    finally:
+        await runner.cleanup()
