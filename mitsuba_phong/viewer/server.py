@@ -33,6 +33,8 @@ import struct
 
 from aiohttp import WSMsgType, web
 
+from ..cli import one_line
+
 STATIC = pathlib.Path(__file__).parent / "static"
 #: The files the server serves, and nothing else.
 ASSETS = {"viewer.js": "text/javascript", "viewer.css": "text/css"}
@@ -179,14 +181,14 @@ class Viewer:
         for name, (choice, ws) in pending.get("switch", {}).items():
             try:
                 self.session.switch(name, choice)
-            except ValueError as error:
+            except (ValueError, RuntimeError) as error:
                 errors.append((ws, str(error)))
         for field, setter in (("view", self.session.set_view), ("split", self.session.set_split)):
             if field in pending:
                 value, ws = pending[field]
                 try:
                     setter(value)
-                except (ValueError, RuntimeError) as error:
+                except (ValueError, RuntimeError) as error:  # RuntimeError: Mitsuba's, loading
                     errors.append((ws, str(error)))
         values = pending.get("set", {})
         if values:
@@ -228,7 +230,7 @@ class Viewer:
                 await self.broadcast({"type": "busy", "on": True})
             if pending:
                 for ws, error in await self.run(self.apply, pending):
-                    await self.broadcast({"type": "error", "message": error}, only=ws)
+                    await self.broadcast({"type": "error", "message": one_line(error)}, only=ws)
             for ws, seq in senders.items():
                 if ws in self.tabs:
                     self.tabs[ws] = seq
@@ -236,13 +238,14 @@ class Viewer:
                 try:
                     files = await self.run(self.session.save)
                     await self.broadcast({"type": "saved", "files": files}, only=ws)
-                except (OSError, ValueError, RuntimeError) as error:
-                    await self.broadcast({"type": "error", "message": f"save failed: {error}"}, only=ws)
+                except Exception as error:  # the server keeps serving, whatever failed
+                    await self.broadcast({"type": "error", "message": f"save failed: {one_line(str(error))}"},
+                                         only=ws)
             try:
                 frame = await self.run(self.session.advance)
-            except (ValueError, RuntimeError) as error:
+            except Exception as error:
                 frame = None
-                await self.broadcast({"type": "error", "message": f"render failed: {error}"})
+                await self.broadcast({"type": "error", "message": f"render failed: {one_line(str(error))}"})
             if frame is not None:
                 self.frames += 1
                 self.last = (self.session.samples, frame)

@@ -253,8 +253,14 @@ class Session:
         params = mi.traverse(self.scene)
         for key, control in self.controls().items():
             element, leaf = self.element(key, root)
-            old = _child(element, leaf)
             value = params[key]
+            if leaf == "x_fov":  # traversed as x_fov, written as fov along x
+                leaf = "fov"
+                axis = _child(element, "fov_axis")
+                if axis is not None:
+                    element.remove(axis)
+                ElementTree.SubElement(element, "string", name="fov_axis", value="x")
+            old = _child(element, leaf)
             if control.kind == "camera":
                 new = ElementTree.Element("transform", name=leaf)
                 matrix = np.array(value.matrix)[..., 0].ravel()

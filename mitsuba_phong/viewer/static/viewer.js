@@ -8,15 +8,16 @@ ws.binaryType = "arraybuffer";
 const frame = document.getElementById("frame");
 const status = document.getElementById("status");
 // what tests and the benchmark read: latency = input to frame shown, per seq
-const stats = window.viewerStats = { latencies: [], frames: 0, seq: 0, spp: 0, state: null, errors: [], saved: null };
+const stats = window.viewerStats = { latencies: [], frames: 0, seq: 0, sent: 0, spp: 0, state: null, errors: [], saved: null };
 let seq = 0;
 const sentAt = new Map();
 let state = null;
 
 function send(message) {
   if (ws.readyState !== WebSocket.OPEN) return;
-  message.seq = ++seq;
+  message.seq = stats.sent = ++seq;
   sentAt.set(seq, performance.now());
+  if (status.classList.contains("error")) show("");
   ws.send(JSON.stringify(message));
 }
 

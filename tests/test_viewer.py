@@ -1,0 +1,354 @@
+"""`mitsuba-phong view`: the server over real sockets (its security checks,
+the validation gate, coalescing, malformed and random messages, saving), then
+the page in a real browser (Debian's chromium through Playwright; skipped
+with a message where either is missing)."""
+
+import asyncio
+import json
+import os
+import re
+import struct
+import subprocess
+import sys
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+aiohttp = pytest.importorskip("aiohttp", reason="the viewer needs aiohttp (pip install 'mitsuba-phong[view]')")
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+SHININESS = "sphere.bsdf.shininess"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    """A viewer of the default scene at 64², 4 spp; (URL, output folder)."""
+    output = tmp_path_factory.mktemp("saves")
+    process = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "-D", "res=64",
+                                "-D", "spp=4", "--port", "0", "--no-browser", "-o", str(output)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = process.stdout.readline().strip()
+    assert url, process.stderr.read()
+    yield url, output
+    process.terminate()
+    process.communicate(timeout=10)
+
+
+def parts(url):
+    match = re.fullmatch(r"http://127\.0\.0\.1:(\d+)/\?token=([\w-]+)", url)
+    assert match, url
+    return int(match[1]), match[2]
+
+
+def get(url, **headers):
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, headers=headers), timeout=10) as response:
+            return response.status, response.read()
+    except urllib.error.HTTPError as error:
+        return error.code, error.read()
+
+
+class Tab:
+    """A WebSocket client as the page is one: messages in, JSON and frames out."""
+
+    def __init__(self, url, origin=None, token=None):
+        port, own = parts(url)
+        self.ws_url = f"ws://127.0.0.1:{port}/ws?token={own if token is None else token}"
+        self.origin = origin or f"http://127.0.0.1:{port}"
+        self.seq = 0
+
+    async def __aenter__(self):
+        self.session = aiohttp.ClientSession()
+        self.ws = await self.session.ws_connect(self.ws_url, origin=self.origin)
+        return self
+
+    async def __aexit__(self, *exc):
+        await self.ws.close()
+        await self.session.close()
+
+    async def send(self, **message):
+        self.seq += 1
+        await self.ws.send_str(json.dumps({"seq": self.seq, **message}))
+        return self.seq
+
+    async def until(self, done, timeout=30):
+        """Messages (dicts; frames as {"frame": seq, "spp": n}) until ``done(message)``."""
+        seen = []
+        async with asyncio.timeout(timeout):
+            while True:
+                message = await self.ws.receive()
+                if message.type == aiohttp.WSMsgType.BINARY:
+                    seq, spp = struct.unpack("<II", message.data[:8])
+                    item = {"frame": seq, "spp": spp, "jpeg": message.data[8:]}
+                elif message.type == aiohttp.WSMsgType.TEXT:
+                    item = json.loads(message.data)
+                else:
+                    item = {"closed": message.type.name}
+                seen.append(item)
+                if done(item) or "closed" in item:
+                    return seen
+
+
+def value(state, key):
+    return next(c["value"] for c in state["controls"] if c["key"] == key)
+
+
+def run(coroutine):
+    return asyncio.run(coroutine)
+
+
+def test01_url_and_assets(server):
+    url, _ = server
+    port, _ = parts(url)
+    status, body = get(url)
+    assert status == 200 and b'id="frame"' in body
+    assert get(f"http://127.0.0.1:{port}/static/viewer.js")[0] == 200
+    # only its own files: no traversal, no other path
+    for path in ("/static/../server.py", "/static/%2e%2e/server.py", "/static/index.html/..",
+                 "/server.py", "/static/", "/../../etc/passwd"):
+        assert get(f"http://127.0.0.1:{port}{path}")[0] == 404, path
+
+
+def test02_host_token_origin(server):
+    url, _ = server
+    port, token = parts(url)
+    # DNS rebinding: a name that resolves here, but is not this server's
+    assert get(url, Host=f"evil.example:{port}")[0] == 421
+    assert get(f"http://127.0.0.1:{port}/")[0] == 403  # no token
+    assert get(f"http://127.0.0.1:{port}/?token=wrong")[0] == 403
+
+    async def refused(**kw):
+        with pytest.raises(aiohttp.WSServerHandshakeError) as error:
+            async with Tab(url, **kw):
+                pass
+        return error.value.status
+
+    assert run(refused(origin="http://evil.example")) == 403
+    assert run(refused(origin=f"http://evil.example:{port}")) == 403
+    assert run(refused(token="wrong")) == 403
+
+
+def test03_bad_value_refused_previous_kept(server):
+    async def go():
+        async with Tab(server[0]) as tab:
+            state = (await tab.until(lambda m: m.get("type") == "state"))[-1]
+            before = value(state, SHININESS)
+            await tab.send(set={SHININESS: -1})
+            seen = await tab.until(lambda m: m.get("type") == "state")
+            errors = [m["message"] for m in seen if m.get("type") == "error"]
+            assert errors == ["course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06, got -1.0"]
+            assert value(seen[-1], SHININESS) == before
+            await tab.send(set={"sphere.bsdf.nothing": 1})
+            seen = await tab.until(lambda m: m.get("type") == "error")
+            assert seen[-1]["message"].startswith("unknown parameter 'sphere.bsdf.nothing'; the scene's parameters: ")
+            await tab.send(switch={"sphere.bsdf.lobe": "gauss"})
+            seen = await tab.until(lambda m: m.get("type") == "error")
+            assert seen[-1]["message"] == "switch 'sphere.bsdf.lobe' must be one of phong, blinn_phong, got 'gauss'"
+    run(go())
+
+
+def test04_malformed_oversized_and_fuzz(server):
+    """A small derandomized fuzz: random JSON messages, each answered or
+    ignored, never ending the server, which then still renders for a new tab."""
+    json_values = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+                               lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=8), c, max_size=3),
+                               max_leaves=6)
+    messages = st.dictionaries(st.sampled_from(["seq", "set", "switch", "view", "split", "x"]), json_values,
+                               max_size=3) | json_values
+    url = server[0]
+
+    @settings(max_examples=3, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.lists(messages, min_size=20, max_size=20))
+    def fuzz(batch):
+        async def go():
+            async with Tab(url) as tab:
+                for message in batch:
+                    await tab.ws.send_str(json.dumps(message))
+                await tab.ws.send_str("{not json")
+                seen = await tab.until(lambda m: "malformed" in m.get("message", ""))
+                assert all("\n" not in m.get("message", "") for m in seen)
+        run(go())
+
+    fuzz()
+
+    async def oversized():
+        async with Tab(url) as tab:
+            await tab.ws.send_str(json.dumps({"seq": 1, "set": {SHININESS: "x" * 100_000}}))
+            seen = await tab.until(lambda m: False)
+            assert "closed" in seen[-1]  # that tab only
+
+    run(oversized())
+
+    async def still_serving():
+        async with Tab(url) as tab:
+            await tab.send(set={SHININESS: 32})
+            await tab.until(lambda m: m.get("frame") == 1)
+    run(still_serving())
+
+
+def test05_two_tabs_and_coalescing(server):
+    """50 updates sent at once render far fewer frames (they coalesce), the
+    last frame includes the last update, and the other tab sees its value."""
+    async def go():
+        async with Tab(server[0]) as a, Tab(server[0]) as b:
+            await a.until(lambda m: m.get("type") == "state")
+            await b.until(lambda m: m.get("type") == "state")
+            for k in range(50):
+                await a.send(set={SHININESS: 10.0 + k})
+            seen = await a.until(lambda m: m.get("frame") == 50)
+            moving = [m for m in seen if "frame" in m and m["frame"] < 50]
+            assert len(moving) < 25, len(moving)
+            other = await b.until(lambda m: m.get("type") == "state" and value(m, SHININESS) == 59.0)
+            assert other
+    run(go())
+
+
+def read_exr(path):
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as exr:
+        return {name: np.array(channel.pixels) for name, channel in exr.channels().items()}
+
+
+def test06_save_and_render_again(server, tmp_path):
+    """Save writes the XML, EXR and PNG into the output folder; the XML
+    rendered by the command line gives the same image bit for bit: both are
+    rendering.render with seed 0 of the same scene (box filter, independent
+    sampler, 4 spp: a power of two, so reproducible; see rendering.render)."""
+    url, output = server
+
+    async def go():
+        async with Tab(url) as tab:
+            await tab.until(lambda m: m.get("type") == "state")
+            await tab.send(set={SHININESS: 77.0, "sphere.bsdf.diffuse_reflectance.value": [0.1, 0.5, 0.2]})
+            await tab.send(save=True)
+            return (await tab.until(lambda m: m.get("type") == "saved"))[-1]["files"]
+
+    files = run(go())
+    assert [os.path.dirname(f) for f in files] == [str(output)] * 3
+    assert [os.path.splitext(f)[1] for f in files] == [".xml", ".exr", ".png"]
+    assert 'name="shininess" value="77"' in open(files[0]).read()
+    assert not [f for f in os.listdir(output) if f.startswith(".")]  # no temporary left
+    again = tmp_path / "again.exr"
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", files[0], "-o", str(again)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    saved, rendered = read_exr(files[1]), read_exr(again)
+    assert saved.keys() == rendered.keys()
+    for name in saved:
+        assert np.array_equal(saved[name], rendered[name]), name
+
+
+def test07_command_line_errors(tmp_path):
+    for argv, message in [(["--port", "70000"], "--port must be from 0 (a free port) to 65535, got 70000"),
+                          (["-o", "/proc/version/x"], "output folder '/proc/version/x': '/proc/version' is a file, not a folder")]:
+        result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "--no-browser", *argv],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 1 and result.stderr == f"mitsuba-phong: error: {message}\n"
+
+
+# ---------------------------------------------------------------- in a real browser
+
+@pytest.fixture(scope="module")
+def page(server):
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"browser tests need {CHROMIUM} (apt-get install chromium)")
+    sync_api = pytest.importorskip("playwright.sync_api", reason="browser tests need playwright (pip install playwright)")
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page()
+        page.goto(server[0])
+        page.wait_for_function("window.viewerStats.spp >= 4", timeout=30000)
+        yield page
+        browser.close()
+
+
+def pixels(page):
+    """The frame as shown, from a screenshot of #frame."""
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(page.locator("#frame").screenshot())).convert("RGB"), dtype=float)
+
+
+def settle(page, frames):
+    page.wait_for_function(f"window.viewerStats.frames > {frames} && window.viewerStats.spp >= 4", timeout=30000)
+
+
+def test08_browser_shininess_moves_highlight(page):
+    slider = page.locator(f'input[type=range][name="{SHININESS}"]')
+    slider.fill("0")  # shininess 1: a broad highlight
+    settle(page, page.evaluate("window.viewerStats.frames"))
+    broad = pixels(page)
+    slider.fill("1000")  # 4096: a pin-point one
+    settle(page, page.evaluate("window.viewerStats.frames"))
+    sharp = pixels(page)
+    assert page.locator(f'input[type=number][name="{SHININESS}"]').input_value() == "4096"
+    # the broad lobe brightens much of the sphere: many pixels change by more
+    # than 30 levels (JPEG noise at quality 90 is a few) and all get brighter
+    changed = np.abs(broad - sharp).sum(-1) > 30
+    assert changed.mean() > 0.05 and (broad - sharp)[changed].sum() > 0
+    assert page.evaluate("window.viewerStats.errors") == []
+
+
+def test09_browser_orbit(page):
+    before = page.evaluate("window.viewerStats.state.controls.find(c => c.kind === 'camera').value")
+    box = page.locator("#frame").bounding_box()
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 40, y, steps=4)
+    page.mouse.up()
+    page.wait_for_function(f"window.viewerStats.state.controls.find(c => c.kind === 'camera').value[0] != {before[0]}",
+                           timeout=20000)
+    page.wait_for_function("window.viewerStats.seq === window.viewerStats.sent", timeout=20000)  # all applied
+    after = page.evaluate("window.viewerStats.state.controls.find(c => c.kind === 'camera').value")
+    # an orbit keeps the distance to the target (here the origin)
+    assert abs(np.linalg.norm(after) - np.linalg.norm(before)) < 1e-3 * np.linalg.norm(before)
+    fields = page.locator('input[type=number][name="camera.to_world"]')
+    assert fields.count() == 3
+    page.wait_for_function("Math.abs(Number(document.querySelector('input[name=\"camera.to_world\"]').value) - "
+                           "window.viewerStats.state.controls.find(c => c.kind === 'camera').value[0]) < 1e-4",
+                           timeout=20000)  # the number fields follow the server's state
+
+
+def test10_browser_term_view_split_and_switch(page):
+    page.locator('input[name="view"][value="normal"]').check()
+    page.wait_for_function("window.viewerStats.state.view === 'normal'", timeout=20000)
+    settle(page, page.evaluate("window.viewerStats.frames"))
+    normal = pixels(page)
+    h, w, _ = normal.shape
+    # the normal view shows 0.5·(N + 1): the sphere's centre faces the camera (blue-ish)
+    assert normal[h // 2, w // 2, 2] > normal[h // 2, w // 2, 0] + 30
+    page.locator('input[name="view"][value="colour"]').check()
+    page.locator("#split").select_option(label="sphere.bsdf.specular_mode = metal")
+    page.wait_for_function("window.viewerStats.state.split !== null", timeout=20000)
+    settle(page, page.evaluate("window.viewerStats.frames"))
+    split = pixels(page)
+    # the white dividing line (765 summed; JPEG blurs it a little), brighter
+    # than anything else in the frame (the sky sums to ~500)
+    assert np.all(split[:, split.shape[1] // 2 - 1:split.shape[1] // 2 + 2].sum(-1).max(axis=1) > 650)
+    page.locator("#split").select_option(value="")
+    page.locator('select[name="sphere.bsdf.lobe"]').select_option("blinn_phong")
+    page.wait_for_function("window.viewerStats.state.switches['sphere.bsdf.lobe'].value === 'blinn_phong'",
+                           timeout=20000)
+    assert page.locator("#busy").is_hidden()
+    assert page.evaluate("window.viewerStats.errors") == []
+
+
+def test11_browser_save(page, server, tmp_path):
+    page.locator("#save").click()
+    page.wait_for_function("window.viewerStats.saved !== null", timeout=30000)
+    files = page.evaluate("window.viewerStats.saved")
+    assert all(os.path.dirname(f) == str(server[1]) and os.path.isfile(f) for f in files)
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", files[0],
+                             "-o", str(tmp_path / "again.exr")], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert np.array_equal(read_exr(files[1])["RGB"], read_exr(tmp_path / "again.exr")["RGB"])
