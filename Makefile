@@ -8,13 +8,13 @@ BIN    := $(VENV)/bin
 CPU_SENSITIVE := tests/test_stability.py tests/test_course.py tests/test_course_phong.py \
                  tests/test_hemisphere.py tests/test_validate.py
 
-.PHONY: demo test lint lowest docs setup llvm clean
+.PHONY: demo test lint lowest docs setup llvm browser clean
 
 demo: setup
 	mkdir -p out
 	$(BIN)/mitsuba-phong render scenes/sphere.xml -o out/sphere.exr
 
-test: setup
+test: setup browser
 	$(BIN)/python -m pytest
 	@# the hard cases again as code for an AVX2 CPU: float32 results differ
 	@# between instruction sets (where this CPU has AVX-512; see llvm.TARGETS)
@@ -58,6 +58,12 @@ llvm: $(VENV)/.installed
 	@$(BIN)/mitsuba-phong llvm >/dev/null 2>&1 || sh scripts/apt-install.sh libllvm19 \
 	    "drjit needs LLVM 19 (Debian 12's LLVM 14/15 abort renders; or set DRJIT_LIBLLVM_PATH)"
 	@printf 'libLLVM: '; $(BIN)/mitsuba-phong llvm
+
+# the viewer's browser tests drive Debian's chromium (Playwright's own
+# download needs the network); without it they skip with a message
+browser:
+	@test -x /usr/bin/chromium || sh scripts/apt-install.sh chromium \
+	    "the viewer's browser tests need chromium" || true
 
 clean:
 	rm -rf out .pytest_cache

@@ -59,6 +59,11 @@ class CourseIntegrator(mi.SamplingIntegrator):
     are refused by name.
     """
 
+    #: The choices that change the kernel, name -> choices (the first the
+    #: default), each the attribute of that name: the viewer offers them as
+    #: switches.
+    options = {"falloff": FALLOFFS}
+
     def __init__(self, props: mi.Properties):
         mi.SamplingIntegrator.__init__(self, props)
         self.falloff = validate.choice("course", props, "falloff", FALLOFFS)
