@@ -139,6 +139,11 @@ class CourseIntegrator(mi.SamplingIntegrator):
     are refused by name.
     """
 
+    #: The choices that change the kernel, name -> choices (the first the
+    #: default), the current one given by :meth:`option`: the viewer offers
+    #: them as switches.
+    options = {"falloff": FALLOFFS, "shading": tuple(SHADINGS)}
+
     def __init__(self, props: mi.Properties):
         mi.SamplingIntegrator.__init__(self, props)
         self.falloff = validate.choice("course", props, "falloff", FALLOFFS)
@@ -156,6 +161,10 @@ class CourseIntegrator(mi.SamplingIntegrator):
         if not (isinstance(self.ambient_samples, int) and self.ambient_samples >= 0):
             raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
                              f"got {self.ambient_samples!r}")
+
+    def option(self, name: str) -> str:
+        """The current choice of the option ``name`` (see :attr:`options`)."""
+        return {"falloff": self.falloff, "shading": self.shading.name}[name]
 
     def lights(self, scene: mi.Scene):
         """(hemisphere emitters, point emitters) of ``scene``; other types are refused."""
