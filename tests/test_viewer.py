@@ -216,6 +216,24 @@ def read_exr(path):
         return {name: np.array(channel.pixels) for name, channel in exr.channels().items()}
 
 
+def test05b_shading_switch(server):
+    """The course integrator's shading is a switch: "vertex" on the default
+    scene's sphere (not a mesh) is refused in one line and the server goes on
+    rendering; "flat" renders."""
+    async def go():
+        async with Tab(server[0]) as tab:
+            state = (await tab.until(lambda m: "switches" in m))[-1]
+            assert state["switches"]["integrator.shading"] == {"choices": ["pixel", "vertex", "flat"],
+                                                               "value": "pixel"}
+            await tab.send(switch={"integrator.shading": "vertex"})
+            seen = await tab.until(lambda m: "needs triangle meshes" in m.get("message", ""))
+            assert seen[-1]["message"].startswith("switch 'integrator.shading' = 'vertex': course: ")
+            assert "\n" not in seen[-1]["message"]
+            seq = await tab.send(switch={"integrator.shading": "flat"})
+            await tab.until(lambda m: m.get("frame", 0) >= seq)
+    run(go())
+
+
 def test06_save_and_render_again(server, tmp_path):
     """Save writes the XML, EXR and PNG into the output folder; the XML
     rendered by the command line gives the same image bit for bit: both are

@@ -28,8 +28,11 @@ class PixelShading:
         light; a weight of None is 1."""
         return [(None, si)]
 
+    def check(self, scene):
+        """Refuse a scene this shading cannot handle (any scene, here)."""
 
-class FlatShading:
+
+class FlatShading(PixelShading):
     """Flat shading: the model at the hit with the face's (geometric) normal."""
 
     name = "flat"
@@ -41,7 +44,7 @@ class FlatShading:
         return [(None, flat)]
 
 
-class VertexShading:
+class VertexShading(PixelShading):
     """Gouraud shading: the model at the hit triangle's three vertices (their
     positions and normals, the same lights and eye), its results interpolated
     barycentrically across the triangle, as OpenGL's fixed function did.
@@ -71,8 +74,7 @@ class VertexShading:
             points.append((weights[k], vertex))
         return points
 
-    @staticmethod
-    def check(scene):
+    def check(self, scene):
         """Vertex shading needs vertices: every shape a triangle mesh with
         vertex normals."""
         for shape in scene.shapes():
@@ -162,6 +164,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
             raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
                              f"got {self.ambient_samples!r}")
 
+    def check(self, scene: mi.Scene) -> None:
+        """Refuse a scene this integrator cannot render, before any trace: an
+        emitter it does not handle, vertex shading without meshes."""
+        self.lights(scene)
+        self.shading.check(scene)
+
     def option(self, name: str) -> str:
         """The current choice of the option ``name`` (see :attr:`options`)."""
         return {"falloff": self.falloff, "shading": self.shading.name}[name]
@@ -201,8 +209,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # without ambient or lights has no code for them in the kernel.
         validate.check_scene(scene)  # Mitsuba's point lights and sensor accept NaN
         hemispheres, points = self.lights(scene)
-        if self.shading is SHADINGS["vertex"]:
-            VertexShading.check(scene)
+        self.shading.check(scene)
         ray = mi.Ray3f(ray)
         si, hit = self.shading_point(scene, ray, active)
         bsdf = self.bsdf(scene, si, ray)

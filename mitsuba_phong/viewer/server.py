@@ -245,7 +245,8 @@ class Viewer:
                 frame = await self.run(self.session.advance)
             except Exception as error:
                 frame = None
-                await self.broadcast({"type": "error", "message": f"render failed: {one_line(str(error))}"})
+                cause = error.__cause__ or error  # mi.render reports a plugin's error as the cause
+                await self.broadcast({"type": "error", "message": f"render failed: {one_line(str(cause))}"})
             if frame is not None:
                 self.frames += 1
                 self.last = (self.session.samples, frame)

@@ -303,6 +303,9 @@ class Session:
         root = self.switched(name, choice)
         try:
             scene = self.load(root)
+            check = getattr(scene.integrator(), "check", None)  # what the integrator refuses
+            if check is not None:
+                check(scene)
         except (RuntimeError, ValueError) as error:
             raise ValueError(f"switch '{name}' = '{choice}': {error}") from None
         self.root, self.scene = root, scene
