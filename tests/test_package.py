@@ -53,6 +53,7 @@ def test01_wheel_holds_the_scenes_meshes_licence_and_type_marker(installed):
                   and n.endswith(".xml")) == scenes
     assert "mitsuba_phong/scenes/meshes/bumpy_sphere.obj" in names
     assert "mitsuba_phong/py.typed" in names
+    assert "mitsuba_phong/viewer/static/index.html" in names  # the viewer's page, no CDN
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     assert not any(n.startswith(("tests/", "scenes/")) for n in names)
 
