@@ -1,7 +1,7 @@
-"""Render many variations of one loaded scene without re-tracing: the frame is
-a ``dr.freeze`` function, recorded on its first calls and replayed afterwards
-with new parameter values (they enter as kernel inputs, so the compiled
-kernels are reused as well)."""
+"""Render many variations of one loaded scene without re-tracing: the render
+is a ``dr.freeze`` function of the scene, recorded on its first call and
+replayed afterwards with new parameter values (they enter as kernel inputs,
+so the compiled kernels are reused as well)."""
 
 from __future__ import annotations
 
@@ -30,6 +30,13 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     return keys
 
 
+def structure(scene: mi.Scene) -> tuple:
+    """What the plugins decide in Python from parameter values, which a frozen
+    render cannot see: which ``shading_model`` BSDFs have a highlight (a
+    constant black specular colour leaves it out of the kernel)."""
+    return tuple(getattr(shape.bsdf(), "m_has_specular", None) for shape in scene.shapes())
+
+
 def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
           spp: int | None = None, seed: int = 0,
           progress: bool = False) -> Generator[tuple[float | Sequence[float], mi.TensorXf], None, None]:
@@ -38,11 +45,12 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     the parameter's type takes (a colour, a point, a transform); a number goes
     to every channel of a colour or vector. ``spp`` defaults to the scene's
     sampler. The scene is left with its original values. ``progress`` shows a
-    progress bar. Parameters whose updates cannot be recorded (positions,
-    transforms: Mitsuba reads them back while updating) and specular colours
-    (black switches the highlight's code off, which a replay would not see)
-    are swept frame by frame, without freezing: values are kernel inputs all
-    the same, so the compiled kernels are still reused."""
+    progress bar. Every kind of parameter is frozen: the update runs before
+    the frozen render (Mitsuba's point light and perspective sensor read their
+    position and transform back while updating, which a recording cannot),
+    and the render is keyed on :func:`structure`, so a specular colour that
+    reaches black gets a recording of its own, replayed as often as the
+    colour returns to black."""
     params = mi.traverse(scene)
     keys = parameter_keys(scene, name)
     values = list(values)
@@ -69,27 +77,27 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     pixels = int(dr.prod(sensor.film().crop_size()))
     check_render(sensor, scene.integrator(), pixels * (spp or scene_spp), images=1)
 
-    def frame(value):
+    def update(value):
         for k in keys:
             params[k] = value
         params.update()
-        return mi.render(scene, spp=spp or scene_spp, seed=seed)
+        # a literal value would be baked into the first recording and force a
+        # second one at the next value
+        dr.make_opaque(*(params[k] for k in keys))
 
-    # A specular colour can switch the highlight's code on or off, which a
-    # frozen replay would not notice: such sweeps run frame by frame
-    changes_structure = any("specular_reflectance" in k for k in keys)
-    frozen = None if changes_structure else dr.freeze(frame)
+    # The structure is an argument: a new one records, a known one replays
+    frozen = dr.freeze(lambda scene, key: mi.render(scene, spp=spp or scene_spp, seed=seed))
     try:
         for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
-            given, value = value, kind(value)
+            update(kind(value))
             if frozen is not None:
                 try:
-                    image = frozen(value)
+                    image = frozen(scene, structure(scene))
                 except RuntimeError:
                     frozen = None  # not recordable: plain frames from here on
             if frozen is None:
-                image = frame(value)
-            yield given, image
+                image = mi.render(scene, spp=spp or scene_spp, seed=seed)
+            yield value, image
     finally:
         for k, v in originals.items():
             params[k] = v

@@ -99,30 +99,70 @@ def test05_cli_errors(tmp_path, args, message):
     assert len(lines) == 1 and message in lines[0], result.stderr
 
 
-@pytest.mark.parametrize("name, values", [
-    ("light.position", [[3.0, 4.0, 5.0], [-3.0, 4.0, 5.0], [0.0, 1.0, 4.0]]),
-    ("sphere.bsdf.diffuse_reflectance.value", [[0.9, 0.1, 0.1], [0.1, 0.9, 0.1]]),
-    ("camera.to_world", "camera"),
-    ("specular_reflectance.value", [0.5, 0.0, 0.0, 0.8]),  # crosses black: the highlight leaves and returns
+@pytest.fixture
+def traced(monkeypatch):
+    """How often the course integrator's Python ``sample`` ran (traced)."""
+    from mitsuba_phong.plugins import course
+
+    calls = []
+    sample = course.CourseIntegrator.sample
+    monkeypatch.setattr(course.CourseIntegrator, "sample",
+                        lambda self, *a, **k: calls.append(1) or sample(self, *a, **k))
+    return calls
+
+
+def render_kernel(dr, image):
+    """The hash of the biggest kernel run since the last call (the render's)."""
+    dr.eval(image)
+    return max(dr.kernel_history(), key=lambda k: k.get("operation_count", 0))["hash"]
+
+
+@pytest.mark.parametrize("name, values, structures", [
+    ("light.position", [[3.0, 4.0, 5.0], [-3.0, 4.0, 5.0], [0.0, 1.0, 4.0], [1.0, 2.0, 6.0]], 1),
+    ("sphere.bsdf.diffuse_reflectance.value", [[0.9, 0.1, 0.1], [0.1, 0.9, 0.1], [0.0, 0.0, 0.0],
+                                               [0.2, 0.3, 0.4]], 1),
+    ("camera.to_world", "camera", 1),
+    # crosses black: the highlight leaves and returns, a recording each
+    ("specular_reflectance.value", [0.5, 0.0, 0.2, 0.0, 0.8, 0.0, 0.3, 0.0, 0.6], 2),
 ])
-def test06_sweeps_of_colours_positions_cameras(mi, name, values):
-    """Any parameter type sweeps, and every frame equals a render with that
-    value set by traverse/update (a light position or a camera cannot be
-    recorded by dr.freeze: those sweeps run frame by frame)."""
+def test06_sweeps_of_colours_positions_cameras(mi, traced, name, values, structures):
+    """Every parameter type sweeps frozen: the integrator is traced at most
+    twice per structure (drjit records a scene's frozen render on its first
+    two calls) and not at all for the last frames, and every frame is bitwise
+    equal to a plain render with that value set by traverse/update, by the
+    same render kernel (a black specular colour: the kernel without the
+    highlight)."""
+    import drjit as dr
+
     from mitsuba_phong.sweep import sweep
 
     scene = mi.load_file(str(SCENES / "sphere.xml"), res="16", spp="2")
     params = mi.traverse(scene)
     if values == "camera":
         values = [mi.ScalarTransform4f().look_at(origin=[x, 0.6, 4.5], target=[0, 0, 0], up=[0, 1, 0])
-                  for x in (0.0, 1.5)]
+                  for x in (0.0, 1.5, -1.0, 0.5)]
     keys = [k for k in params.keys() if k == name or k.endswith("." + name)]
-    for value, image in sweep(scene, name, values, seed=3):
-        for k in keys:
-            params[k] = type(params[k])(value)
-        params.update()
-        expected = np.array(mi.render(scene, spp=2, seed=3))
-        np.testing.assert_allclose(np.array(image), expected, rtol=1e-6, atol=1e-7)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()
+        frames, counts = [], []
+        for value, image in sweep(scene, name, values, seed=3):
+            frames.append((value, np.array(image), render_kernel(dr, image)))
+            counts.append(len(traced))
+        assert counts[-1] <= 2 * structures and counts[-3] == counts[-1], counts
+        for value, image, kernel in frames:
+            for k in keys:
+                params[k] = type(params[k])(value)
+            params.update()
+            expected = mi.render(scene, spp=2, seed=3)
+            assert render_kernel(dr, expected) == kernel
+            np.testing.assert_array_equal(image, np.array(expected))
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    distinct = {str(value) for value in values}
+    assert len({image.tobytes() for _, image, _ in frames}) == len(distinct)
+    if name.startswith("specular"):  # black has a kernel of its own
+        assert len({kernel for _, _, kernel in frames}) == 2
 
 
 @pytest.mark.parametrize("model, name, values", [
