@@ -9,7 +9,7 @@ import sys
 import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
-SCRIPTS = ["effects", "throughput", "shininess", "accuracy", "startup", "memory", "opengl"]
+SCRIPTS = ["effects", "throughput", "shininess", "accuracy", "startup", "memory", "opengl", "sweeps", "scaling"]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
