@@ -10,7 +10,7 @@ import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
 SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "startup", "memory", "opengl",
-           "viewer_latency"]
+           "viewer_latency", "sweeps", "scaling"]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
