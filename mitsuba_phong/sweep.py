@@ -37,6 +37,22 @@ def structure(scene: mi.Scene) -> tuple:
     return tuple(getattr(shape.bsdf(), "m_has_specular", None) for shape in scene.shapes())
 
 
+def frozen_render():
+    """A frozen ``mi.render``: ``render(scene, spp, seed=0, integrator=None)``,
+    recorded by ``dr.freeze`` on its first calls and replayed afterwards. The
+    scene (its parameters opaque: update them before the call, outside the
+    recording, as Mitsuba's point light and perspective sensor read theirs
+    back while updating), the seed and the integrator are inputs; ``spp`` and
+    :func:`structure` key the recordings, so a new sample count or a black
+    specular colour records once and then replays."""
+    frozen = dr.freeze(lambda scene, key, spp, seed, integrator: mi.render(
+        scene, integrator=integrator, spp=spp, seed=seed))
+
+    def render(scene: mi.Scene, spp: int, seed: int = 0, integrator: mi.Integrator | None = None):
+        return frozen(scene, structure(scene), spp, mi.UInt32(seed), integrator)
+    return render
+
+
 def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
           spp: int | None = None, seed: int = 0,
           progress: bool = False) -> Generator[tuple[float | Sequence[float], mi.TensorXf], None, None]:
@@ -85,14 +101,13 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
         # second one at the next value
         dr.make_opaque(*(params[k] for k in keys))
 
-    # The structure is an argument: a new one records, a known one replays
-    frozen = dr.freeze(lambda scene, key: mi.render(scene, spp=spp or scene_spp, seed=seed))
+    frozen = frozen_render()
     try:
         for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
             update(kind(value))
             if frozen is not None:
                 try:
-                    image = frozen(scene, structure(scene))
+                    image = frozen(scene, spp or scene_spp, seed)
                 except RuntimeError:
                     frozen = None  # not recordable: plain frames from here on
             if frozen is None:

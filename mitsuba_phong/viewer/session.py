@@ -26,6 +26,7 @@ from ..meshes import repair_normals
 from ..models import base
 from ..plugins.course import AOVS, CourseIntegrator
 from ..plugins.shading_model import ShadingModelBSDF
+from ..sweep import frozen_render
 
 #: Term views besides the colour: the course integrator's AOVs.
 TERMS = ("ambient", "diffuse", "specular", "normal")
@@ -105,6 +106,8 @@ class Session:
         if folder not in [str(p) for p in mi.file_resolver()]:
             mi.file_resolver().prepend(folder)  # the scene's meshes and textures
         self.view, self.split, self.split_scene = "colour", None, None
+        self.renderers = {}  # scene -> its frozen render
+        self.term_integrators = {}  # term view -> the integrator with that AOV
         self.scene = self.load(self.root)
         self.orbit = self.camera()  # kept while the camera moves
         self.restart()
@@ -237,6 +240,8 @@ class Session:
                 params[key] = controls[key].convert(value, params, self.orbit)
                 params.update()
                 validate.check_scene(self.scene)  # Mitsuba's own lights and sensor
+                # opaque: a literal would be baked into the frozen render's recording
+                dr.make_opaque(params[key])
             except ValueError as error:
                 params[key] = previous
                 params.update()
@@ -309,6 +314,7 @@ class Session:
         except (RuntimeError, ValueError) as error:
             raise ValueError(f"switch '{name}' = '{choice}': {error}") from None
         self.root, self.scene = root, scene
+        self.term_integrators = {}  # the integrator's options may have changed
         self.set_split(self.split)
 
     def set_view(self, view: str) -> None:
@@ -340,23 +346,38 @@ class Session:
         return self.scene.sensors()[0].sampler().sample_count()
 
     def term_integrator(self, term: str):
-        """The scene's integrator with the AOV ``term`` (its other options kept)."""
+        """The scene's integrator with the AOV ``term`` (its other options kept),
+        loaded once per scene."""
+        if term in self.term_integrators:
+            return self.term_integrators[term]
         element = copy.deepcopy(self.root.find("integrator"))
         old = _child(element, "aovs")
         if old is not None:
             element.remove(old)
         ElementTree.SubElement(element, "string", name="aovs", value=term)
         element.set("version", self.root.get("version", "3.0.0"))
-        return mi.load_string(ElementTree.tostring(element, encoding="unicode"))
+        integrator = mi.load_string(ElementTree.tostring(element, encoding="unicode"))
+        self.term_integrators[term] = integrator
+        return integrator
 
     def render_pass(self, scene, spp: int, seed: int):
-        """The one place a frame is rendered (plain ``mi.render`` for now; a
-        frozen function can take its place): the current view's RGB pixels."""
+        """The one place a frame is rendered, by a frozen ``mi.render`` (see
+        :func:`mitsuba_phong.sweep.frozen_render`; a scene it cannot record
+        renders plainly): the current view's RGB pixels."""
         sampler = scene.sensors()[0].sampler()
         count = sampler.sample_count()
         integrator = None if self.view == "colour" else self.term_integrator(self.view)
         try:
-            image = mi.render(scene, integrator=integrator, spp=spp, seed=seed)
+            renderer = self.renderers.get(scene)
+            if renderer is None:
+                # one per scene (a reload records anew); those of scenes no longer shown go
+                self.renderers = {s: r for s, r in self.renderers.items()
+                                  if s is self.scene or s is self.split_scene}
+                renderer = self.renderers[scene] = frozen_render()
+            try:
+                image = renderer(scene, spp, seed, integrator)
+            except RuntimeError:
+                image = mi.render(scene, integrator=integrator, spp=spp, seed=seed)
         finally:
             sampler.set_sample_count(count)
         base_channels = scene.sensors()[0].film().base_channels_count()
