@@ -205,15 +205,20 @@ def contact_sheet(images: Sequence[mi.TensorXf | np.ndarray], path: str, labels:
 
     columns = columns or len(images)
     rows = -(-len(images) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(2.6 * columns, 2.9 * rows), squeeze=False)
-    for ax in axes.flat:
+    # a fixed grid of 2.6 x 2.9 inch cells (the title in the top 0.3 inch), laid
+    # out by hand: tight_layout took most of the time of a 15-figure sheet
+    width, height, title = 2.6, 2.9, 0.3
+    fig = plt.figure(figsize=(width * columns, height * rows))
+    for k, (image, label) in enumerate(zip(images, labels)):
+        row, column = divmod(k, columns)
+        ax = fig.add_axes(((column * width + 0.05) / (width * columns),
+                           ((rows - 1 - row) * height + 0.05) / (height * rows),
+                           (width - 0.1) / (width * columns), (height - title - 0.1) / (height * rows)))
         ax.axis("off")
-    for ax, image, label in zip(axes.flat, images, labels):
         rgb = np.array(display.encode(
             mi.Bitmap(np.ascontiguousarray(np.array(image)[..., :3], dtype=np.float32))))
-        ax.imshow(rgb)
+        ax.imshow(rgb, interpolation="antialiased")
         ax.set_title(label, fontsize=9)
-    fig.tight_layout()
     png = figure_png(fig, dpi=100)
     plt.close(fig)
     write_bytes(path, png)

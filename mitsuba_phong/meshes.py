@@ -15,10 +15,13 @@ import os
 import re
 import struct
 import sys
+from typing import TYPE_CHECKING
 
 import mitsuba as mi
 import numpy as np
-import trimesh
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 @contextlib.contextmanager
@@ -113,6 +116,8 @@ def load_mesh(path: str, bsdf=None, name: str | None = None) -> mi.Mesh:
     The file's vertex normals are used where it has them; otherwise smooth
     (area-weighted) normals are computed, and a message on stderr says so.
     Broken files are refused with a ValueError naming the file."""
+    import trimesh  # here, not at import: the command line loads no trimesh for a render
+
     check_mesh_file(path)
     try:
         scene = trimesh.load_scene(path, process=False, maintain_order=True)
@@ -142,6 +147,8 @@ def bumpy_sphere(subdivisions: int = 4, amplitude: float = 0.04, frequency: int 
     """A unit icosphere displaced along its normals by fine bumps
     r = 1 + amplitude·sin(f·x)·sin(f·y)·sin(f·z), with smooth vertex normals:
     detail that only a normal-dependent ambient shows."""
+    import trimesh
+
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
     p = sphere.vertices
     bumps = np.sin(frequency * p[:, 0]) * np.sin(frequency * p[:, 1]) * np.sin(frequency * p[:, 2])
@@ -188,6 +195,8 @@ def repair_normals(scene) -> dict:
 
 def write_obj(mesh: trimesh.Trimesh, path: str) -> None:
     """Write ``mesh`` as OBJ with its vertex normals."""
+    import trimesh
+
     text = trimesh.exchange.obj.export_obj(mesh, include_normals=True, include_texture=False,
                                            digits=6, header=None)
     with open(path, "w") as f:
