@@ -49,9 +49,9 @@ def scene_path(name: str) -> str:
 
 
 def resolve(scene: str) -> str:
-    """``scene`` if such a file exists, else the bundled scene of that name
+    """``scene`` if it is a file, else the bundled scene of that name
     (how the command line reads its SCENE argument); ValueError for neither."""
-    if os.path.exists(scene):
+    if os.path.isfile(scene):
         return scene
     if os.sep in scene or "/" in scene:
         raise ValueError(f"scene file '{scene}' does not exist")

@@ -23,6 +23,7 @@ import os
 import re
 import signal
 import sys
+import tempfile
 import threading
 
 
@@ -160,9 +161,16 @@ def check_folder(folder: str) -> None:
         existing = os.path.dirname(existing)
     if not os.path.isdir(existing):
         raise CLIError(f"output folder '{folder}': '{existing}' is a file, not a folder")
+    not_writable = f"output folder '{folder}' is not writable" + (
+        f" ('{existing}' is not)" if existing != os.path.abspath(folder) else "")
     if not os.access(existing, os.W_OK):
-        raise CLIError(f"output folder '{folder}' is not writable"
-                       + (f" ('{existing}' is not)" if existing != os.path.abspath(folder) else ""))
+        raise CLIError(not_writable)
+    try:  # a file made and removed there: permissions alone miss /proc, read-only mounts
+        fd, probe = tempfile.mkstemp(prefix=".mitsuba-phong.", dir=existing)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise CLIError(f"{not_writable}: {error.strerror or error}") from None
 
 
 def make_folder(folder: str) -> None:
@@ -269,6 +277,20 @@ class Outputs:
             text += (f"; and the contact sheet {self.sheet}" if self._written(self.sheet)
                      else f"; the contact sheet {self.sheet} was not written")
         return text
+
+
+class Saves:
+    """The viewer's saves, for the line a signal ends it with."""
+
+    def __init__(self, session):
+        self.session = session
+
+    def summary(self) -> str:
+        saved = self.session.saved
+        if not saved:
+            return "no view saved"
+        return (f"saved {len(saved)} view{'s' if len(saved) > 1 else ''} "
+                f"({', '.join(saved)}, each with its .exr and .png)")
 
 
 def check_scene_files(scene: str, defines: dict) -> None:
@@ -622,6 +644,9 @@ def view_command(args) -> None:
     with plugin_errors():
         session = Session(args.scene, dict(parse_define(d) for d in args.defines), args.display,
                           args.output)
+
+    global _outputs
+    _outputs = Saves(session)
 
     def ready(url):
         print(url, flush=True)

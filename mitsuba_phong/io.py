@@ -174,7 +174,7 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     display.encode(mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
                              getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))).write(
         preview, mi.Bitmap.FileFormat.PNG)
-    with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
+    with _naming(exr_path), _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
             _temporary(exr_path) as exr_backup, _temporary(png_path) as png_backup:
         with _naming(png_path), open(png_tmp, "wb") as file:
             file.write(preview.raw_buffer())

@@ -80,6 +80,9 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
             validate.check_scene(scene)
     except ValueError as error:
         raise ValueError(f"sweep: {error}") from None
+    except TypeError as error:  # a vector of another length than the parameter's
+        raise ValueError(f"sweep: a value for '{name}' does not fit its type {kind.__name__}: "
+                         f"{str(error).splitlines()[0]}") from None
     finally:
         for k, v in originals.items():
             params[k] = v

@@ -661,3 +661,13 @@ def test21_version_and_help_say_what_the_tool_is():
     assert result.returncode == 0
     assert "The classic course lighting model" in result.stdout
     assert "exit status: 0 success, 1 error, 2 usage, 130 interrupted" in result.stdout
+
+
+def test22_an_output_folder_that_refuses_files_is_found_before_rendering(tmp_path):
+    """/proc accepts no new files, although its permissions say root may
+    write: the command fails before it renders (no 'rendering' line), naming
+    the folder, not a temporary file."""
+    result = run("render", SCENES / "sphere.xml", "-D", "res=8", "-o", "/proc/x.exr")
+    assert result.returncode == 1 and "rendering" not in result.stdout
+    assert result.stderr.startswith("mitsuba-phong: error: output folder '/proc' is not writable: ")
+    assert ".x.exr." not in result.stderr

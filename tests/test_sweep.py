@@ -233,3 +233,18 @@ def test09_no_file_is_left_unclosed(tmp_path, command):
                              "mitsuba_phong", *(a.format(out=tmp_path) for a in command)],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0 and "ResourceWarning" not in result.stderr, result.stderr
+
+
+def test10_a_vector_of_another_length_is_one_line(tmp_path):
+    """--values "3 4 5,-3 4" for a point: refused before the first frame, in one line."""
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "sweep", str(SCENES / "sphere.xml"),
+                             "-D", "res=8", "--param", "light.position", "--values", "3 4 5,-3 4",
+                             "-o", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines() == [
+        "mitsuba-phong: error: sweep: a value for 'light.position' does not fit its type Point3f: "
+        "mitsuba.Point3f.__init__(): Input has the wrong size (expected 3 elements, got 2)."]
+    assert not list(tmp_path.iterdir())

@@ -119,7 +119,8 @@ def test02_host_token_origin(server):
     url, _ = server
     port, token = parts(url)
     # DNS rebinding: a name that resolves here, but is not this server's
-    assert get(url, Host=f"evil.example:{port}")[0] == 421
+    status, body = get(url, Host=f"evil.example:{port}")
+    assert status == 421 and token not in body.decode()  # the refusal does not hand out the token
     assert get(f"http://127.0.0.1:{port}/")[0] == 403  # no token
     assert get(f"http://127.0.0.1:{port}/?token=wrong")[0] == 403
 
@@ -184,6 +185,16 @@ def test04_malformed_oversized_and_fuzz(server):
             assert "closed" in seen[-1]  # that tab only
 
     run(oversized())
+
+    async def unforeseen():  # a split whose switch is a list: one line, then frames as before
+        async with Tab(url) as tab:
+            await tab.send(split={"switch": ["a"], "choice": "x"})
+            seen = await tab.until(lambda m: m.get("type") == "error")
+            assert "\n" not in seen[-1]["message"]
+            seq = await tab.send(set={SHININESS: 48})
+            await tab.until(lambda m: m.get("frame", 0) >= seq)
+
+    run(unforeseen())
 
     async def still_serving():
         async with Tab(url) as tab:
@@ -261,6 +272,29 @@ def test06_save_and_render_again(server, tmp_path):
     assert saved.keys() == rendered.keys()
     for name in saved:
         assert np.array_equal(saved[name], rendered[name]), name
+
+
+def test06b_stopping_says_what_was_saved(tmp_path):
+    """SIGTERM ends the viewer with exit status 143 and one line naming the
+    views saved (not "no output written")."""
+    import signal
+
+    process = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "-D", "res=16",
+                                "-D", "spp=1", "--port", "0", "--no-browser", "-o", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = process.stdout.readline().strip()
+
+    async def go():
+        async with Tab(url) as tab:
+            await tab.send(save=True)
+            return (await tab.until(lambda m: m.get("type") == "saved"))[-1]["files"]
+
+    files = run(go())
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 143
+    assert stderr.strip().splitlines()[-1] == (f"mitsuba-phong: interrupted by SIGTERM; saved 1 view "
+                                               f"({files[0]}, each with its .exr and .png)")
 
 
 def test07_command_line_errors(tmp_path):
@@ -370,3 +404,19 @@ def test11_browser_save(page, server, tmp_path):
                              "-o", str(tmp_path / "again.exr")], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     assert np.array_equal(read_exr(files[1])["RGB"], read_exr(tmp_path / "again.exr")["RGB"])
+
+
+def test12_listening_everywhere_answers_to_this_machine_only():
+    """--host 0.0.0.0: the loopback names and this machine's own name and
+    addresses are accepted Hosts (a browser on another machine uses one of
+    them); any other name is still refused (DNS rebinding)."""
+    import socket
+
+    from mitsuba_phong.viewer.server import Viewer
+
+    viewer = Viewer(session=None, host="0.0.0.0")
+    viewer.port = 8123
+    hosts = viewer.allowed_hosts()
+    assert {"127.0.0.1:8123", "localhost:8123", f"{socket.gethostname()}:8123"} <= hosts
+    assert "evil.example:8123" not in hosts and "127.0.0.1:8124" not in hosts
+    assert Viewer(session=None).allowed_hosts() == {"127.0.0.1:None", "localhost:None"}

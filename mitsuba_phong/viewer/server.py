@@ -29,6 +29,7 @@ import contextlib
 import json
 import pathlib
 import secrets
+import socket
 import struct
 
 from aiohttp import WSMsgType, web
@@ -69,13 +70,23 @@ class Viewer:
     # ---------------------------------------------------------------- HTTP
 
     def allowed_hosts(self) -> set[str]:
-        names = {self.host} | ({"localhost", "127.0.0.1"} if self.host in ("127.0.0.1", "localhost") else set())
+        """``name:port`` of every name this server answers to: its address, the
+        loopback names, and where it listens on every address (0.0.0.0, ::)
+        this machine's own name and addresses — never whatever a client says."""
+        names = {self.host, "localhost", "127.0.0.1"}
+        if self.host in ("0.0.0.0", "::"):
+            hostname = socket.gethostname()
+            names |= {hostname, socket.getfqdn()}
+            with contextlib.suppress(OSError):
+                names |= {info[4][0] for info in socket.getaddrinfo(hostname, None)}
         return {f"{name}:{self.port}" for name in names}
 
     @web.middleware
     async def check_host(self, request, handler):
-        if request.host not in self.allowed_hosts():
-            raise web.HTTPMisdirectedRequest(text=f"this server answers to {self.url()} only\n")
+        # request.host falls back to the server's own name without a Host header
+        if request.headers.get("Host") not in self.allowed_hosts():
+            # no URL here: it carries the token
+            raise web.HTTPMisdirectedRequest(text="this server answers only to its own address\n")
         return await handler(request)
 
     def url(self) -> str:
@@ -229,7 +240,11 @@ class Viewer:
             if rebuild:
                 await self.broadcast({"type": "busy", "on": True})
             if pending:
-                for ws, error in await self.run(self.apply, pending):
+                try:
+                    errors = await self.run(self.apply, pending)
+                except Exception as error:  # a message no check foresaw: the server keeps serving
+                    errors = [(None, f"update refused: {error}")]
+                for ws, error in errors:
                     await self.broadcast({"type": "error", "message": one_line(error)}, only=ws)
             for ws, seq in senders.items():
                 if ws in self.tabs:

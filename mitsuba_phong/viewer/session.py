@@ -106,6 +106,7 @@ class Session:
         if folder not in [str(p) for p in mi.file_resolver()]:
             mi.file_resolver().prepend(folder)  # the scene's meshes and textures
         self.view, self.split, self.split_scene = "colour", None, None
+        self.saved = []  # the scene files of the views saved so far
         self.renderers = {}  # scene -> its frozen render
         self.term_integrators = {}  # term view -> the integrator with that AOV
         self.scene = self.load(self.root)
@@ -327,7 +328,8 @@ class Session:
         """Split view: the right half with switch ``split["switch"]`` set to
         ``split["choice"]``; None: off."""
         if split is not None:
-            if not (isinstance(split, dict) and set(split) == {"switch", "choice"}):
+            if not (isinstance(split, dict) and set(split) == {"switch", "choice"}
+                    and all(isinstance(v, str) for v in split.values())):
                 raise ValueError('split must be null or {"switch": NAME, "choice": CHOICE}')
             self.split_scene = self.load(self.switched(split["switch"], split["choice"]))
         else:
@@ -447,5 +449,7 @@ class Session:
         image = rendering.render(scene, seed=0)
         io.write_bytes(path + ".xml", text.encode())
         film = scene.sensors()[0].film()
-        return [path + ".xml", *io.write_images(image, path + ".exr", scene.integrator().aov_names(),
-                                                io.pixel_format(film), self.display)]
+        written = [path + ".xml", *io.write_images(image, path + ".exr", scene.integrator().aov_names(),
+                                                   io.pixel_format(film), self.display)]
+        self.saved.append(path + ".xml")
+        return written
