@@ -99,7 +99,8 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     def update(value):
         for k in keys:
             params[k] = value
-        params.update()
+        with validate.prevalidated():  # every value passed the gate above
+            params.update()
         # a literal value would be baked into the first recording and force a
         # second one at the next value
         dr.make_opaque(*(params[k] for k in keys))

@@ -24,7 +24,9 @@ of the nearest distance a light still counts at (2^-20: ≤ 1.1e12) is
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 
 import drjit as dr
 import mitsuba as mi
@@ -134,6 +136,27 @@ def texture(plugin: str, props: mi.Properties, key: str, default: float) -> mi.T
 
 # ---------------------------------------------------------------- params.update()
 
+_checked = threading.local()
+
+
+@contextlib.contextmanager
+def prevalidated():
+    """Updates whose values have passed the gate already (a sweep checks every
+    value before its first frame): inside, the checks are skipped, as their
+    reads of the values would wait for the frame before."""
+    _checked.active = True
+    try:
+        yield
+    finally:
+        _checked.active = False
+
+
+def _skipped() -> bool:
+    """No checks here: inside a ``dr.freeze`` recording (values cannot be read)
+    or :func:`prevalidated`."""
+    return dr.flag(dr.JitFlag.FreezingScope) or getattr(_checked, "active", False)
+
+
 class Gate:
     """The checks of one plugin object's exposed parameters, for its
     ``parameters_changed``: ``bounds`` maps a parameter name (the first part
@@ -148,7 +171,7 @@ class Gate:
         empty). A refused value is replaced by the last accepted one before
         the error is raised. Inside a ``dr.freeze`` recording values cannot be
         read: the sweep checks every value before it records."""
-        if dr.flag(dr.JitFlag.FreezingScope):
+        if _skipped():
             return
         params = mi.traverse(obj)
         for key in params.keys():
@@ -195,7 +218,7 @@ def check_scene(scene: mi.Scene) -> None:
     distances, principal point, film size and sample count, each shape's
     transform. (Not
     inside a ``dr.freeze`` recording, where values cannot be read.)"""
-    if dr.flag(dr.JitFlag.FreezingScope):
+    if _skipped():
         return
     for emitter in scene.emitters():
         if emitter.class_name() == "PointLight":
