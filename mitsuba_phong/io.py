@@ -40,9 +40,10 @@ def _temporary(path: str):
     the mode a new file gets; removed unless it was renamed away. The folder
     is created where it is missing."""
     folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.",
-                               suffix=os.path.splitext(path)[1], dir=folder)
+    with _naming(path):  # a folder that refuses files: the error names the file asked for
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.",
+                                   suffix=os.path.splitext(path)[1], dir=folder)
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
     try:
@@ -174,7 +175,7 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     display.encode(mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
                              getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))).write(
         preview, mi.Bitmap.FileFormat.PNG)
-    with _naming(exr_path), _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
+    with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
             _temporary(exr_path) as exr_backup, _temporary(png_path) as png_backup:
         with _naming(png_path), open(png_tmp, "wb") as file:
             file.write(preview.raw_buffer())

@@ -663,7 +663,7 @@ def test21_version_and_help_say_what_the_tool_is():
     assert "exit status: 0 success, 1 error, 2 usage, 130 interrupted" in result.stdout
 
 
-def test22_an_output_folder_that_refuses_files_is_found_before_rendering(tmp_path):
+def test22_an_output_folder_that_refuses_files_is_found_before_rendering(mi, tmp_path):
     """/proc accepts no new files, although its permissions say root may
     write: the command fails before it renders (no 'rendering' line), naming
     the folder, not a temporary file."""
@@ -671,3 +671,11 @@ def test22_an_output_folder_that_refuses_files_is_found_before_rendering(tmp_pat
     assert result.returncode == 1 and "rendering" not in result.stdout
     assert result.stderr.startswith("mitsuba-phong: error: output folder '/proc' is not writable: ")
     assert ".x.exr." not in result.stderr
+    # and from Python: the OSError names the file asked for, not a temporary
+    import numpy as np
+
+    from mitsuba_phong import io
+
+    with pytest.raises(OSError) as error:
+        io.write_images(np.zeros((2, 2, 3), np.float32), "/proc/x.exr")
+    assert error.value.filename == "/proc/x.exr"
