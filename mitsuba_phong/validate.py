@@ -86,8 +86,9 @@ class Direction(Bounds):
     def check(self, plugin: str, key: str, value) -> None:
         values = np.asarray(value, dtype=np.float64).ravel()
         # its largest component a normal float32 (>= 2^-126): smaller ones
-        # flush to zero in drjit's kernels
-        if not (np.all(np.isfinite(values)) and np.max(np.abs(values)) >= np.finfo(np.float32).tiny):
+        # flush to zero in drjit's kernels. (A constant: np.finfo computed while
+        # drjit flushes subnormals warns on numpy 2.0's stderr)
+        if not (np.all(np.isfinite(values)) and np.max(np.abs(values)) >= 2.0 ** -126):
             raise ValueError(f"{plugin}: '{key}' must be {self.what}, got {_shown(values)}")
 
 
