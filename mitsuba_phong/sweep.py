@@ -37,6 +37,23 @@ def structure(scene: mi.Scene) -> tuple:
     return tuple(getattr(shape.bsdf(), "m_has_specular", None) for shape in scene.shapes())
 
 
+def checked_objects(scene: mi.Scene, owners) -> list:
+    """The emitters, sensors and shapes whose values :func:`validate.check_scene`
+    must check again when the parameters of these ``owners`` (the objects
+    ``mi.traverse`` names for their keys) change: those owners themselves, and
+    the emitters and sensors a texture owner belongs to (a point light's
+    intensity). A BSDF's values are its plugin's gate's to check, in
+    ``params.update()``: for them the list is empty, which saves a sweep
+    0.3 ms a value."""
+    objects = [owner for owner in owners if isinstance(owner, (mi.Emitter, mi.Sensor, mi.Shape))]
+    for node in [*scene.emitters(), *scene.sensors()]:
+        params = mi.traverse(node)
+        if not any(node is o for o in objects) and \
+                any(params.properties[k][2] is owner for k in params.keys() for owner in owners):
+            objects.append(node)
+    return objects
+
+
 def frozen_render():
     """A frozen ``mi.render``: ``render(scene, spp, seed=0, integrator=None)``,
     recorded by ``dr.freeze`` on its first calls and replayed afterwards. The
@@ -72,12 +89,14 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     values = list(values)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
+    objects = checked_objects(scene, [params.properties[k][2] for k in keys])
     try:  # every value through the validation gate before the first frame
         for value in values:
             for k in keys:
                 params[k] = kind(value)
             params.update()
-            validate.check_scene(scene)
+            if objects:
+                validate.check_scene(scene, only=objects)
     except ValueError as error:
         raise ValueError(f"sweep: {error}") from None
     except TypeError as error:  # a vector of another length than the parameter's

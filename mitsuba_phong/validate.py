@@ -213,15 +213,19 @@ def check_film(film) -> None:
                          f"crop window; width, height, crop_width and crop_height must be >= 1")
 
 
-def check_scene(scene: mi.Scene) -> None:
+def check_scene(scene: mi.Scene, only=None) -> None:
     """The values the lab reads from Mitsuba's own plugins: each point light's
     intensity and position, each sensor's field of view, transform, clip
     distances, principal point, film size and sample count, each shape's
-    transform. (Not
-    inside a ``dr.freeze`` recording, where values cannot be read.)"""
+    transform; ``only``: of these emitters, sensors and shapes (default: all).
+    (Not inside a ``dr.freeze`` recording, where values cannot be read.)"""
     if _skipped():
         return
-    for emitter in scene.emitters():
+
+    def checked(obj) -> bool:
+        return only is None or any(obj is o for o in only)
+
+    for emitter in filter(checked, scene.emitters()):
         if emitter.class_name() == "PointLight":
             plugin = f"point light '{emitter.id()}'"
             params = mi.traverse(emitter)
@@ -229,7 +233,7 @@ def check_scene(scene: mi.Scene) -> None:
                 if key.startswith("intensity.") and key.split(".")[-1] in ("value", "data"):
                     RADIANCE.check(plugin, "intensity", np.array(params[key]))
             POSITION.check(plugin, "position", np.array(params["position"]))
-    for sensor in scene.sensors():
+    for sensor in filter(checked, scene.sensors()):
         check_film(sensor.film())
         check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
         plugin = f"sensor '{sensor.id()}'"
@@ -246,7 +250,7 @@ def check_scene(scene: mi.Scene) -> None:
             CLIP.check(plugin, "near_clip", near)
             Bounds(near, exclusive=True, what="a distance beyond near_clip").check(
                 plugin, "far_clip", np.array(params["far_clip"]))
-    for shape in scene.shapes():
+    for shape in filter(checked, scene.shapes()):
         params = mi.traverse(shape)
         if "to_world" in params.keys():
             TRANSFORM.check(f"shape '{shape.id()}'", "to_world", np.array(params["to_world"].matrix))

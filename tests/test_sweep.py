@@ -248,3 +248,22 @@ def test10_a_vector_of_another_length_is_one_line(tmp_path):
         "mitsuba-phong: error: sweep: a value for 'light.position' does not fit its type Point3f: "
         "mitsuba.Point3f.__init__(): Input has the wrong size (expected 3 elements, got 2)."]
     assert not list(tmp_path.iterdir())
+
+
+def test11_the_scene_checks_run_only_where_they_check_something(mi):
+    """A sweep of a BSDF's values leaves Mitsuba's lights and sensor as they
+    were, so their checks are skipped; a point light's intensity (a texture
+    of the light) and position are the light's to check, the camera's
+    transform the camera's, the environment's colours the environment's."""
+    from mitsuba_phong.sweep import checked_objects
+
+    scene = mi.load_file(str(SCENES / "sphere.xml"))
+    params = mi.traverse(scene)
+    light, camera = [e for e in scene.emitters() if e.id() == "light"][0], scene.sensors()[0]
+    environment = [e for e in scene.emitters() if e.id() == "environment"][0]
+    expected = {"sphere.bsdf.shininess": [], "sphere.bsdf.diffuse_reflectance.value": [],
+                "light.intensity.value": [light], "light.position": [light], "camera.to_world": [camera],
+                "environment.sky": [environment]}
+    for key, objects in expected.items():
+        found = checked_objects(scene, [params.properties[key][2]])
+        assert len(found) == len(objects) and all(a is b for a, b in zip(found, objects)), key
