@@ -91,6 +91,7 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     kind = type(params[keys[0]])
     objects = checked_objects(scene, [params.properties[k][2] for k in keys])
     try:  # every value through the validation gate before the first frame
+        validate.check_scene(scene)  # all of it once (sample counts, film), then what changes
         for value in values:
             for k in keys:
                 params[k] = kind(value)
