@@ -29,42 +29,33 @@ in vec3 position; in vec3 normal;
 out vec3 p_world; out vec3 n_world;
 void main() { p_world = position; n_world = normal; gl_Position = mvp * vec4(position, 1.0); }
 """
-FRAGMENT = """
-#version 330
+#: The course formula in GLSL, evaluated per fragment (Phong shading) or per
+#: vertex (Gouraud)
+COURSE = """
 uniform vec3 eye, light, c, sky, ground, up, tex, spec;
 uniform float s;
-in vec3 p_world; in vec3 n_world;
-out vec4 colour;
-void main() {
-    vec3 N = normalize(n_world), V = normalize(eye - p_world), L = normalize(light - p_world);
-    vec3 R = reflect(-L, N);
-    vec3 ambient = mix(ground, sky, 0.5 * (dot(N, up) + 1.0));
-    float diffuse_pct = max(dot(N, L), 0.0);
-    float spec_pct = diffuse_pct > 0.0 ? pow(max(dot(V, R), 0.0), s) : 0.0;
-    colour = vec4(tex * (ambient + c * diffuse_pct) + spec * c * spec_pct, 1.0);
-}
-"""
-
-
-#: Gouraud: the same formula per vertex, its colour interpolated (perspective-
-#: correct, i.e. barycentrically in 3D) by the rasterizer
-GOURAUD_VERTEX = """
-#version 330
-uniform mat4 mvp;
-uniform vec3 eye, light, c, sky, ground, up, tex, spec;
-uniform float s;
-in vec3 position; in vec3 normal;
-out vec3 shaded;
-void main() {
-    vec3 N = normalize(normal), V = normalize(eye - position), L = normalize(light - position);
+vec3 course(vec3 p, vec3 n) {
+    vec3 N = normalize(n), V = normalize(eye - p), L = normalize(light - p);
     vec3 R = reflect(-L, N);
     vec3 ambient = mix(ground, sky, 0.5 * (dot(N, up) + 1.0));
     float diffuse_pct = max(dot(N, L), 0.0);
     float spec_pct = diffuse_pct > 0.0 ? pow(max(dot(V, R), 0.0), s) : 0.0;
     // one-sided, as the course integrator's BSDFs: nothing where the eye is below N
-    shaded = dot(N, V) > 0.0 ? tex * (ambient + c * diffuse_pct) + spec * c * spec_pct : vec3(0.0);
-    gl_Position = mvp * vec4(position, 1.0);
+    return dot(N, V) > 0.0 ? tex * (ambient + c * diffuse_pct) + spec * c * spec_pct : vec3(0.0);
 }
+"""
+FRAGMENT = "#version 330\n" + COURSE + """
+in vec3 p_world; in vec3 n_world;
+out vec4 colour;
+void main() { colour = vec4(course(p_world, n_world), 1.0); }
+"""
+#: Gouraud: the formula per vertex, its colour interpolated (perspective-
+#: correct, i.e. barycentrically in 3D) by the rasterizer
+GOURAUD_VERTEX = "#version 330\n" + COURSE + """
+uniform mat4 mvp;
+in vec3 position; in vec3 normal;
+out vec3 shaded;
+void main() { shaded = course(position, normal); gl_Position = mvp * vec4(position, 1.0); }
 """
 GOURAUD_FRAGMENT = """
 #version 330

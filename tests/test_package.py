@@ -97,15 +97,14 @@ def test03_sdist_holds_what_the_tests_read_and_its_tests_run(tmp_path):
 def test04_matplotlib_only_where_plots_are_made(tmp_path):
     """A render loads no matplotlib (its contact sheets and plots import it
     inside the functions that draw); a sweep's contact sheet does."""
-    code = ("import sys; from mitsuba_phong import cli; "
-            "assert cli.main(['render', 'sphere', '-D', 'res=8', '--spp', '1']) == 0; "
-            "print('matplotlib' in sys.modules)")
-    render = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                            timeout=300)
-    assert render.returncode == 0 and render.stdout.splitlines()[-1] == "False", render.stderr
-    code = ("import sys; from mitsuba_phong import cli; "
-            "assert cli.main(['sweep', 'sphere', '-D', 'res=8', '--spp', '1', '--param', 'shininess', "
-            "'--values', '4,8']) == 0; print('matplotlib' in sys.modules)")
-    sweep = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                           timeout=300)
-    assert sweep.returncode == 0 and sweep.stdout.splitlines()[-1] == "True", sweep.stderr
+    def loads_matplotlib(*args) -> bool:
+        code = (f"import sys; from mitsuba_phong import cli; assert cli.main({list(args)!r}) == 0; "
+                f"print('matplotlib' in sys.modules)")
+        result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
+                                timeout=300)
+        assert result.returncode == 0, result.stderr
+        return result.stdout.splitlines()[-1] == "True"
+
+    assert not loads_matplotlib("render", "sphere", "-D", "res=8", "--spp", "1")
+    assert loads_matplotlib("sweep", "sphere", "-D", "res=8", "--spp", "1", "--param", "shininess",
+                            "--values", "4,8")
