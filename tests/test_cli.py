@@ -229,7 +229,10 @@ def test06_ctrl_c_during_a_render_writes_nothing(tmp_path):
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=300)
     assert process.returncode == 130, stderr
-    assert stderr.strip().splitlines() == ["mitsuba-phong: interrupted; no output written"]
+    # one line, after the progress bar's (ended, if it was drawn before the signal came)
+    *bar, last = stderr.strip().replace("\r", "\n").splitlines()
+    assert last == "mitsuba-phong: interrupted; no output written"
+    assert all(line.startswith("render:") for line in bar if line.strip()), stderr
     assert out.read_bytes() == b"earlier render"
     assert (tmp_path / "out.png").read_bytes() == b"earlier preview"
     assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
