@@ -41,26 +41,19 @@ def _sphere(**bsdf):
         "specular_reflectance": {"type": "rgb", "value": [0.6, 0.6, 0.6]}, "shininess": 32.0}, **bsdf)}}
 
 
-def _ellipsoid(inverse_transpose: bool):
-    """An icosphere squashed by SQUASH, its normals transformed by the inverse
-    transpose (right) or by the matrix itself (the classic mistake)."""
-    sphere = trimesh.creation.icosphere(subdivisions=5)
-    normal_matrix = np.linalg.inv(SQUASH).T if inverse_transpose else SQUASH
+def _icosphere(name: str, subdivisions: int, M: np.ndarray | None = None, inverse_transpose: bool = True):
+    """An icosphere under the linear map ``M`` (default: none), its normals
+    transformed by the inverse transpose of M (right) or by M itself (the
+    classic mistake)."""
+    M = np.eye(3) if M is None else M
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    normal_matrix = np.linalg.inv(M).T if inverse_transpose else M
     normals = sphere.vertices @ normal_matrix.T
-    mesh = trimesh.Trimesh(sphere.vertices @ SQUASH.T, sphere.faces,
+    mesh = trimesh.Trimesh(sphere.vertices @ M.T, sphere.faces,
                            vertex_normals=normals / np.linalg.norm(normals, axis=1, keepdims=True),
                            process=False)
     bsdf = mi.load_dict(_sphere()["sphere"]["bsdf"])
-    return {"ellipsoid": mesh_from_trimesh(mesh, "ellipsoid", bsdf)}
-
-
-def _coarse_sphere():
-    """An icosphere of 80 triangles with smooth vertex normals: coarse enough
-    for per-vertex lighting to lose the highlight."""
-    sphere = trimesh.creation.icosphere(subdivisions=1)
-    mesh = trimesh.Trimesh(sphere.vertices, sphere.faces, vertex_normals=sphere.vertices, process=False)
-    bsdf = mi.load_dict(_sphere()["sphere"]["bsdf"])
-    return {"coarse_sphere": mesh_from_trimesh(mesh, "coarse_sphere", bsdf)}
+    return {name: mesh_from_trimesh(mesh, name, bsdf)}
 
 
 def figures(res: int):
@@ -77,14 +70,17 @@ def figures(res: int):
         yield f"{mode} highlight, gold", f"gold_{mode}", lambda mode=mode: _scene(res, _sphere(
             specular_mode=mode, diffuse_reflectance={"type": "rgb", "value": GOLD},
             specular_reflectance={"type": "rgb", "value": [0.5, 0.5, 0.5]}))
-    yield "normals by the world matrix (wrong)", "ellipsoid_wrong", lambda: _scene(res, _ellipsoid(False))
-    yield "normals by the inverse transpose", "ellipsoid_right", lambda: _scene(res, _ellipsoid(True))
+    yield "normals by the world matrix (wrong)", "ellipsoid_wrong", lambda: _scene(
+        res, _icosphere("ellipsoid", 5, SQUASH, inverse_transpose=False))
+    yield "normals by the inverse transpose", "ellipsoid_right", lambda: _scene(
+        res, _icosphere("ellipsoid", 5, SQUASH))
     for norm in ("course", "energy"):
         yield f"{norm} normalization, s = 64", f"normalization_{norm}", lambda norm=norm: _scene(
             res, _sphere(normalization=norm, shininess=64.0))
+    # 80 triangles: coarse enough for per-vertex lighting to lose the highlight
     for title, shading in (("flat", "flat"), ("Gouraud", "vertex"), ("Phong", "pixel")):
         yield f"{title} shading, 80 triangles", f"shading_{shading}", lambda shading=shading: _scene(
-            res, _coarse_sphere(), shading=shading)
+            res, _icosphere("coarse_sphere", 1), shading=shading)
 
 
 def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,
