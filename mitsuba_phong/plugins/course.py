@@ -164,11 +164,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
             raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
                              f"got {self.ambient_samples!r}")
 
-    def check(self, scene: mi.Scene) -> None:
+    def check(self, scene: mi.Scene):
         """Refuse a scene this integrator cannot render, before any trace: an
-        emitter it does not handle, vertex shading without meshes."""
-        self.lights(scene)
+        emitter it does not handle, vertex shading without meshes. Returns its
+        (hemisphere emitters, point emitters)."""
+        lights = self.lights(scene)
         self.shading.check(scene)
+        return lights
 
     def option(self, name: str) -> str:
         """The current choice of the option ``name`` (see :attr:`options`)."""
@@ -208,8 +210,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # Which terms exist is decided here, in Python, once per trace: a scene
         # without ambient or lights has no code for them in the kernel.
         validate.check_scene(scene)  # Mitsuba's point lights and sensor accept NaN
-        hemispheres, points = self.lights(scene)
-        self.shading.check(scene)
+        hemispheres, points = self.check(scene)
         ray = mi.Ray3f(ray)
         si, hit = self.shading_point(scene, ray, active)
         bsdf = self.bsdf(scene, si, ray)
