@@ -40,6 +40,14 @@ def timed(fn, repeats, warmup=1):
     return {"median": statistics.median(runs), "min": min(runs), "max": max(runs), "runs": runs}
 
 
+def kernel_seconds() -> float:
+    """Σ execution time, in seconds, of the kernels drjit ran since its kernel
+    history was last read (reading clears it; ``JitFlag.KernelHistory`` on)."""
+    import drjit as dr
+
+    return sum(k.get("execution_time", 0.0) for k in dr.kernel_history()) * 1e-3
+
+
 def machine():
     import drjit as dr
     import mitsuba as mi

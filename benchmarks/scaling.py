@@ -18,6 +18,7 @@ import drjit as dr
 from throughput import scene_dict
 
 import mitsuba_phong
+from mitsuba_phong.sweep import frozen_render
 
 
 def main():
@@ -34,7 +35,7 @@ def main():
     # One frozen function per count, and no plain render between its replays:
     # a replay after a thread-count change and a plain render of the same
     # scene crashed drjit 1.5 (segmentation fault)
-    frozen = {n: dr.freeze(lambda scene: mi.render(scene, spp=spp)) for n in counts}
+    frozen = {n: frozen_render() for n in counts}
 
     def frame(render):
         """(wall s, Σ kernel s) of one evaluated frame."""
@@ -43,7 +44,7 @@ def main():
         dr.eval(render())
         dr.sync_thread()
         wall = time.perf_counter() - start
-        return wall, sum(k["execution_time"] for k in dr.kernel_history()) * 1e-3
+        return wall, common.kernel_seconds()
 
     runs = {(name, n): [] for name in ("plain", "frozen") for n in counts}
     dr.set_flag(dr.JitFlag.KernelHistory, True)
@@ -52,12 +53,12 @@ def main():
             for n in counts:  # warm-up: compile, record, size each pool
                 dr.set_thread_count(n)
                 for _ in range(2):
-                    frame(plain if name == "plain" else lambda: frozen[n](scene))
+                    frame(plain if name == "plain" else lambda: frozen[n](scene, spp))
             # rounds over all counts, so that a noisy neighbour hits each alike
             for _ in range(args.repeats):
                 for n in counts:
                     dr.set_thread_count(n)
-                    runs[name, n].append(frame(plain if name == "plain" else lambda: frozen[n](scene)))
+                    runs[name, n].append(frame(plain if name == "plain" else lambda: frozen[n](scene, spp)))
     finally:
         dr.set_thread_count(default)
         dr.set_flag(dr.JitFlag.KernelHistory, False)

@@ -55,7 +55,7 @@ def main():
         for _, image in sweep(scene, name, values):
             dr.eval(image)
         wall = time.perf_counter() - start
-        kernels = sum(k["execution_time"] for k in dr.kernel_history()) * 1e-3
+        kernels = common.kernel_seconds()
         return wall, kernels, len(traced)
 
     results = []

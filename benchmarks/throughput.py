@@ -153,7 +153,7 @@ def main():
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()
         wall = common.timed(run_sweep, 1, warmup=0)["median"]
-        kernels = sum(k.get("execution_time", 0.0) for k in dr.kernel_history()) / 1e3
+        kernels = common.kernel_seconds()
         dr.set_flag(dr.JitFlag.KernelHistory, False)
         overheads.append(wall / kernels)
     overhead = {"median": sorted(overheads)[len(overheads) // 2], "min": min(overheads),

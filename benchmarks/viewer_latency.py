@@ -24,10 +24,7 @@ import common
 
 import mitsuba_phong
 
-#: Chromium's arguments for an offline machine (no sandbox: tests run as root).
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
-CHROMIUM = "/usr/bin/chromium"
+from helpers import CHROMIUM, CHROMIUM_ARGS  # tests/ is on the path (common)
 
 
 def main():

@@ -339,30 +339,46 @@ def init_variant(variant):
                        f"{one_line(str(error))}") from None
 
 
-def load_scene(args):
-    """Check the shared options, set the variant, load and repair the scene."""
+def prepare_scene(args):
+    """Check the shared options and the scene file, set the variant; returns
+    (mitsuba, the ``-D`` values)."""
     resolve_scene(args)
     if args.spp is not None and args.spp < 1:
         raise CLIError(f"--spp must be a positive integer, got {args.spp}")
     if not 0 <= args.seed < 2 ** 32:
         raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
     defines = dict(parse_define(d) for d in args.defines)
-
     mi = init_variant(args.variant)  # first: it refuses a libLLVM that would abort
     check_scene_files(args.scene, defines)
+    return mi, defines
+
+
+def check_loaded(scene) -> dict:
+    """What a loaded scene must pass, whichever integrator renders it (also the
+    viewer's): Mitsuba's own plugins' values and every mesh's face indices;
+    then broken vertex normals are repaired. Returns {mesh: normals replaced}."""
+    import mitsuba as mi
+
     from mitsuba_phong import validate
     from mitsuba_phong.meshes import check_faces, repair_normals
 
+    validate.check_scene(scene)
+    for shape in scene.shapes():
+        params = mi.traverse(shape) if shape.is_mesh() else {}
+        if "faces" in params:  # not a rectangle's: it has no face buffer
+            # a shape without id: its file name, from its description
+            name = shape.id() or re.search(r'name = "(.*)"', str(shape))[1]
+            check_faces(params["faces"], shape.vertex_count(), name)
+    return repair_normals(scene)
+
+
+def load_scene(args):
+    """Check the shared options, set the variant, load, check and repair the scene."""
+    mi, defines = prepare_scene(args)
     with plugin_errors():
         scene = mi.load_file(args.scene, **defines)
-        validate.check_scene(scene)  # whichever integrator renders it
-        for shape in scene.shapes():
-            params = mi.traverse(shape) if shape.is_mesh() else {}
-            if "faces" in params:  # not a rectangle's: it has no face buffer
-                # a shape without id: its file name, from its description
-                name = shape.id() or re.search(r'name = "(.*)"', str(shape))[1]
-                check_faces(params["faces"], shape.vertex_count(), name)
-    for mesh, count in repair_normals(scene).items():
+        repaired = check_loaded(scene)
+    for mesh, count in repaired.items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
     return mi, scene, scene_inputs(args.scene, defines)
 
@@ -636,14 +652,13 @@ def view_command(args) -> None:
     if not 0 <= args.port < 65536:
         raise CLIError(f"--port must be from 0 (a free port) to 65535, got {args.port}")
     check_folder(os.path.abspath(args.output))
-    load_scene(args)  # every check of the other commands, errors as one line
-    make_folder(args.output)
+    _, defines = prepare_scene(args)  # the checks of the other commands
     from mitsuba_phong.viewer.server import Viewer, serve
     from mitsuba_phong.viewer.session import Session
 
-    with plugin_errors():
-        session = Session(args.scene, dict(parse_define(d) for d in args.defines), args.display,
-                          args.output)
+    with plugin_errors():  # the session loads and checks the scene
+        session = Session(args.scene, defines, args.display, args.output)
+    make_folder(args.output)
 
     global _outputs
     _outputs = Saves(session)

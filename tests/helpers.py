@@ -114,3 +114,11 @@ def kernels_over(mi, scene, key, values):
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     return hashes, images
+
+
+#: Debian's chromium, driven by Playwright (its own browser download needs the
+#: network), with the arguments an offline machine needs (no sandbox: the
+#: tests run as root): for the viewer's browser tests and latency benchmark.
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]

@@ -100,8 +100,7 @@ def test04_matplotlib_only_where_plots_are_made(tmp_path):
     def loads_matplotlib(*args) -> bool:
         code = (f"import sys; from mitsuba_phong import cli; assert cli.main({list(args)!r}) == 0; "
                 f"print('matplotlib' in sys.modules)")
-        result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                                timeout=300)
+        result = run(dict(os.environ), tmp_path, "-c", code)
         assert result.returncode == 0, result.stderr
         return result.stdout.splitlines()[-1] == "True"
 

@@ -57,8 +57,9 @@ def test01_every_block_is_runnable_or_says_why_not():
     a reason."""
     languages = {lang for _, lang, _, _ in blocks()}
     assert languages <= {*RUN, "text", "toml", "xml"}, languages
+    # the fence pattern still finds the README's commands (9 blocks today)
     assert sum(lang in RUN for _, lang, _, _ in blocks()) >= 8
-    for line, _, _, mark in blocks():
+    for line, _, _, mark in blocks():  # also on the blocks cases() does not run
         assert mark in ("", "slow") or re.fullmatch(r"skip: \S.*", mark), (line, mark)
 
 

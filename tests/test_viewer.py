@@ -18,11 +18,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from helpers import CHROMIUM, CHROMIUM_ARGS
+
 aiohttp = pytest.importorskip("aiohttp", reason="the viewer needs aiohttp (pip install 'mitsuba-phong[view]')")
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 SHININESS = "sphere.bsdf.shininess"
 
 
@@ -91,8 +90,10 @@ class Tab:
                 else:
                     item = {"closed": message.type.name}
                 seen.append(item)
-                if done(item) or "closed" in item:
+                if done(item):
                     return seen
+                # a closed socket ends the wait as a failure, unless it was the aim
+                assert "closed" not in item, f"the socket closed while waiting: {seen[-3:]}"
 
 
 def value(state, key):
@@ -136,15 +137,20 @@ def test02_host_token_origin(server):
 
 
 def test03_bad_value_refused_previous_kept(server):
+    """A refused value: one line to the tab that sent it (not to another tab),
+    and the previous value kept."""
     async def go():
-        async with Tab(server[0]) as tab:
+        async with Tab(server[0]) as tab, Tab(server[0]) as other:
             state = (await tab.until(lambda m: m.get("type") == "state"))[-1]
+            await other.until(lambda m: m.get("type") == "state")
             before = value(state, SHININESS)
             await tab.send(set={SHININESS: -1})
             seen = await tab.until(lambda m: m.get("type") == "state")
             errors = [m["message"] for m in seen if m.get("type") == "error"]
             assert errors == ["course_phong: 'shininess' must be a finite number >= 0 and <= 1e+06, got -1.0"]
             assert value(seen[-1], SHININESS) == before
+            seen_by_other = await other.until(lambda m: m.get("type") == "state")
+            assert not [m for m in seen_by_other if m.get("type") == "error"]
             await tab.send(set={"sphere.bsdf.nothing": 1})
             seen = await tab.until(lambda m: m.get("type") == "error")
             assert seen[-1]["message"].startswith("unknown parameter 'sphere.bsdf.nothing'; the scene's parameters: ")
@@ -181,8 +187,7 @@ def test04_malformed_oversized_and_fuzz(server):
     async def oversized():
         async with Tab(url) as tab:
             await tab.ws.send_str(json.dumps({"seq": 1, "set": {SHININESS: "x" * 100_000}}))
-            seen = await tab.until(lambda m: False)
-            assert "closed" in seen[-1]  # that tab only
+            await tab.until(lambda m: "closed" in m)  # that tab only
 
     run(oversized())
 
@@ -215,8 +220,8 @@ def test05_two_tabs_and_coalescing(server):
             seen = await a.until(lambda m: m.get("frame") == 50)
             moving = [m for m in seen if "frame" in m and m["frame"] < 50]
             assert len(moving) < 25, len(moving)
-            other = await b.until(lambda m: m.get("type") == "state" and value(m, SHININESS) == 59.0)
-            assert other
+            # (until fails if b's socket closes before)
+            await b.until(lambda m: m.get("type") == "state" and value(m, SHININESS) == 59.0)
     run(go())
 
 
@@ -362,8 +367,12 @@ def test09_browser_orbit(page):
                            timeout=20000)
     page.wait_for_function("window.viewerStats.seq === window.viewerStats.sent", timeout=20000)  # all applied
     after = page.evaluate("window.viewerStats.state.controls.find(c => c.kind === 'camera').value")
-    # an orbit keeps the distance to the target (here the origin)
-    assert abs(np.linalg.norm(after) - np.linalg.norm(before)) < 1e-3 * np.linalg.norm(before)
+    # an orbit keeps the distance to the target (here the origin): the page
+    # rotates in double precision, and each move's position comes back through
+    # the float32 transform, rounded there (half an ulp a coordinate, 2^-24
+    # relative): at most 8 moves (the 4 mouse steps, with margin), 8 ulps each
+    moves, ulps = 8, 8
+    assert abs(np.linalg.norm(after) - np.linalg.norm(before)) <= moves * ulps * 2.0 ** -24 * np.linalg.norm(before)
     fields = page.locator('input[type=number][name="camera.to_world"]')
     assert fields.count() == 3
     page.wait_for_function("Math.abs(Number(document.querySelector('input[name=\"camera.to_world\"]').value) - "
@@ -420,3 +429,19 @@ def test12_listening_everywhere_answers_to_this_machine_only():
     assert {"127.0.0.1:8123", "localhost:8123", f"{socket.gethostname()}:8123"} <= hosts
     assert "evil.example:8123" not in hosts and "127.0.0.1:8124" not in hosts
     assert Viewer(session=None).allowed_hosts() == {"127.0.0.1:None", "localhost:None"}
+
+
+def test13_a_term_view_of_the_split_uses_the_split_integrator(mi, tmp_path):
+    """Split by an integrator option (falloff): in a term view the right half
+    is the split scene's integrator with that term, not the view's."""
+    import mitsuba_phong
+    from mitsuba_phong.display import SRGB
+    from mitsuba_phong.viewer.session import Session
+
+    session = Session(mitsuba_phong.scene_path("sphere"), {"res": "16", "spp": "1"}, SRGB, str(tmp_path))
+    session.set_split({"switch": "integrator.falloff", "choice": "inverse_square"})
+    session.set_view("diffuse")
+    left = np.array(session.render_pass(session.scene, 1, 0))
+    right = np.array(session.render_pass(session.split_scene, 1, 0))
+    # the same diffuse term, divided by π·d² (d ≈ 6 from the light): clearly apart
+    assert np.abs(left - right).max() > 0.1

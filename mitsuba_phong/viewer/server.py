@@ -56,13 +56,13 @@ class Viewer:
         self.session, self.host = session, host
         self.token = token or secrets.token_urlsafe(16)
         self.port = None  # once bound
+        self.hosts: set[str] = set()  # the Hosts it answers to, once bound (allowed_hosts)
         self.tabs: dict[web.WebSocketResponse, int] = {}  # tab -> last seq its frames include
         self.pending: dict = {}  # merged updates, by field
         self.senders: dict[web.WebSocketResponse, int] = {}  # seq of each tab's pending messages
         self.saves: list[web.WebSocketResponse] = []
         self.worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="viewer")
         self.wake = asyncio.Event()
-        self.frames = 0  # rendered
         self.last = None  # the latest frame: (spp, JPEG bytes)
         self.moved = 0.0  # when the latest message came (the event loop's clock)
         self.still = None  # the timer that resumes accumulating
@@ -84,7 +84,7 @@ class Viewer:
     @web.middleware
     async def check_host(self, request, handler):
         # request.host falls back to the server's own name without a Host header
-        if request.headers.get("Host") not in self.allowed_hosts():
+        if request.headers.get("Host") not in self.hosts:
             # no URL here: it carries the token
             raise web.HTTPMisdirectedRequest(text="this server answers only to its own address\n")
         return await handler(request)
@@ -118,7 +118,7 @@ class Viewer:
         origin = request.headers.get("Origin")
         if request.query.get("token") != self.token:
             raise web.HTTPForbidden(text="updates need the session's token\n")
-        if origin not in {f"http://{host}" for host in self.allowed_hosts()}:
+        if origin not in {f"http://{host}" for host in self.hosts}:
             raise web.HTTPForbidden(text=f"WebSocket from origin {origin} refused\n")
         ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=30)
         await ws.prepare(request)
@@ -155,12 +155,11 @@ class Viewer:
             if field in message and not (isinstance(message[field], dict) and
                                          all(isinstance(k, str) for k in message[field])):
                 return f"'{field}' must be an object of names and values"
-        for field in ("set", "switch"):
-            if field in message:
-                merged = self.pending.setdefault(field, {})
-                for key, value in message[field].items():
-                    merged.pop(key, None)
-                    merged[key] = (value, ws)  # the latest wins
+        for field in set(message) & {"set", "switch"}:  # all well-formed: merged
+            merged = self.pending.setdefault(field, {})
+            for key, value in message[field].items():
+                merged.pop(key, None)
+                merged[key] = (value, ws)  # the latest wins
         for field in ("view", "split"):
             if field in message:
                 self.pending[field] = (message[field], ws)
@@ -204,26 +203,26 @@ class Viewer:
         values = pending.get("set", {})
         if values:
             refused = self.session.set({key: value for key, (value, _) in values.items()})
-            for message in refused:  # to the tab that sent the key
-                key = next((k for k in values if f"'{k}'" in message), None)
-                errors.append((values[key][1] if key else None, message))
+            errors += [(values[key][1], message) for key, message in refused]  # to the tab that sent it
         return errors
 
+    def open_tabs(self, only=None) -> list:
+        """The tab ``only``, or every tab, that is still open."""
+        return [ws for ws in ([only] if only is not None else list(self.tabs)) if not ws.closed]
+
     async def broadcast(self, message, only=None) -> None:
-        for ws in [only] if only is not None else list(self.tabs):
-            if ws is not None and not ws.closed:
-                with contextlib.suppress(ConnectionError, RuntimeError):
-                    await ws.send_json(message)
+        for ws in self.open_tabs(only):
+            with contextlib.suppress(ConnectionError, RuntimeError):  # it closed meanwhile
+                await ws.send_json(message)
 
     async def send_frame(self, last, only=None) -> None:
         """The frame ``last`` (spp, JPEG bytes) to every tab (or ``only``)."""
         if last is None:
             return
         spp, frame = last
-        for ws in [only] if only is not None else list(self.tabs):
-            if not ws.closed:
-                with contextlib.suppress(ConnectionError, RuntimeError):
-                    await ws.send_bytes(struct.pack("<II", self.tabs.get(ws, 0), spp) + frame)
+        for ws in self.open_tabs(only):
+            with contextlib.suppress(ConnectionError, RuntimeError):
+                await ws.send_bytes(struct.pack("<II", self.tabs.get(ws, 0), spp) + frame)
 
     async def render_loop(self) -> None:
         """Wait for updates; apply all that came (coalesced), render the next
@@ -263,7 +262,6 @@ class Viewer:
                 cause = error.__cause__ or error  # mi.render reports a plugin's error as the cause
                 await self.broadcast({"type": "error", "message": f"render failed: {one_line(str(cause))}"})
             if frame is not None:
-                self.frames += 1
                 self.last = (self.session.samples, frame)
                 await self.send_frame(self.last)
             elif senders:  # messages that changed nothing: their seq still gets a frame
@@ -285,6 +283,7 @@ async def serve(viewer: Viewer, port: int, ready) -> None:
     site = web.TCPSite(runner, viewer.host, port)
     await site.start()
     viewer.port = runner.addresses[0][1]
+    viewer.hosts = viewer.allowed_hosts()  # once: it may look up this machine's names
     ready(viewer.url())
     try:
         await asyncio.Event().wait()

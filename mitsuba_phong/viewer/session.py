@@ -21,12 +21,11 @@ import mitsuba as mi
 import numpy as np
 
 from .. import io, rendering, validate
-from ..cli import read_scene_xml
-from ..meshes import repair_normals
+from ..cli import check_loaded, read_scene_xml
 from ..models import base
-from ..plugins.course import AOVS, CourseIntegrator
+from ..plugins.course import CourseIntegrator
 from ..plugins.shading_model import ShadingModelBSDF
-from ..sweep import frozen_render
+from ..sweep import checked_objects, frozen_render
 
 #: Term views besides the colour: the course integrator's AOVs.
 TERMS = ("ambient", "diffuse", "specular", "normal")
@@ -48,6 +47,15 @@ def _child(element, name: str):
         if child.get("name") == name or (child.get("name") is None and child.tag == name):
             return child
     return None
+
+
+def _set_string(element, name: str, value: str) -> None:
+    """Give ``element`` the child ``<string name=NAME value=VALUE/>``, in place
+    of any child of that name."""
+    old = _child(element, name)
+    if old is not None:
+        element.remove(old)
+    ElementTree.SubElement(element, "string", name=name, value=value)
 
 
 class Control:
@@ -105,10 +113,11 @@ class Session:
         folder = os.path.dirname(self.path)
         if folder not in [str(p) for p in mi.file_resolver()]:
             mi.file_resolver().prepend(folder)  # the scene's meshes and textures
-        self.view, self.split, self.split_scene = "colour", None, None
+        self.view, self.split, self.split_root, self.split_scene = "colour", None, None, None
         self.saved = []  # the scene files of the views saved so far
         self.renderers = {}  # scene -> its frozen render
-        self.term_integrators = {}  # term view -> the integrator with that AOV
+        self.term_integrators = {}  # (the view's scene?, term) -> the integrator with that AOV
+        self._controls = None  # derived when first asked
         self.scene = self.load(self.root)
         self.orbit = self.camera()  # kept while the camera moves
         self.restart()
@@ -118,9 +127,7 @@ class Session:
     def load(self, root) -> mi.Scene:
         """The scene of an XML tree, checked as the command line checks it."""
         scene = mi.load_string(ElementTree.tostring(root, encoding="unicode"))
-        validate.check_scene(scene)
-        repair_normals(scene)
-        self._controls = None  # derived again when asked
+        check_loaded(scene)
         return scene
 
     def element(self, key: str, root=None):
@@ -228,29 +235,36 @@ class Session:
 
     # ---------------------------------------------------------------- changes
 
-    def set(self, values: dict) -> list[str]:
+    def set(self, values: dict) -> list[tuple[str, str]]:
         """Give each traverse key its value (through the validation gate; a
-        refused value leaves the previous one). Returns the refusals."""
+        refused value leaves the previous one). Returns the refusals, as
+        (key, message) pairs."""
         controls, params, errors = self.controls(), mi.traverse(self.scene), []
+        other = mi.traverse(self.split_scene) if self.split_scene is not None else None
         for key, value in values.items():
             if key not in controls:
-                errors.append(f"unknown parameter '{key}'; the scene's parameters: {', '.join(controls)}")
+                errors.append((key, f"unknown parameter '{key}'; the scene's parameters: "
+                                    f"{', '.join(controls)}"))
                 continue
             previous = type(params[key])(params[key])
             try:
                 params[key] = controls[key].convert(value, params, self.orbit)
                 params.update()
-                validate.check_scene(self.scene)  # Mitsuba's own lights and sensor
+                # Mitsuba's own lights and sensor: only those the key belongs to
+                objects = checked_objects(self.scene, [params.properties[key][2]])
+                if objects:
+                    validate.check_scene(self.scene, only=objects)
                 # opaque: a literal would be baked into the frozen render's recording
                 dr.make_opaque(params[key])
             except ValueError as error:
                 params[key] = previous
                 params.update()
-                errors.append(str(error))
+                errors.append((key, str(error)))
                 continue
-            if self.split_scene is not None and key in (other := mi.traverse(self.split_scene)).keys():
+            if other is not None and key in other.keys():
                 other[key] = params[key]
-                other.update()
+        if other is not None:
+            other.update()
         self.restart()
         return errors
 
@@ -262,10 +276,7 @@ class Session:
             value = params[key]
             if leaf == "x_fov":  # traversed as x_fov, written as fov along x
                 leaf = "fov"
-                axis = _child(element, "fov_axis")
-                if axis is not None:
-                    element.remove(axis)
-                ElementTree.SubElement(element, "string", name="fov_axis", value="x")
+                _set_string(element, "fov_axis", "x")
             old = _child(element, leaf)
             if control.kind == "camera":
                 new = ElementTree.Element("transform", name=leaf)
@@ -298,10 +309,7 @@ class Session:
             for child in list(element):
                 if child.get("name") and child.get("name") not in keep:
                     element.remove(child)
-        old = _child(element, option)
-        if old is not None:
-            element.remove(old)
-        ElementTree.SubElement(element, "string", name=option, value=choice)
+        _set_string(element, option, choice)
         return root
 
     def switch(self, name: str, choice: str) -> None:
@@ -315,6 +323,7 @@ class Session:
         except (RuntimeError, ValueError) as error:
             raise ValueError(f"switch '{name}' = '{choice}': {error}") from None
         self.root, self.scene = root, scene
+        self._controls = None  # derived again when asked
         self.term_integrators = {}  # the integrator's options may have changed
         self.set_split(self.split)
 
@@ -331,9 +340,11 @@ class Session:
             if not (isinstance(split, dict) and set(split) == {"switch", "choice"}
                     and all(isinstance(v, str) for v in split.values())):
                 raise ValueError('split must be null or {"switch": NAME, "choice": CHOICE}')
-            self.split_scene = self.load(self.switched(split["switch"], split["choice"]))
+            self.split_root = self.switched(split["switch"], split["choice"])
+            self.split_scene = self.load(self.split_root)
         else:
-            self.split_scene = None
+            self.split_root = self.split_scene = None
+        self.term_integrators = {k: v for k, v in self.term_integrators.items() if k[0]}  # the split's go
         self.split = split
         self.restart()
 
@@ -347,20 +358,17 @@ class Session:
     def target_spp(self) -> int:
         return self.scene.sensors()[0].sampler().sample_count()
 
-    def term_integrator(self, term: str):
-        """The scene's integrator with the AOV ``term`` (its other options kept),
-        loaded once per scene."""
-        if term in self.term_integrators:
-            return self.term_integrators[term]
-        element = copy.deepcopy(self.root.find("integrator"))
-        old = _child(element, "aovs")
-        if old is not None:
-            element.remove(old)
-        ElementTree.SubElement(element, "string", name="aovs", value=term)
-        element.set("version", self.root.get("version", "3.0.0"))
-        integrator = mi.load_string(ElementTree.tostring(element, encoding="unicode"))
-        self.term_integrators[term] = integrator
-        return integrator
+    def term_integrator(self, scene, term: str):
+        """The integrator of ``scene`` (the view's or the split's) with the AOV
+        ``term``, its other options kept; loaded once per scene and term."""
+        key = (scene is self.scene, term)
+        if key not in self.term_integrators:
+            root = self.root if scene is self.scene else self.split_root
+            element = copy.deepcopy(root.find("integrator"))
+            _set_string(element, "aovs", term)
+            element.set("version", root.get("version", "3.0.0"))
+            self.term_integrators[key] = mi.load_string(ElementTree.tostring(element, encoding="unicode"))
+        return self.term_integrators[key]
 
     def render_pass(self, scene, spp: int, seed: int):
         """The one place a frame is rendered, by a frozen ``mi.render`` (see
@@ -368,17 +376,20 @@ class Session:
         renders plainly): the current view's RGB pixels."""
         sampler = scene.sensors()[0].sampler()
         count = sampler.sample_count()
-        integrator = None if self.view == "colour" else self.term_integrator(self.view)
+        integrator = None if self.view == "colour" else self.term_integrator(scene, self.view)
         try:
-            renderer = self.renderers.get(scene)
-            if renderer is None:
+            if scene not in self.renderers:
                 # one per scene (a reload records anew); those of scenes no longer shown go
                 self.renderers = {s: r for s, r in self.renderers.items()
                                   if s is self.scene or s is self.split_scene}
-                renderer = self.renderers[scene] = frozen_render()
+                self.renderers[scene] = frozen_render()
+            renderer = self.renderers[scene]
             try:
+                if renderer is None:
+                    raise RuntimeError("not recordable")
                 image = renderer(scene, spp, seed, integrator)
             except RuntimeError:
+                self.renderers[scene] = None  # not recordable: plain renders from here on
                 image = mi.render(scene, integrator=integrator, spp=spp, seed=seed)
         finally:
             sampler.set_sample_count(count)
@@ -426,12 +437,8 @@ class Session:
                 name = element.get(attribute)
                 if name and not os.path.isabs(name) and os.path.exists(os.path.join(folder, name)):
                     element.set(attribute, os.path.join(folder, name))
-        if self.view != "colour" and self.view in AOVS:
-            integrator = root.find("integrator")
-            old = _child(integrator, "aovs")
-            if old is not None:
-                integrator.remove(old)
-            ElementTree.SubElement(integrator, "string", name="aovs", value=self.view)
+        if self.view != "colour":
+            _set_string(root.find("integrator"), "aovs", self.view)
         return root
 
     def save(self) -> list[str]:

@@ -66,7 +66,6 @@ function buildControls(controls) {
     if (c.kind === "float") {
       const range = element("input", { type: "range", name: c.key, min: 0, max: 1000, step: 1 }, inputs);
       const number = element("input", { type: "number", name: c.key, step: "any" }, inputs);
-      range.dataset.log = c.log;
       range.addEventListener("input", () => {
         const v = sliderValue(c, Number(range.value));
         number.value = v.toPrecision(4);
@@ -181,11 +180,17 @@ ws.addEventListener("message", (event) => {
     const header = new DataView(event.data, 0, 8);
     const frameSeq = header.getUint32(0, true), spp = header.getUint32(4, true);
     const url = URL.createObjectURL(new Blob([event.data.slice(8)], { type: "image/jpeg" }));
+    if (frame.src.startsWith("blob:")) URL.revokeObjectURL(frame.src);  // a frame not yet shown
     frame.onload = () => {
       URL.revokeObjectURL(url);
-      if (sentAt.has(frameSeq)) {
-        stats.latencies.push({ seq: frameSeq, ms: performance.now() - sentAt.get(frameSeq) });
-        sentAt.delete(frameSeq);
+      // every message this frame includes: the server merges those that come
+      // while it renders, and the frame echoes only the last one's seq
+      const now = performance.now();
+      for (const [seq, at] of sentAt) {
+        if (seq <= frameSeq) {
+          stats.latencies.push({ seq, ms: now - at });
+          sentAt.delete(seq);
+        }
       }
       stats.frames++;
       stats.seq = frameSeq;
