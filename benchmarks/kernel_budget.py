@@ -5,7 +5,9 @@ the stages switched on one after another by scene variations, so each
 stage's operations show as the difference to the row above; then stages
 switched on or off one at a time from the full scene. Operation counts
 from drjit's kernel history (the largest kernel of a render); times as
-ratios to the floor, measured in one run.
+ratios to the floor, measured in one run. Last, two lower bounds
+(``lower_bound.py``): what a Python integrator pays before any shading, so
+the target can be set against what is possible.
 
     .venv/bin/python benchmarks/kernel_budget.py [--smoke]
 
@@ -17,6 +19,7 @@ import time
 
 import common
 import drjit as dr
+import lower_bound
 
 import mitsuba_phong
 
@@ -57,6 +60,13 @@ ALONE = [
     ("course scene, falloff inverse_square", dict(integrator=dict(COURSE, falloff="inverse_square"))),
     ("course scene, Mitsuba's diffuse BSDF", dict(integrator=COURSE, bsdf_type="diffuse")),
 ]
+#: what any Python integrator pays on the course scene, no shading at all
+BOUNDS = [
+    ("Python integrator, a constant colour on hits",
+     dict(integrator={"type": "lower_bound", "stage": "hit"})),
+    ("+ the BSDF's inputs (shading frame, V, L)",
+     dict(integrator={"type": "lower_bound", "stage": "inputs"})),
+]
 
 
 def render(mi, case, res, spp):
@@ -79,8 +89,9 @@ def render(mi, case, res, spp):
 def main():
     args = common.arguments(__doc__)
     mi = mitsuba_phong.init()
+    lower_bound.register(mi)
     res, spp = (64, 2) if args.smoke else (512, 16)
-    cases = CUMULATIVE + ALONE
+    cases = CUMULATIVE + ALONE + BOUNDS
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     # Interleaved rounds: every case is timed in each round, so slow phases of
     # the shared machine hit all alike; ratios to the floor per round
@@ -105,6 +116,8 @@ def main():
              f"{r['wall_over_floor']:.2f} ({r['wall_over_floor_range'][0]:.2f}–"
              f"{r['wall_over_floor_range'][1]:.2f})"] for r in results]
     rows.insert(len(CUMULATIVE), ["*one change from the course scene:*", "", "", "", "", ""])
+    rows.insert(len(CUMULATIVE) + len(ALONE) + 1,
+                ["*lower bounds, no shading (`lower_bound.py`):*", "", "", "", "", ""])
     table = (f"Render kernel budget at {res}², {spp} spp: sphere, point light, hemisphere "
              f"(medians of {args.repeats} interleaved rounds, each render after an untimed one)\n\n"
              + common.markdown_table(["stage", "operations", "added", "kernel ms", "render ms",

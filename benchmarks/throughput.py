@@ -4,7 +4,9 @@ integrator with depth only), and per frame in sweep mode. Then equal work
 (issue 12): ``course`` with shadows and the inverse-square falloff against
 ``direct`` with one emitter sample and no BSDF sample on a sphere resting on
 a plane under a point light (the images are checked equal), and ``course``
-against ``direct`` + ``diffuse`` under a point light only.
+against ``direct`` + ``diffuse`` under a point light only; each pair also
+with a lower bound (``lower_bound.py``) in place of ``course``: the rays
+alone, and the BSDF's inputs alone, what no shading code can go below.
 
     .venv/bin/python benchmarks/throughput.py [--smoke]
 
@@ -18,6 +20,7 @@ import time
 
 import common
 import drjit as dr
+import lower_bound
 import numpy as np
 
 import mitsuba_phong
@@ -26,6 +29,8 @@ COURSE_BSDF = {"type": "course_phong", "shininess": 32.0}
 LIGHT = {"type": "point", "position": [3, 4, 5], "intensity": {"type": "rgb", "value": [20, 20, 20]}}
 EQUAL_WORK = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}
 SHADOWED = {"type": "course", "shadows": True, "falloff": "inverse_square"}
+RAYS = {"type": "lower_bound", "stage": "rays"}
+INPUTS = {"type": "lower_bound", "stage": "inputs"}
 
 
 def scene_dict(mi, bsdf, res):
@@ -74,13 +79,15 @@ def equal_work(mi, args, res, spp):
     and against direct + diffuse under a point light only."""
     light_only = {"type": "scene", "sensor": common.sensor(mi, res), "light": LIGHT}
     one, two = sphere_on_plane(mi, res, True), sphere_on_plane(mi, res, False)
+    course_lit = dict(light_only, sphere={"type": "sphere", "bsdf": COURSE_BSDF})
+    diffuse_lit = dict(light_only, sphere={"type": "sphere", "bsdf": {"type": "diffuse"}})
     pairs = {
         "sphere on plane, one BSDF": [(one, SHADOWED), (one, EQUAL_WORK)],
         "sphere on plane, two BSDFs": [(two, SHADOWED), (two, EQUAL_WORK)],
-        "point light only": [(dict(light_only, sphere={"type": "sphere", "bsdf": COURSE_BSDF}),
-                              {"type": "course"}),
-                             (dict(light_only, sphere={"type": "sphere", "bsdf": {"type": "diffuse"}}),
-                              {"type": "direct"})],
+        "sphere on plane, lower bound: the rays alone": [(one, RAYS), (one, EQUAL_WORK)],
+        "point light only": [(course_lit, {"type": "course"}), (diffuse_lit, {"type": "direct"})],
+        "point light only, lower bound: the BSDF's inputs alone": [(course_lit, INPUTS),
+                                                                   (diffuse_lit, {"type": "direct"})],
     }
     results = {}
     for name, cases in pairs.items():
@@ -100,7 +107,7 @@ def equal_work(mi, args, res, spp):
             frames.append(frame)
         (course_ms, other_ms), ratio = alternating(frames, args.repeats)
         difference = None
-        if cases[1][1] is EQUAL_WORK:
+        if cases[0][1] is SHADOWED:
             course_image, direct_image = (np.array(image) for image in images)
             assert np.count_nonzero(direct_image) > course_image.size // 10
             # the same operations on the same float32 inputs: equal up to a few ulps
@@ -113,6 +120,7 @@ def equal_work(mi, args, res, spp):
 def main():
     args = common.arguments(__doc__)
     mi = mitsuba_phong.init()
+    lower_bound.register(mi)
     from mitsuba_phong.sweep import sweep
 
     res, spp = (64, 2) if args.smoke else (512, 16)
@@ -168,15 +176,16 @@ def main():
                  f"{overhead['median']:.3f}, {overhead['min']:.3f}–{overhead['max']:.3f})",
                  f"{per_frame['median'] * 1e3:.2f}",
                  f"{per_frame['min'] * 1e3:.2f}–{per_frame['max'] * 1e3:.2f}", "—"])
-    pair_rows = [[name, "`direct + diffuse`" if difference is None else "`direct`", f"{c:.1f}",
-                  f"{d:.1f}", f"{ratio:.2f}", "— (not equal work)" if difference is None else f"{difference:.1e}"]
+    pair_rows = [[name, "`direct + diffuse`" if name.startswith("point") else "`direct`", f"{c:.1f}",
+                  f"{d:.1f}", f"{ratio:.2f}", f"{difference:.1e}" if difference is not None
+                  else "— (a bound)" if "bound" in name else "— (not equal work)"]
                  for name, (c, d, ratio, difference) in pairs.items()]
     table = (f"Throughput at {res}², {spp} spp (median of {args.repeats} after a warm-up)\n\n"
              + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this"], rows)
              + "\n\nEqual work: `course` with shadows and falloff inverse_square against `direct` "
              "(emitter_samples 1, bsdf_samples 0), images equal to float32 rounding; and the "
-             "course scene under a point light only\n\n"
-             + common.markdown_table(["scene", "against", "course ms", "other ms", "course / other (per round)",
+             "course scene under a point light only; each with a lower bound in course's place\n\n"
+             + common.markdown_table(["scene", "against", "course ms", "other ms", "course (or bound) / other, per round",
                                       "max image difference"], pair_rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(7, 3))
