@@ -1,0 +1,59 @@
+"""Lower bounds for the kernel budget: what an integrator written in Python
+pays before any shading model runs. The ``lower_bound`` integrator does one
+stage of the course integrator's work and no more:
+
+* ``stage="hit"``: the primary intersection (no surface data asked for) and a
+  constant colour where it hits: what any Python ``SamplingIntegrator``
+  pays for writing colour to the film;
+* ``stage="inputs"``: the inputs of a ``bsdf.eval`` call, with no BSDF called:
+  the shading frame, V = ``si.wi`` and L = ``to_local(normalize(l − p))`` for
+  each point light, their sum as the colour (else the code would be
+  removed as dead);
+* ``stage="rays"``: the primary ray and a shadow ray to each point light, a
+  constant colour where the light is seen: the rays ``course`` with shadows
+  and ``direct`` both trace.
+
+The images are meaningless; only the time counts. Benchmarks only: not part
+of the package.
+"""
+
+import drjit as dr
+
+STAGES = ("hit", "inputs", "rays")
+
+
+def register(mi):
+    """Register ``lower_bound`` for the variant in force."""
+
+    class LowerBound(mi.SamplingIntegrator):
+        def __init__(self, props):
+            mi.SamplingIntegrator.__init__(self, props)
+            self.stage = props.get("stage", "hit")
+            if self.stage not in STAGES:
+                raise ValueError(f"lower_bound: 'stage' must be one of {', '.join(STAGES)}, "
+                                 f"got \"{self.stage}\"")
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            flags = mi.RayFlags.ShadingFrame if self.stage == "inputs" else mi.RayFlags.Minimal
+            si = scene.ray_intersect(mi.Ray3f(ray), ray_flags=flags, coherent=True, active=active)
+            hit = active & si.is_valid()
+            # the lights' positions, read once per trace (as course reads colours)
+            lights = [mi.traverse(e)["position"] for e in scene.emitters() if e.class_name() == "PointLight"]
+            colour = mi.Color3f(0.5)
+            if self.stage == "inputs":
+                colour = mi.Color3f(si.wi)
+                for l in lights:
+                    colour += mi.Color3f(si.to_local(dr.normalize(mi.Point3f(l) - si.p)))
+            elif self.stage == "rays":
+                for l in lights:
+                    seen = ~scene.ray_test(si.spawn_ray_to(mi.Point3f(l)), hit)
+                    colour = dr.select(seen, colour, 0.0)
+            return dr.select(hit, colour, 0.0), hit, []
+
+        def aov_names(self):
+            return []
+
+        def to_string(self):
+            return f"LowerBound[stage = \"{self.stage}\"]"
+
+    mi.register_integrator("lower_bound", lambda props: LowerBound(props))
