@@ -81,15 +81,17 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     progress bar. Every kind of parameter is frozen: the update runs before
     the frozen render (Mitsuba's point light and perspective sensor read their
     position and transform back while updating, which a recording cannot),
-    and the render is keyed on :func:`structure`, so a specular colour that
-    reaches black gets a recording of its own, replayed as often as the
-    colour returns to black."""
+    and the render is keyed on :func:`structure`. A specular colour that
+    passes through black keeps its highlight in the kernel for the whole
+    sweep (``keep_highlight``): one recording, and the black frames' pixels
+    are those of a plain render, whose kernel has no highlight."""
     params = mi.traverse(scene)
     keys = parameter_keys(scene, name)
     values = list(values)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
     objects = checked_objects(scene, [params.properties[k][2] for k in keys])
+    structures = set()
     try:  # every value through the validation gate before the first frame
         validate.check_scene(scene)  # all of it once (sample counts, film), then what changes
         for value in values:
@@ -98,6 +100,7 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
             params.update()
             if objects:
                 validate.check_scene(scene, only=objects)
+            structures.add(structure(scene))
     except ValueError as error:
         raise ValueError(f"sweep: {error}") from None
     except TypeError as error:  # a vector of another length than the parameter's
@@ -125,6 +128,15 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
         # second one at the next value
         dr.make_opaque(*(params[k] for k in keys))
 
+    # A highlight that leaves and returns (a specular colour through black)
+    # stays in the kernel for the whole sweep: one recording, not two, and
+    # its black frames add exactly 0 to the pixels
+    kept = []
+    for shape, *states in zip(scene.shapes(), *structures):
+        if len(set(states)) > 1 and all(shape.bsdf() is not bsdf for bsdf in kept):
+            kept.append(shape.bsdf())
+    for bsdf in kept:
+        bsdf.keep_highlight(True)
     frozen = frozen_render()
     try:
         for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
@@ -138,6 +150,8 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
                 image = mi.render(scene, spp=spp or scene_spp, seed=seed)
             yield value, image
     finally:
+        for bsdf in kept:
+            bsdf.keep_highlight(False)
         for k, v in originals.items():
             params[k] = v
         params.update()

@@ -32,3 +32,12 @@ def test01_smoke(tmp_path, name):
     assert data["smoke"] is True and data["machine"]["cores"] >= 1
     assert (tmp_path / f"{name}.md").read_text().startswith(result.stdout.strip().splitlines()[0])
     assert (tmp_path / f"{name}.png").stat().st_size > 1000
+
+
+def test02_listed():
+    """Every script (a file with a main guard) runs in the smoke test above and
+    has a row in benchmarks/README.md; the shared modules have none."""
+    scripts = sorted(p.stem for p in BENCHMARKS.glob("*.py") if '__name__ == "__main__"' in p.read_text())
+    assert scripts == sorted(SCRIPTS)
+    table = (BENCHMARKS / "README.md").read_text()
+    assert [name for name in scripts if f"| `{name}.py` |" not in table] == []

@@ -122,16 +122,17 @@ def render_kernel(dr, image):
     ("sphere.bsdf.diffuse_reflectance.value", [[0.9, 0.1, 0.1], [0.1, 0.9, 0.1], [0.0, 0.0, 0.0],
                                                [0.2, 0.3, 0.4]], 1),
     ("camera.to_world", "camera", 1),
-    # crosses black: the highlight leaves and returns, a recording each
-    ("specular_reflectance.value", [0.5, 0.0, 0.2, 0.0, 0.8, 0.0, 0.3, 0.0, 0.6], 2),
+    # crosses black: the highlight stays in the kernel, one recording
+    ("specular_reflectance.value", [0.5, 0.0, 0.2, 0.0, 0.8, 0.0, 0.3, 0.0, 0.6], 1),
 ])
 def test06_sweeps_of_colours_positions_cameras(mi, traced, name, values, structures):
     """Every parameter type sweeps frozen: the integrator is traced at most
     twice per structure (drjit records a scene's frozen render on its first
     two calls) and not at all for the last frames, and every frame is bitwise
     equal to a plain render with that value set by traverse/update, by the
-    same render kernel (a black specular colour: the kernel without the
-    highlight)."""
+    same render kernel; except that a black specular colour's plain render
+    has a kernel without the highlight, while the sweep's black frames keep
+    it (one kernel for the whole sweep): the same pixels, bit for bit."""
     import drjit as dr
 
     from mitsuba_phong.sweep import sweep
@@ -150,19 +151,23 @@ def test06_sweeps_of_colours_positions_cameras(mi, traced, name, values, structu
             frames.append((value, np.array(image), render_kernel(dr, image)))
             counts.append(len(traced))
         assert counts[-1] <= 2 * structures and counts[-3] == counts[-1], counts
+        plain_kernels = []
         for value, image, kernel in frames:
             for k in keys:
                 params[k] = type(params[k])(value)
             params.update()
             expected = mi.render(scene, spp=2, seed=3)
-            assert render_kernel(dr, expected) == kernel
+            plain_kernels.append(render_kernel(dr, expected))
+            black = name.startswith("specular") and value == 0.0
+            assert (plain_kernels[-1] != kernel) == black
             np.testing.assert_array_equal(image, np.array(expected))
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     distinct = {str(value) for value in values}
     assert len({image.tobytes() for _, image, _ in frames}) == len(distinct)
-    if name.startswith("specular"):  # black has a kernel of its own
-        assert len({kernel for _, _, kernel in frames}) == 2
+    assert len({kernel for _, _, kernel in frames}) == 1
+    # a plain render of black has its own kernel, without the highlight
+    assert len(set(plain_kernels)) == (2 if name.startswith("specular") else 1)
 
 
 @pytest.mark.parametrize("model, name, values", [

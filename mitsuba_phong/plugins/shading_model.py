@@ -105,6 +105,7 @@ class ShadingModelBSDF(mi.BSDF):
             self.m_flags = self.m_flags | flags
         self.m_index = {c: k for k, c in enumerate(components)}
         self.m_gate = validate.Gate(plugin, gate)
+        self.m_keep_highlight = False
         self.parameters_changed()
 
     def parameters_changed(self, keys=()):
@@ -118,7 +119,16 @@ class ShadingModelBSDF(mi.BSDF):
         # while a frozen sweep of another parameter records)
         if not keys or any(k.startswith("specular_reflectance") for k in keys):
             self.m_has_specular = "specular" in self.m_index and \
-                not is_black(self.m_specular_reflectance)
+                (self.m_keep_highlight or not is_black(self.m_specular_reflectance))
+
+    def keep_highlight(self, keep: bool) -> None:
+        """Keep the specular component in the kernel also where its colour is
+        black (``keep``), or leave it out there again. A sweep whose specular
+        colour passes through black keeps it, so that every frame replays one
+        recording: a black tint times the finite highlight adds exactly 0, the
+        pixels of the kernel without it."""
+        self.m_keep_highlight = keep
+        self.parameters_changed(["specular_reflectance"])
 
     def traverse(self, callback: mi.TraversalCallback):
         flags = +mi.ParamFlags.Differentiable
