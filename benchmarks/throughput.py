@@ -185,8 +185,9 @@ def main():
              + "\n\nEqual work: `course` with shadows and falloff inverse_square against `direct` "
              "(emitter_samples 1, bsdf_samples 0), images equal to float32 rounding; and the "
              "course scene under a point light only; each with a lower bound in course's place\n\n"
-             + common.markdown_table(["scene", "against", "course ms", "other ms", "course (or bound) / other, per round",
-                                      "max image difference"], pair_rows))
+             + common.markdown_table(["scene", "against", "course ms", "other ms",
+                                      "course (or bound) / other, per round", "max image difference"],
+                                     pair_rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(7, 3))
     ax.barh([name for name in timings], [t["median"] * 1e3 for t in timings.values()])
