@@ -9,12 +9,15 @@ stage of the course integrator's work and no more:
   the shading frame, V = ``si.wi`` and L = ``to_local(normalize(l − p))`` for
   each point light, their sum as the colour (else the code would be
   removed as dead);
-* ``stage="rays"``: the primary ray and a shadow ray to each point light, a
-  constant colour where the light is seen: the rays ``course`` with shadows
-  and ``direct`` both trace.
+* ``stage="rays"``: the primary ray and a shadow ray to each point light
+  from every hit, a constant colour where the light is seen: the rays
+  ``course`` with shadows and ``direct`` both trace (neither skips the
+  points that face away from the light, 4 % of the hits on the sphere on
+  a plane).
 
-The images are meaningless; only the time counts. Benchmarks only: not part
-of the package.
+Bounds for integrators that shade through Mitsuba's BSDF interface and
+trace with Mitsuba. The images are meaningless; only the time counts.
+Benchmarks only: not part of the package.
 """
 
 import drjit as dr
@@ -37,9 +40,10 @@ def register(mi):
             flags = mi.RayFlags.ShadingFrame if self.stage == "inputs" else mi.RayFlags.Minimal
             si = scene.ray_intersect(mi.Ray3f(ray), ray_flags=flags, coherent=True, active=active)
             hit = active & si.is_valid()
-            # the lights' positions, read once per trace (as course reads colours)
-            lights = [mi.traverse(e)["position"] for e in scene.emitters() if e.class_name() == "PointLight"]
             colour = mi.Color3f(0.5)
+            if self.stage != "hit":  # the lights' positions, read once per trace
+                lights = [mi.traverse(e)["position"] for e in scene.emitters()
+                          if e.class_name() == "PointLight"]
             if self.stage == "inputs":
                 colour = mi.Color3f(si.wi)
                 for l in lights:

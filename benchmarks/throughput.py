@@ -6,7 +6,8 @@ integrator with depth only), and per frame in sweep mode. Then equal work
 a plane under a point light (the images are checked equal), and ``course``
 against ``direct`` + ``diffuse`` under a point light only; each pair also
 with a lower bound (``lower_bound.py``) in place of ``course``: the rays
-alone, and the BSDF's inputs alone, what no shading code can go below.
+alone, and the BSDF's inputs alone: what no shading code can go below
+that traces with Mitsuba and shades through its BSDF interface.
 
     .venv/bin/python benchmarks/throughput.py [--smoke]
 
@@ -197,7 +198,7 @@ def main():
                                               "sweep_per_frame": per_frame,
                                               "sweep_wall_over_kernels": overhead,
                                               "equal_work": {name: dict(zip(
-                                                  ("course_ms", "other_ms", "ratio", "max_difference"), v))
+                                                  ("course_or_bound_ms", "other_ms", "ratio", "max_difference"), v))
                                                   for name, v in pairs.items()}}, table, fig)
 
 

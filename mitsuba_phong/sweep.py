@@ -30,11 +30,19 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     return keys
 
 
-def structure(scene: mi.Scene) -> tuple:
-    """What the plugins decide in Python from parameter values, which a frozen
-    render cannot see: which ``shading_model`` BSDFs have a highlight (a
-    constant black specular colour leaves it out of the kernel)."""
-    return tuple(getattr(shape.bsdf(), "m_has_specular", None) for shape in scene.shapes())
+def shading_bsdfs(scene: mi.Scene) -> list:
+    """The scene's shading-model BSDFs, also those inside another BSDF
+    (``twosided``, ``blendbsdf``), each once: the plugins that decide in
+    Python which components their kernel code has."""
+    return [node for node in mi.traverse(scene).hierarchy
+            if callable(getattr(node, "has_highlight", None))]
+
+
+def structure(bsdfs: list) -> tuple:
+    """What these shading-model BSDFs decide in Python from parameter values,
+    which a frozen render cannot see: which have a highlight (a constant
+    black specular colour leaves it out of the kernel)."""
+    return tuple(bsdf.has_highlight() for bsdf in bsdfs)
 
 
 def checked_objects(scene: mi.Scene, owners) -> list:
@@ -64,9 +72,12 @@ def frozen_render():
     specular colour records once and then replays."""
     frozen = dr.freeze(lambda scene, key, spp, seed, integrator: mi.render(
         scene, integrator=integrator, spp=spp, seed=seed))
+    bsdfs = {}  # id(scene) -> (scene, its shading_bsdfs): a loaded scene graph is fixed
 
     def render(scene: mi.Scene, spp: int, seed: int = 0, integrator: mi.Integrator | None = None):
-        return frozen(scene, structure(scene), spp, mi.UInt32(seed), integrator)
+        if id(scene) not in bsdfs:
+            bsdfs[id(scene)] = (scene, shading_bsdfs(scene))
+        return frozen(scene, structure(bsdfs[id(scene)][1]), spp, mi.UInt32(seed), integrator)
     return render
 
 
@@ -91,6 +102,7 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
     objects = checked_objects(scene, [params.properties[k][2] for k in keys])
+    bsdfs = shading_bsdfs(scene)
     structures = set()
     try:  # every value through the validation gate before the first frame
         validate.check_scene(scene)  # all of it once (sample counts, film), then what changes
@@ -100,7 +112,7 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
             params.update()
             if objects:
                 validate.check_scene(scene, only=objects)
-            structures.add(structure(scene))
+            structures.add(structure(bsdfs))
     except ValueError as error:
         raise ValueError(f"sweep: {error}") from None
     except TypeError as error:  # a vector of another length than the parameter's
@@ -131,10 +143,7 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     # A highlight that leaves and returns (a specular colour through black)
     # stays in the kernel for the whole sweep: one recording, not two, and
     # its black frames add exactly 0 to the pixels
-    kept = []
-    for shape, *states in zip(scene.shapes(), *structures):
-        if len(set(states)) > 1 and all(shape.bsdf() is not bsdf for bsdf in kept):
-            kept.append(shape.bsdf())
+    kept = [bsdf for bsdf, *states in zip(bsdfs, *structures) if len(set(states)) > 1]
     for bsdf in kept:
         bsdf.keep_highlight(True)
     frozen = frozen_render()

@@ -3,6 +3,7 @@ so the scripts cannot rot. No timing is asserted here."""
 
 import json
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -37,7 +38,8 @@ def test01_smoke(tmp_path, name):
 def test02_listed():
     """Every script (a file with a main guard) runs in the smoke test above and
     has a row in benchmarks/README.md; the shared modules have none."""
-    scripts = sorted(p.stem for p in BENCHMARKS.glob("*.py") if '__name__ == "__main__"' in p.read_text())
+    files = {p.stem: p.read_text() for p in BENCHMARKS.glob("*.py")}
+    scripts = sorted(name for name, text in files.items() if '__name__ == "__main__"' in text)
     assert scripts == sorted(SCRIPTS)
-    table = (BENCHMARKS / "README.md").read_text()
-    assert [name for name in scripts if f"| `{name}.py` |" not in table] == []
+    rows = re.findall(r"^\| `(\w+)\.py` \|", (BENCHMARKS / "README.md").read_text(), re.MULTILINE)
+    assert sorted(rows) == scripts  # one row a script, none for a shared module

@@ -272,3 +272,63 @@ def test11_the_scene_checks_run_only_where_they_check_something(mi):
     for key, objects in expected.items():
         found = checked_objects(scene, [params.properties[key][2]])
         assert len(found) == len(objects) and all(a is b for a, b in zip(found, objects)), key
+
+
+SHARED_SPECULAR = """<scene version="3.0.0">
+    <integrator type="course"/>
+    <sensor type="perspective">
+        <transform name="to_world"><lookat origin="0, 0.6, 4.5" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="2"/></sampler>
+        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/></film>
+    </sensor>
+    <emitter type="point"><point name="position" x="3" y="4" z="5"/></emitter>
+    <spectrum type="srgb" id="spec"><rgb name="color" value="{v}"/></spectrum>
+    <shape type="sphere"><point name="center" x="-1" y="0" z="0"/><float name="radius" value="0.8"/>
+        <bsdf type="course_phong"><ref name="specular_reflectance" id="spec"/></bsdf></shape>
+    <shape type="sphere"><point name="center" x="1" y="0" z="0"/><float name="radius" value="0.8"/>
+        <bsdf type="course_phong" id="b"><ref name="specular_reflectance" id="spec"/></bsdf></shape>
+</scene>"""
+
+
+@pytest.mark.parametrize("layout", ["inside twosided", "one colour, two BSDFs"])
+def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
+    """The highlight's presence follows its colour where the BSDF is inside
+    another (``twosided``: the sweep finds it through the scene graph) and
+    where one scene-level colour serves two BSDFs (Mitsuba's update tells
+    neither: the highlight goes back in once the black value is replaced):
+    set by traverse/update (after a frozen render recorded the first value),
+    and through black in a sweep, every image, plain or frozen, is bitwise
+    equal to a fresh load with that value."""
+    from mitsuba_phong.sweep import frozen_render, sweep
+
+    import helpers as h
+
+    if layout == "inside twosided":
+        def load(v):
+            bsdf = {"type": "course_phong", "specular_reflectance": h.rgb([v] * 3), "shininess": 32.0}
+            return mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": {"type": "twosided", "bsdf": bsdf}}],
+                                        width=24, height=16))
+        name, start = "specular_reflectance", 0.6
+    else:
+        def load(v):
+            return mi.load_string(SHARED_SPECULAR.format(v=v))
+        name, start = "spec.value", 0.0
+
+    def image(scene):
+        return np.array(mi.render(scene, spp=2, seed=3))
+
+    scene = load(start)
+    values = [0.5, 0.0, 0.3, 0.0]
+    frames = [(v, np.array(frame)) for v, frame in sweep(scene, name, values, spp=2, seed=3)]
+    for v, frame in frames:
+        np.testing.assert_array_equal(frame, image(load(v)))
+    assert not np.array_equal(frames[0][1], frames[1][1])
+    frozen = frozen_render()
+    for _ in range(3):  # recorded (twice), then replayed
+        np.testing.assert_array_equal(np.array(frozen(scene, 2, 3)), image(load(start)))
+    params = mi.traverse(scene)
+    key = next(k for k in params.keys() if k == name or k.endswith(f".{name}.value"))
+    params[key] = mi.Color3f(0.7)
+    params.update()
+    np.testing.assert_array_equal(image(scene), image(load(0.7)))
+    np.testing.assert_array_equal(np.array(frozen(scene, 2, 3)), image(load(0.7)))

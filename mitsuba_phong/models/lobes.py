@@ -16,12 +16,9 @@ import mitsuba as mi
 
 
 def log1p(y):
-    """log(1 + y), accurate for small y (Goldberg: y·log(u)/(u − 1), u = 1 + y).
-    The quotient as y·rcp(u − 1): drjit's reciprocal (an estimate refined by a
-    Newton step, within an ulp or two) costs a render 2.6 % less than a division
-    (benchmarks/kernel_budget.py history in the README)."""
+    """log(1 + y), accurate for small y (Goldberg: y·log(u)/(u − 1), u = 1 + y)."""
     u = 1.0 + y
-    return dr.select(u == 1.0, y, dr.log(u) * (y * dr.rcp(u - 1.0)))
+    return dr.select(u == 1.0, y, dr.log(u) * y / (u - 1.0))
 
 
 def expm1(x):

@@ -13,6 +13,15 @@ DIFFUSE = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
 GLOSSY = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
 
 
+class Unfrozen:
+    """A value among a plugin's attributes that ``dr.freeze`` does not take as
+    an input of a frozen render (it takes the drjit arrays it finds there,
+    and one that comes and goes would change their layout and record anew)."""
+
+    def __init__(self):
+        self.value = None
+
+
 class ShadingModelBSDF(mi.BSDF):
     r"""
     .. _bsdf-shading_model:
@@ -51,7 +60,8 @@ class ShadingModelBSDF(mi.BSDF):
     ``BSDFContext`` selects them, and the ``course`` integrator's diffuse and
     specular AOVs follow them. Both are zero below either horizon. A constant
     black ``specular_reflectance`` leaves the specular component out of the
-    kernel. Sampling and pdf come from the model.
+    kernel (unless :meth:`keep_highlight`). Sampling and pdf come from the
+    model.
     """
 
     def __init__(self, props: mi.Properties, model: str | None = None):
@@ -106,6 +116,7 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_index = {c: k for k, c in enumerate(components)}
         self.m_gate = validate.Gate(plugin, gate)
         self.m_keep_highlight = False
+        self.m_black = Unfrozen()  # see black_replaced()
         self.parameters_changed()
 
     def parameters_changed(self, keys=()):
@@ -118,8 +129,27 @@ class ShadingModelBSDF(mi.BSDF):
         # the kernel (reading the colour only when it may have changed: not
         # while a frozen sweep of another parameter records)
         if not keys or any(k.startswith("specular_reflectance") for k in keys):
-            self.m_has_specular = "specular" in self.m_index and \
-                (self.m_keep_highlight or not is_black(self.m_specular_reflectance))
+            black = "specular" in self.m_index and is_black(self.m_specular_reflectance)
+            self.m_has_specular = "specular" in self.m_index and (self.m_keep_highlight or not black)
+            # a copy of the black value, held: it shares the value's variables
+            # and keeps them alive (no new variable can take their indices)
+            value = mi.traverse(self.m_specular_reflectance)["value"] if black else None
+            self.m_black.value = None if value is None else type(value)(value)
+
+    def has_highlight(self) -> bool:
+        """Whether kernels traced now have the specular component."""
+        return self.m_has_specular or self.black_replaced()
+
+    def black_replaced(self) -> bool:
+        """Whether the black specular colour that left the highlight out has
+        been replaced without this BSDF being told: a texture shared with
+        another BSDF, where Mitsuba's update tells one of its parents. Its
+        value is then another variable, and the highlight goes back in (read
+        at trace time, where values cannot be: a black tint adds exactly 0)."""
+        if self.m_black.value is None:
+            return False
+        value = mi.traverse(self.m_specular_reflectance)["value"]
+        return dr.detail.collect_indices(value) != dr.detail.collect_indices(self.m_black.value)
 
     def keep_highlight(self, keep: bool) -> None:
         """Keep the specular component in the kernel also where its colour is
@@ -157,7 +187,7 @@ class ShadingModelBSDF(mi.BSDF):
         kernel is traced: a disabled component has no code in it)."""
         diffuse = "diffuse" in self.m_index and \
             ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, self.m_index["diffuse"])
-        specular = self.m_has_specular and \
+        specular = self.has_highlight() and \
             ctx.is_enabled(mi.BSDFFlags.GlossyReflection, self.m_index["specular"])
         return diffuse, specular
 
