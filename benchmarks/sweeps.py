@@ -24,7 +24,7 @@ def kinds(mi, frames):
     return [
         ("shininess", "shininess", [2.0 ** (10 * i / frames) for i in range(frames)]),
         ("diffuse colour", "diffuse_reflectance", [[i / frames, 0.3, 1 - i / frames] for i in range(frames)]),
-        # exactly black in the middle frame: the kernel without the highlight
+        # exactly black in the middle frame (the sweep keeps the highlight's code)
         ("specular colour through black", "specular_reflectance",
          [0.8 * abs(i - half) / half for i in range(frames)]),
         ("light position", "light.position", [[5 * math.cos(a), 4.0, 5 * math.sin(a)] for a in angles]),

@@ -129,8 +129,10 @@ class ShadingModelBSDF(mi.BSDF):
         # the kernel (reading the colour only when it may have changed: not
         # while a frozen sweep of another parameter records)
         if not keys or any(k.startswith("specular_reflectance") for k in keys):
-            black = "specular" in self.m_index and is_black(self.m_specular_reflectance)
-            self.m_has_specular = "specular" in self.m_index and (self.m_keep_highlight or not black)
+            # (kept, the colour is not read: a read waits for the frame before)
+            black = "specular" in self.m_index and not self.m_keep_highlight and \
+                is_black(self.m_specular_reflectance)
+            self.m_has_specular = "specular" in self.m_index and not black
             # a copy of the black value, held: it shares the value's variables
             # and keeps them alive (no new variable can take their indices)
             value = mi.traverse(self.m_specular_reflectance)["value"] if black else None
