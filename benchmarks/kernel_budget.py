@@ -96,7 +96,8 @@ def main():
     # Interleaved rounds: every case is timed in each round, so slow phases of
     # the shared machine hit all alike; ratios to the floor per round
     ops, wall, exec_ms = [0] * len(cases), [[] for _ in cases], [[] for _ in cases]
-    for _ in range(args.repeats):
+    rounds = 3 * args.repeats  # a slow phase of the shared machine moves a 5-round median by 0.1
+    for _ in range(rounds):
         for i, (_, case) in enumerate(cases):
             ops[i], ms, seconds = render(mi, case, res, spp)
             wall[i].append(seconds)
@@ -119,7 +120,7 @@ def main():
     rows.insert(len(CUMULATIVE) + len(ALONE) + 1,
                 ["*lower bounds, no shading (`lower_bound.py`):*", "", "", "", "", ""])
     table = (f"Render kernel budget at {res}², {spp} spp: sphere, point light, hemisphere "
-             f"(medians of {args.repeats} interleaved rounds, each render after an untimed one)\n\n"
+             f"(medians of {rounds} interleaved rounds, each render after an untimed one)\n\n"
              + common.markdown_table(["stage", "operations", "added", "kernel ms", "render ms",
                                       "render / floor"], rows))
     plt = common.pyplot()

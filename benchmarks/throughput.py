@@ -13,7 +13,8 @@ that traces with Mitsuba and shades through its BSDF interface.
 
 Targets from the issues: course/direct <= 0.75 at 512², 16 spp; course/aov <= 1.3
 (issue 12: <= 1.15); equal work: course/direct <= 0.85; point light only,
-course/(direct + diffuse) <= 0.75. The pairs are timed in alternation.
+course/(direct + diffuse) <= 0.75. The renderers are timed in turn, each
+with its scene to itself (see in_turn), over three times --repeats rounds.
 """
 
 import statistics
@@ -58,20 +59,31 @@ def sphere_on_plane(mi, res, shared):
     return d
 
 
-def alternating(frames, repeats):
-    """Median ms of each of two frame functions timed in alternation after a
-    warm-up (a slow phase of the shared machine hits both), and the median of
-    the per-round ratios first / second."""
-    for frame in frames:
-        frame()
-    runs = [[], []]
-    for _ in range(repeats):
-        for run, frame in zip(runs, frames):
+def in_turn(mi, cases, rounds, spp):
+    """Each (scene dict, integrator dict) case rendered in turn for ``rounds``
+    rounds. Each render has its scene to itself: loaded, rendered once
+    untimed (a warm kernel cache), timed once, dropped. A virtual call (shape,
+    BSDF) is traced for every live instance of its type, so another scene
+    alive would add its shapes and BSDFs to the kernel: `direct` + `diffuse`
+    beside a `course_phong` scene has 766 operations instead of 488, and
+    takes 15% longer. Returns per case its {"median", "min", "max"} in ms,
+    the median of the per-round ratios of the first case's time to each
+    case's, and each case's last image."""
+    times, images = [[] for _ in cases], [None] * len(cases)
+    for _ in range(rounds):
+        for k, (scene_d, integrator_d) in enumerate(cases):
+            scene, integrator = mi.load_dict(scene_d), mi.load_dict(integrator_d)
+            dr.eval(mi.render(scene, integrator=integrator, spp=spp))
+            dr.sync_thread()
             start = time.perf_counter()
-            frame()
-            run.append(time.perf_counter() - start)
-    return ([statistics.median(run) * 1e3 for run in runs],
-            statistics.median(a / b for a, b in zip(*runs)))
+            images[k] = mi.render(scene, integrator=integrator, spp=spp)
+            dr.eval(images[k])
+            dr.sync_thread()
+            times[k].append(time.perf_counter() - start)
+            images[k] = np.array(images[k])
+            del scene, integrator
+    stats = [{"median": statistics.median(t) * 1e3, "min": min(t) * 1e3, "max": max(t) * 1e3} for t in times]
+    return stats, [statistics.median(a / b for a, b in zip(times[0], t)) for t in times], images
 
 
 def equal_work(mi, args, res, spp):
@@ -92,29 +104,16 @@ def equal_work(mi, args, res, spp):
     }
     results = {}
     for name, cases in pairs.items():
-        images, frames, scenes = [None, None], [], {}
-        for k, (scene_d, integrator) in enumerate(cases):
-            # one scene for both integrators where they share it
-            if id(scene_d) not in scenes:
-                scenes[id(scene_d)] = mi.load_dict(scene_d)
-            scene = scenes[id(scene_d)]
-            integ = mi.load_dict(integrator)
-
-            def frame(k=k, scene=scene, integ=integ):
-                images[k] = mi.render(scene, integrator=integ, spp=spp)
-                dr.eval(images[k])
-                dr.sync_thread()
-
-            frames.append(frame)
-        (course_ms, other_ms), ratio = alternating(frames, args.repeats)
+        # three times the rounds: the pairs' ratios are the issue's targets,
+        # and a slow phase of the shared machine moves a 5-round median by 0.1
+        (course, other), (_, ratio), (course_image, other_image) = in_turn(mi, cases, 3 * args.repeats, spp)
         difference = None
         if cases[0][1] is SHADOWED:
-            course_image, direct_image = (np.array(image) for image in images)
-            assert np.count_nonzero(direct_image) > course_image.size // 10
+            assert np.count_nonzero(other_image) > course_image.size // 10
             # the same operations on the same float32 inputs: equal up to a few ulps
-            np.testing.assert_allclose(course_image, direct_image, rtol=4 * 2.0 ** -23, atol=1e-7)
-            difference = float(np.abs(course_image - direct_image).max())
-        results[name] = (course_ms, other_ms, ratio, difference)
+            np.testing.assert_allclose(course_image, other_image, rtol=4 * 2.0 ** -23, atol=1e-7)
+            difference = float(np.abs(course_image - other_image).max())
+        results[name] = (course["median"], other["median"], ratio, difference)
     return results
 
 
@@ -133,16 +132,10 @@ def main():
         ("aov depth only", {"type": "diffuse"}, {"type": "aov", "aovs": "dd.y:depth"}),
         ("direct + course_phong", course_bsdf, {"type": "direct"}),
     ]
-    timings = {}
-    for name, bsdf, integrator in cases:
-        scene = mi.load_dict(scene_dict(mi, bsdf, res))
-        integ = mi.load_dict(integrator)
-
-        def frame():
-            dr.eval(mi.render(scene, integrator=integ, spp=spp))
-            dr.sync_thread()
-
-        timings[name] = common.timed(frame, args.repeats)
+    # in turn, as the pairs below: the ratios to course are the targets
+    times, ratios, _ = in_turn(mi, [(scene_dict(mi, bsdf, res), integrator) for _, bsdf, integrator in cases],
+                               3 * args.repeats, spp)
+    timings = {name: {**t, "course_over_this": r} for (name, _, _), t, r in zip(cases, times, ratios)}
 
     # Sweep mode: one frozen frame function, a new shininess each frame, 1 spp
     scene = mi.load_dict(scene_dict(mi, course_bsdf, res))
@@ -170,9 +163,8 @@ def main():
 
     pairs = equal_work(mi, args, res, spp)
 
-    course = timings["course"]["median"]
-    rows = [[name, f"{t['median'] * 1e3:.1f}", f"{t['min'] * 1e3:.1f}–{t['max'] * 1e3:.1f}",
-             f"{course / t['median']:.2f}"] for name, t in timings.items()]
+    rows = [[name, f"{t['median']:.1f}", f"{t['min']:.1f}–{t['max']:.1f}",
+             f"{t['course_over_this']:.2f}"] for name, t in timings.items()]
     rows.append([f"course, sweep mode, 1 spp, per frame (wall / kernel time over {frames} frames: "
                  f"{overhead['median']:.3f}, {overhead['min']:.3f}–{overhead['max']:.3f})",
                  f"{per_frame['median'] * 1e3:.2f}",
@@ -181,8 +173,10 @@ def main():
                   f"{d:.1f}", f"{ratio:.2f}", f"{difference:.1e}" if difference is not None
                   else "— (a bound)" if "bound" in name else "— (not equal work)"]
                  for name, (c, d, ratio, difference) in pairs.items()]
-    table = (f"Throughput at {res}², {spp} spp (median of {args.repeats} after a warm-up)\n\n"
-             + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this"], rows)
+    table = (f"Throughput at {res}², {spp} spp ({3 * args.repeats} rounds, each renderer in turn "
+             f"with its scene to itself: medians)\n\n"
+             + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this, per round"],
+                                     rows)
              + "\n\nEqual work: `course` with shadows and falloff inverse_square against `direct` "
              "(emitter_samples 1, bsdf_samples 0), images equal to float32 rounding; and the "
              "course scene under a point light only; each with a lower bound in course's place\n\n"
@@ -191,7 +185,7 @@ def main():
                                      pair_rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(7, 3))
-    ax.barh([name for name in timings], [t["median"] * 1e3 for t in timings.values()])
+    ax.barh([name for name in timings], [t["median"] for t in timings.values()])
     ax.set_xlabel(f"ms per frame, {res}², {spp} spp")
     fig.tight_layout()
     common.write_results(args, "throughput", {"resolution": res, "spp": spp, "timings": timings,
