@@ -13,7 +13,7 @@ DIFFUSE = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
 GLOSSY = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
 
 
-class Unfrozen:
+class _Unfrozen:
     """A value among a plugin's attributes that ``dr.freeze`` does not take as
     an input of a frozen render (it takes the drjit arrays it finds there,
     and one that comes and goes would change their layout and record anew)."""
@@ -116,7 +116,7 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_index = {c: k for k, c in enumerate(components)}
         self.m_gate = validate.Gate(plugin, gate)
         self.m_keep_highlight = False
-        self.m_black = Unfrozen()  # see black_replaced()
+        self.m_black = _Unfrozen()  # see _black_replaced()
         self.parameters_changed()
 
     def parameters_changed(self, keys=()):
@@ -140,9 +140,9 @@ class ShadingModelBSDF(mi.BSDF):
 
     def has_highlight(self) -> bool:
         """Whether kernels traced now have the specular component."""
-        return self.m_has_specular or self.black_replaced()
+        return self.m_has_specular or self._black_replaced()
 
-    def black_replaced(self) -> bool:
+    def _black_replaced(self) -> bool:
         """Whether the black specular colour that left the highlight out has
         been replaced without this BSDF being told: a texture shared with
         another BSDF, where Mitsuba's update tells one of its parents. Its
