@@ -66,30 +66,37 @@ def in_turn(mi, cases, rounds, spp):
     BSDF) is traced for every live instance of its type, so another scene
     alive would add its shapes and BSDFs to the kernel: `direct` + `diffuse`
     beside a `course_phong` scene has 766 operations instead of 488, and
-    takes 15% longer. Returns per case its {"median", "min", "max"} in ms,
-    the median of the per-round ratios of the first case's time to each
-    case's, and each case's last image."""
-    times, images = [[] for _ in cases], [None] * len(cases)
+    takes 15% longer (measured once). Returns per case its {"median", "min",
+    "max"} in ms and "operations" (of its largest kernel), the median of the
+    per-round ratios of the first case's time to each case's, and each
+    case's last image."""
+    times, operations, images = [[] for _ in cases], [0] * len(cases), [None] * len(cases)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
     for _ in range(rounds):
         for k, (scene_d, integrator_d) in enumerate(cases):
             scene, integrator = mi.load_dict(scene_d), mi.load_dict(integrator_d)
             dr.eval(mi.render(scene, integrator=integrator, spp=spp))
             dr.sync_thread()
+            dr.kernel_history()  # clear
             start = time.perf_counter()
             images[k] = mi.render(scene, integrator=integrator, spp=spp)
             dr.eval(images[k])
             dr.sync_thread()
             times[k].append(time.perf_counter() - start)
+            operations[k] = max(h.get("operation_count", 0) or 0 for h in dr.kernel_history())
             images[k] = np.array(images[k])
             del scene, integrator
-    stats = [{"median": statistics.median(t) * 1e3, "min": min(t) * 1e3, "max": max(t) * 1e3} for t in times]
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    stats = [{"median": statistics.median(t) * 1e3, "min": min(t) * 1e3, "max": max(t) * 1e3,
+              "operations": n} for t, n in zip(times, operations)]
     return stats, [statistics.median(a / b for a, b in zip(times[0], t)) for t in times], images
 
 
 def equal_work(mi, args, res, spp):
     """{pair: (course ms, other ms, course / other, largest image difference
-    or None)}: course against direct on equal work, whose images must agree,
-    and against direct + diffuse under a point light only."""
+    or None, course operations, other operations)}: course against direct on
+    equal work, whose images must agree, and against direct + diffuse under
+    a point light only."""
     light_only = {"type": "scene", "sensor": common.sensor(mi, res), "light": LIGHT}
     one, two = sphere_on_plane(mi, res, True), sphere_on_plane(mi, res, False)
     course_lit = dict(light_only, sphere={"type": "sphere", "bsdf": COURSE_BSDF})
@@ -113,7 +120,8 @@ def equal_work(mi, args, res, spp):
             # the same operations on the same float32 inputs: equal up to a few ulps
             np.testing.assert_allclose(course_image, other_image, rtol=4 * 2.0 ** -23, atol=1e-7)
             difference = float(np.abs(course_image - other_image).max())
-        results[name] = (course["median"], other["median"], ratio, difference)
+        results[name] = (course["median"], other["median"], ratio, difference,
+                         course["operations"], other["operations"])
     return results
 
 
@@ -136,6 +144,7 @@ def main():
     times, ratios, _ = in_turn(mi, [(scene_dict(mi, bsdf, res), integrator) for _, bsdf, integrator in cases],
                                3 * args.repeats, spp)
     timings = {name: {**t, "course_over_this": r} for (name, _, _), t, r in zip(cases, times, ratios)}
+    pairs = equal_work(mi, args, res, spp)  # before the sweep's scene is loaded (see in_turn)
 
     # Sweep mode: one frozen frame function, a new shininess each frame, 1 spp
     scene = mi.load_dict(scene_dict(mi, course_bsdf, res))
@@ -161,28 +170,26 @@ def main():
     overhead = {"median": sorted(overheads)[len(overheads) // 2], "min": min(overheads),
                 "max": max(overheads)}
 
-    pairs = equal_work(mi, args, res, spp)
-
-    rows = [[name, f"{t['median']:.1f}", f"{t['min']:.1f}–{t['max']:.1f}",
+    rows = [[name, t["operations"], f"{t['median']:.1f}", f"{t['min']:.1f}–{t['max']:.1f}",
              f"{t['course_over_this']:.2f}"] for name, t in timings.items()]
     rows.append([f"course, sweep mode, 1 spp, per frame (wall / kernel time over {frames} frames: "
-                 f"{overhead['median']:.3f}, {overhead['min']:.3f}–{overhead['max']:.3f})",
+                 f"{overhead['median']:.3f}, {overhead['min']:.3f}–{overhead['max']:.3f})", "",
                  f"{per_frame['median'] * 1e3:.2f}",
                  f"{per_frame['min'] * 1e3:.2f}–{per_frame['max'] * 1e3:.2f}", "—"])
     pair_rows = [[name, "`direct + diffuse`" if name.startswith("point") else "`direct`", f"{c:.1f}",
-                  f"{d:.1f}", f"{ratio:.2f}", f"{difference:.1e}" if difference is not None
+                  f"{d:.1f}", f"{ratio:.2f}", f"{ops_c} / {ops_d}", f"{difference:.1e}" if difference is not None
                   else "— (a bound)" if "bound" in name else "— (not equal work)"]
-                 for name, (c, d, ratio, difference) in pairs.items()]
+                 for name, (c, d, ratio, difference, ops_c, ops_d) in pairs.items()]
     table = (f"Throughput at {res}², {spp} spp ({3 * args.repeats} rounds, each renderer in turn "
              f"with its scene to itself: medians)\n\n"
-             + common.markdown_table(["renderer", "ms", "spread (ms)", "course time / this, per round"],
-                                     rows)
+             + common.markdown_table(["renderer", "operations", "ms", "spread (ms)",
+                                      "course time / this, per round"], rows)
              + "\n\nEqual work: `course` with shadows and falloff inverse_square against `direct` "
              "(emitter_samples 1, bsdf_samples 0), images equal to float32 rounding; and the "
              "course scene under a point light only; each with a lower bound in course's place\n\n"
              + common.markdown_table(["scene", "against", "course ms", "other ms",
-                                      "course (or bound) / other, per round", "max image difference"],
-                                     pair_rows))
+                                      "course (or bound) / other, per round", "operations",
+                                      "max image difference"], pair_rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(7, 3))
     ax.barh([name for name in timings], [t["median"] for t in timings.values()])
@@ -192,7 +199,8 @@ def main():
                                               "sweep_per_frame": per_frame,
                                               "sweep_wall_over_kernels": overhead,
                                               "equal_work": {name: dict(zip(
-                                                  ("course_or_bound_ms", "other_ms", "ratio", "max_difference"), v))
+                                                  ("course_or_bound_ms", "other_ms", "ratio", "max_difference",
+                                                           "course_or_bound_operations", "other_operations"), v))
                                                   for name, v in pairs.items()}}, table, fig)
 
 

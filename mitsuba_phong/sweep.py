@@ -72,12 +72,12 @@ def frozen_render():
     specular colour records once and then replays."""
     frozen = dr.freeze(lambda scene, key, spp, seed, integrator: mi.render(
         scene, integrator=integrator, spp=spp, seed=seed))
-    bsdfs = {}  # id(scene) -> (scene, its shading_bsdfs): a loaded scene graph is fixed
+    last = [None, []]  # the last scene and its shading_bsdfs (a loaded scene graph is fixed)
 
     def render(scene: mi.Scene, spp: int, seed: int = 0, integrator: mi.Integrator | None = None):
-        if id(scene) not in bsdfs:
-            bsdfs[id(scene)] = (scene, shading_bsdfs(scene))
-        return frozen(scene, structure(bsdfs[id(scene)][1]), spp, mi.UInt32(seed), integrator)
+        if last[0] is not scene:
+            last[:] = scene, shading_bsdfs(scene)
+        return frozen(scene, structure(last[1]), spp, mi.UInt32(seed), integrator)
     return render
 
 

@@ -286,7 +286,8 @@ SHARED_SPECULAR = """<scene version="3.0.0">
     <shape type="sphere"><point name="center" x="-1" y="0" z="0"/><float name="radius" value="0.8"/>
         <bsdf type="course_phong"><ref name="specular_reflectance" id="spec"/></bsdf></shape>
     <shape type="sphere"><point name="center" x="1" y="0" z="0"/><float name="radius" value="0.8"/>
-        <bsdf type="course_phong" id="b"><ref name="specular_reflectance" id="spec"/></bsdf></shape>
+        <bsdf type="course_phong"><ref name="specular_reflectance" id="spec"/>
+            <float name="shininess" value="8"/></bsdf></shape>
 </scene>"""
 
 
@@ -299,7 +300,7 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     set by traverse/update (after a frozen render recorded the first value),
     and through black in a sweep, every image, plain or frozen, is bitwise
     equal to a fresh load with that value."""
-    from mitsuba_phong.sweep import frozen_render, sweep
+    from mitsuba_phong.sweep import frozen_render, shading_bsdfs, sweep
 
     import helpers as h
 
@@ -318,6 +319,7 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
         return np.array(mi.render(scene, spp=2, seed=3))
 
     scene = load(start)
+    assert len(shading_bsdfs(scene)) == (1 if layout == "inside twosided" else 2)
     values = [0.5, 0.0, 0.3, 0.0]
     frames = [(v, np.array(frame)) for v, frame in sweep(scene, name, values, spp=2, seed=3)]
     for v, frame in frames:
