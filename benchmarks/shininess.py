@@ -47,6 +47,8 @@ def main():
         params.update()
         frame_times[s] = common.timed(lambda: (dr.eval(mi.render(scene, spp=16)), dr.sync_thread()),
                                       args.repeats)
+    # gone before (b): path's virtual BSDF calls would carry its BSDF too
+    del scene, params
 
     # (b) Monte Carlo error of path tracing, cosine against mixture sampling
     mc = {}
