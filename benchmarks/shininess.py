@@ -30,6 +30,20 @@ def sphere_scene(mi, s, sampling, res, integrator):
             "specular_reflectance": {"type": "rgb", "value": [0.7, 0.7, 0.7]}}}})
 
 
+def course_times(mi, exponents, res, repeats):
+    """(a) {s: timing} of the course integrator at 16 spp: one scene,
+    shininess through traverse/update. The scene is gone when this returns:
+    path's virtual BSDF calls in (b) would carry its BSDF too."""
+    scene = sphere_scene(mi, 1, "mixture", res, {"type": "course"})
+    params = mi.traverse(scene)
+    frame_times = {}
+    for s in exponents:
+        params["sphere.bsdf.shininess"] = float(s)
+        params.update()
+        frame_times[s] = common.timed(lambda: (dr.eval(mi.render(scene, spp=16)), dr.sync_thread()), repeats)
+    return frame_times
+
+
 def main():
     args = common.arguments(__doc__)
     mi = mitsuba_phong.init()
@@ -38,17 +52,7 @@ def main():
     spp, ref_spp = (4, 64) if args.smoke else (16, 4096)
     path = {"type": "path", "max_depth": 2}
 
-    # (a) course integrator, one scene, shininess through traverse/update
-    scene = sphere_scene(mi, 1, "mixture", res_time, {"type": "course"})
-    params = mi.traverse(scene)
-    frame_times = {}
-    for s in exponents:
-        params["sphere.bsdf.shininess"] = float(s)
-        params.update()
-        frame_times[s] = common.timed(lambda: (dr.eval(mi.render(scene, spp=16)), dr.sync_thread()),
-                                      args.repeats)
-    # gone before (b): path's virtual BSDF calls would carry its BSDF too
-    del scene, params
+    frame_times = course_times(mi, exponents, res_time, args.repeats)
 
     # (b) Monte Carlo error of path tracing, cosine against mixture sampling
     mc = {}
