@@ -48,6 +48,38 @@ def kernel_seconds() -> float:
     return sum(k.get("execution_time", 0.0) for k in dr.kernel_history()) * 1e-3
 
 
+def render_alone(mi, scene_dict, spp, integrator_dict=None):
+    """One timed render of a scene that has the process to itself: loaded,
+    rendered once untimed (compiles the first time, else hits the kernel
+    cache), timed once, dropped. A virtual call (shape, BSDF) is traced for
+    every live instance of its type, so another scene alive would add its
+    shapes and BSDFs to the kernel (`direct` + `diffuse` beside a
+    `course_phong` scene: 766 operations instead of 488, 15% slower,
+    measured once). Returns {"seconds" (wall), "operations" and
+    "kernel_ms" (execution) of the largest kernel, "image" (numpy)}."""
+    import drjit as dr
+    import numpy as np
+
+    scene = mi.load_dict(scene_dict)
+    integrator = mi.load_dict(integrator_dict) if integrator_dict else None
+    dr.eval(mi.render(scene, integrator=integrator, spp=spp))
+    dr.sync_thread()
+    history = dr.flag(dr.JitFlag.KernelHistory)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        start = time.perf_counter()
+        image = mi.render(scene, integrator=integrator, spp=spp)
+        dr.eval(image)
+        dr.sync_thread()
+        seconds = time.perf_counter() - start
+        kernel = max(dr.kernel_history(), key=lambda k: k.get("operation_count", 0) or 0)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, history)
+    return {"seconds": seconds, "operations": kernel["operation_count"],
+            "kernel_ms": kernel["execution_time"], "image": np.array(image)}
+
+
 def machine():
     import drjit as dr
     import mitsuba as mi

@@ -15,10 +15,8 @@ Target from issue 12: course / floor <= 1.15 on the full scene.
 """
 
 import statistics
-import time
 
 import common
-import drjit as dr
 import lower_bound
 
 import mitsuba_phong
@@ -69,40 +67,23 @@ BOUNDS = [
 ]
 
 
-def render(mi, case, res, spp):
-    """(operations, execution ms, wall s) of the largest kernel of a render,
-    after an untimed one (which compiles the first time). The scene is loaded
-    here and dropped after: a virtual call (shape, BSDF) is traced for every
-    live instance of its type, so other scenes alive would add theirs."""
-    scene = mi.load_dict(scene_dict(mi, res, **case))
-    dr.eval(mi.render(scene, spp=spp))
-    dr.sync_thread()
-    dr.kernel_history()  # clear
-    start = time.perf_counter()
-    dr.eval(mi.render(scene, spp=spp))
-    dr.sync_thread()
-    wall = time.perf_counter() - start
-    k = max(dr.kernel_history(), key=lambda k: k.get("operation_count", 0))
-    return k["operation_count"], k["execution_time"], wall
-
-
 def main():
     args = common.arguments(__doc__)
     mi = mitsuba_phong.init()
     lower_bound.register(mi)
     res, spp = (64, 2) if args.smoke else (512, 16)
     cases = CUMULATIVE + ALONE + BOUNDS
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
     # Interleaved rounds: every case is timed in each round, so slow phases of
-    # the shared machine hit all alike; ratios to the floor per round
+    # the shared machine hit all alike; ratios to the floor per round. Each
+    # render has its scene to itself (common.render_alone)
     ops, wall, exec_ms = [0] * len(cases), [[] for _ in cases], [[] for _ in cases]
     rounds = 3 * args.repeats  # a slow phase of the shared machine moves a 5-round median by 0.1
     for _ in range(rounds):
         for i, (_, case) in enumerate(cases):
-            ops[i], ms, seconds = render(mi, case, res, spp)
-            wall[i].append(seconds)
-            exec_ms[i].append(ms)
-    dr.set_flag(dr.JitFlag.KernelHistory, False)
+            run = common.render_alone(mi, scene_dict(mi, res, **case), spp)
+            ops[i] = run["operations"]
+            wall[i].append(run["seconds"])
+            exec_ms[i].append(run["kernel_ms"])
     results = []
     for i, (name, _) in enumerate(cases):
         ratios = [w / f for w, f in zip(wall[i], wall[0])]

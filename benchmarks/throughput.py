@@ -18,7 +18,6 @@ with its scene to itself (see in_turn), over three times --repeats rounds.
 """
 
 import statistics
-import time
 
 import common
 import drjit as dr
@@ -60,36 +59,19 @@ def sphere_on_plane(mi, res, shared):
 
 
 def in_turn(mi, cases, rounds, spp):
-    """Each (scene dict, integrator dict) case rendered in turn for ``rounds``
-    rounds. Each render has its scene to itself: loaded, rendered once
-    untimed (a warm kernel cache), timed once, dropped. A virtual call (shape,
-    BSDF) is traced for every live instance of its type, so another scene
-    alive would add its shapes and BSDFs to the kernel: `direct` + `diffuse`
-    beside a `course_phong` scene has 766 operations instead of 488, and
-    takes 15% longer (measured once). Returns per case its {"median", "min",
-    "max"} in ms and "operations" (of its largest kernel), the median of the
+    """Each (scene dict, integrator dict) case rendered in turn for
+    ``rounds`` rounds, each render with its scene to itself
+    (common.render_alone). Returns per case its {"median", "min", "max"}
+    in ms and "operations" (of its largest kernel), the median of the
     per-round ratios of the first case's time to each case's, and each
     case's last image."""
-    times, operations, images = [[] for _ in cases], [0] * len(cases), [None] * len(cases)
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    for _ in range(rounds):
-        for k, (scene_d, integrator_d) in enumerate(cases):
-            scene, integrator = mi.load_dict(scene_d), mi.load_dict(integrator_d)
-            dr.eval(mi.render(scene, integrator=integrator, spp=spp))
-            dr.sync_thread()
-            dr.kernel_history()  # clear
-            start = time.perf_counter()
-            images[k] = mi.render(scene, integrator=integrator, spp=spp)
-            dr.eval(images[k])
-            dr.sync_thread()
-            times[k].append(time.perf_counter() - start)
-            operations[k] = max(h.get("operation_count", 0) or 0 for h in dr.kernel_history())
-            images[k] = np.array(images[k])
-            del scene, integrator
-    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    runs = [[common.render_alone(mi, scene_d, spp, integrator_d) for scene_d, integrator_d in cases]
+            for _ in range(rounds)]
+    times = [[r[k]["seconds"] for r in runs] for k in range(len(cases))]
     stats = [{"median": statistics.median(t) * 1e3, "min": min(t) * 1e3, "max": max(t) * 1e3,
-              "operations": n} for t, n in zip(times, operations)]
-    return stats, [statistics.median(a / b for a, b in zip(times[0], t)) for t in times], images
+              "operations": run["operations"]} for t, run in zip(times, runs[-1])]
+    return (stats, [statistics.median(a / b for a, b in zip(times[0], t)) for t in times],
+            [run["image"] for run in runs[-1]])
 
 
 def equal_work(mi, args, res, spp):
