@@ -14,12 +14,15 @@ demo: setup
 	mkdir -p out
 	$(BIN)/mitsuba-phong render scenes/sphere.xml -o out/sphere.exr
 
+# The hard cases run again as code for an AVX2 CPU where this one has AVX-512
+# (float32 results differ between instruction sets; see llvm.TARGETS). Both
+# runs always run; the target fails if either does.
 test: setup browser
-	$(BIN)/python -m pytest
-	@# the hard cases again as code for an AVX2 CPU: float32 results differ
-	@# between instruction sets (where this CPU has AVX-512; see llvm.TARGETS)
-	@if grep -qw avx512f /proc/cpuinfo; then \
-	    MITSUBA_PHONG_LLVM_TARGET=avx2 $(BIN)/python -m pytest $(CPU_SENSITIVE); fi
+	@status=0; $(BIN)/python -m pytest || status=1; \
+	if grep -qw avx512f /proc/cpuinfo; then \
+	    echo "the CPU-sensitive tests again, as code for an AVX2 CPU:"; \
+	    MITSUBA_PHONG_LLVM_TARGET=avx2 $(BIN)/python -m pytest $(CPU_SENSITIVE) || status=1; fi; \
+	exit $$status
 
 # The optional OpenGL comparison (benchmarks/opengl.py, its smoke test):
 # Mesa's EGL (llvmpipe, on the CPU) and moderngl

@@ -135,6 +135,29 @@ def check_render(sensor: mi.Sensor, integrator: mi.Integrator, lanes: int, image
                  image_channels=film.base_channels_count() + aovs, images=images, lanes=lanes)
 
 
+#: Lanes in each block of work drjit's CPU backend hands to a thread (drjit 1.5).
+BLOCK_LANES = 1 << 14
+
+
+def reproducible(scene: mi.Scene, spp: int | None = None) -> bool:
+    """Whether ``mi.render(scene, spp=spp)`` gives the same bits on every run
+    and under any thread scheduling. It does on the CPU (an ``llvm_``
+    variant) where the film has a box filter (each sample lands in one
+    pixel) and the count (default: the sampler's) is a power of two up to
+    BLOCK_LANES: drjit hands blocks of BLOCK_LANES lanes to its threads as
+    they come free, and a pixel's samples are consecutive lanes, so they then
+    lie in one block and one thread adds them in lane order. A wider filter
+    adds samples of neighbouring pixels, which other threads may hold, in an
+    order that varies between runs (about 1 ulp: 200 of 200 renders at 256²
+    with a Gaussian filter differed from the first on 2 busy cores, 0 of 200
+    with a box filter). :func:`render` splits any count of the
+    ``independent`` sampler into power-of-two passes."""
+    sensor = scene.sensors()[0]
+    count = spp or sensor.sampler().sample_count()
+    return (mi.variant().startswith("llvm_") and sensor.film().rfilter().class_name() == "BoxFilter"
+            and count & (count - 1) == 0 and count <= BLOCK_LANES)
+
+
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
            progress: bool = False, max_lanes: int = MAX_LANES,
            integrator: mi.Integrator | None = None,
@@ -143,14 +166,13 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     ``pixel_centers`` takes one sample at each pixel centre instead).
 
     Reproducible: with a box filter and the ``independent`` sampler the result
-    is bitwise the same on every run and from any thread. drjit's CPU backend
-    adds a pixel's samples with atomics, in an order that varies between runs
-    when a thread block boundary splits them, which a power-of-two sample count
-    never does; other counts are rendered as power-of-two passes (10 = 8 + 2)
-    combined in a fixed order. Samplers that round the count (stratified,
-    orthogonal, ldsampler) render in one pass: reproducible when that count is
-    a power of two. Wider filters spread samples over neighbouring pixels and
-    stay ~1 ulp apart between runs.
+    is bitwise the same on every run and from any thread (on the CPU): each
+    pass is a power-of-two count of at most BLOCK_LANES, which
+    :func:`reproducible` explains (10 = 8 + 2), and the passes are combined in
+    a fixed order. Samplers that round the count (stratified, orthogonal,
+    ldsampler) render in one pass: reproducible when that count is a power of
+    two. Wider filters spread samples over neighbouring pixels and stay ~1
+    ulp apart between runs.
 
     Large renders are split into passes of at most ``max_lanes`` pixel
     samples (down to one sample per pixel), so memory stays bounded.
@@ -189,7 +211,7 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         parts = power_of_two_parts(total) if splits else [total]
         pixels = max(int(dr.prod(sensor.film().crop_size())), 1)
         if splits:
-            cap = 1 << max(0, (max_lanes // pixels).bit_length() - 1)
+            cap = min(1 << max(0, (max_lanes // pixels).bit_length() - 1), BLOCK_LANES)
             parts = [min(part, cap) for part in parts for _ in range(max(1, part // cap))]
         # several passes: the sum so far, the pass's image and the new sum
         check_render(sensor, integrator or scene.integrator(), pixels * max(parts),

@@ -65,6 +65,18 @@ def render(mi, scene_or_dict, spp=0):
     return np.array(mi.render(scene, spp=spp), dtype=np.float64)
 
 
+def assert_same_pixels(scene, spp, *images):
+    """Renders of ``scene`` with ``spp`` samples (None: its sampler's) are
+    equal bit for bit: claimed only where that holds by construction, under
+    any thread scheduling (mitsuba_phong.rendering.reproducible: a box filter
+    and a power-of-two count)."""
+    from mitsuba_phong.rendering import reproducible
+
+    assert reproducible(scene, spp), "bitwise equality is not guaranteed for this film and count"
+    for image in images[1:]:
+        np.testing.assert_array_equal(np.asarray(image), np.asarray(images[0]))
+
+
 def luminance(rgb):
     """Mitsuba's luminance of linear sRGB (last axis)."""
     return np.asarray(rgb, np.float64) @ np.array([0.212671, 0.715160, 0.072169])

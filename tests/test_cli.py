@@ -27,7 +27,8 @@ MINIMAL = """<scene version="3.0.0">
     <default name="spp" value="1"/>
     <integrator type="course"/>
     <sensor type="perspective">
-        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film>
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+            <rfilter type="box"/></film>
         <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
     </sensor>
     <emitter type="hemisphere"/>
@@ -617,7 +618,7 @@ def test19_every_pixel_format_with_aovs(mi, tmp_path, pixel_format):
     AOVs, each AOV the same values as in an rgb film's render."""
     import OpenEXR
 
-    from mitsuba_phong import cli
+    from mitsuba_phong import cli, rendering
 
     def render(fmt):
         scene = write(tmp_path / f"{fmt}.xml", MINIMAL.replace('<integrator type="course"/>',
@@ -635,6 +636,7 @@ def test19_every_pixel_format_with_aovs(mi, tmp_path, pixel_format):
             "xyz": "XYZ", "xyza": "XYZA"}[pixel_format]
     aovs = set(rgb) - set("RGB")
     assert len(aovs) == 18 and set(channels) == set(base) | aovs
+    assert rendering.reproducible(mi.load_file(str(tmp_path / "rgb.xml")))  # so: bit for bit
     for name in aovs:
         np.testing.assert_array_equal(channels[name], rgb[name])
     if "A" in base:

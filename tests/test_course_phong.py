@@ -490,6 +490,6 @@ def test20_the_plugin_is_the_registered_course_model(mi, options):
                                      width=24, height=24))
         images.append(h.render(mi, scene))
         keys.append(sorted(k for k in mi.traverse(scene).keys() if ".bsdf." in k))
-    np.testing.assert_array_equal(images[0], images[1])
+    h.assert_same_pixels(scene, None, *images)
     assert keys[0] == keys[1] == ["shape0.bsdf.diffuse_reflectance.value", "shape0.bsdf.shininess",
                                   "shape0.bsdf.specular_reflectance.value"]

@@ -335,9 +335,9 @@ def test08_far_from_the_origin_shadow_rays_miss_their_own_surface(mi):
     images = assert_finite_everywhere(mi, lambda name: hard_scene(mi, name, shapes, light, eye, offset))
     unshadowed = hard_scene(mi, "course", shapes, light, eye, offset)
     unshadowed["integrator"] = {"type": "course", "falloff": "inverse_square"}
-    unshadowed = h.render(mi, unshadowed)
-    assert np.count_nonzero(unshadowed) > 0
-    np.testing.assert_array_equal(images["course, inverse_square, shadows"], unshadowed)
+    unshadowed = mi.load_dict(unshadowed)
+    assert np.count_nonzero(h.render(mi, unshadowed)) > 0
+    h.assert_same_pixels(unshadowed, None, images["course, inverse_square, shadows"], h.render(mi, unshadowed))
 
 
 @pytest.mark.parametrize("eye_offset", EYE_OFFSETS.values(), ids=EYE_OFFSETS.keys())
@@ -443,6 +443,7 @@ def test11_same_seed_same_image_and_threads_agree(mi):
     import pathlib
     from concurrent.futures import ThreadPoolExecutor
 
+    from mitsuba_phong import rendering
     from mitsuba_phong.rendering import render
 
     path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
@@ -457,7 +458,9 @@ def test11_same_seed_same_image_and_threads_agree(mi):
     again = [run(job) for job in jobs]
     with ThreadPoolExecutor(max_workers=4) as pool:
         threaded = list(pool.map(run, jobs))
-    for first, second, third in zip(one_at_a_time, again, threaded):
+    for (scene, _), first, second, third in zip(jobs, one_at_a_time, again, threaded):
+        for part in rendering.power_of_two_parts(12):  # the passes of render()
+            assert rendering.reproducible(scene, part)
         np.testing.assert_array_equal(first, second)
         np.testing.assert_array_equal(first, third)
     assert not np.array_equal(one_at_a_time[0], one_at_a_time[1])  # seeds do differ
@@ -507,6 +510,7 @@ def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
         scene.sensors()[0].sampler().set_sample_count(12)  # mi.render(spp=n) leaves n
         return np.array(image)
 
+    assert all(rendering.reproducible(scene, part) for part in (1, 2, 4, 8))
     np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=1e-12)),
                                   by_hand([8, 1, 1, 1, 1]))
     np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=None)),

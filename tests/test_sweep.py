@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+import helpers as h
+
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 
 
@@ -160,7 +162,7 @@ def test06_sweeps_of_colours_positions_cameras(mi, traced, name, values, structu
             plain_kernels.append(render_kernel(dr, expected))
             black = name.startswith("specular") and value == 0.0
             assert (plain_kernels[-1] != kernel) == black
-            np.testing.assert_array_equal(image, np.array(expected))
+            h.assert_same_pixels(scene, 2, image, expected)
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     distinct = {str(value) for value in values}
@@ -184,7 +186,6 @@ def test07_model_parameter_sweeps_frozen(mi, monkeypatch, model, name, values):
     from mitsuba_phong.plugins import course
     from mitsuba_phong.sweep import sweep
 
-    import helpers as h
 
     traced = []
     sample = course.CourseIntegrator.sample
@@ -279,7 +280,8 @@ SHARED_SPECULAR = """<scene version="3.0.0">
     <sensor type="perspective">
         <transform name="to_world"><lookat origin="0, 0.6, 4.5" target="0, 0, 0" up="0, 1, 0"/></transform>
         <sampler type="independent"><integer name="sample_count" value="2"/></sampler>
-        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/></film>
+        <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="16"/>
+            <rfilter type="box"/></film>
     </sensor>
     <emitter type="point"><point name="position" x="3" y="4" z="5"/></emitter>
     <spectrum type="srgb" id="spec"><rgb name="color" value="{v}"/></spectrum>
@@ -302,7 +304,6 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     equal to a fresh load with that value."""
     from mitsuba_phong.sweep import frozen_render, shading_bsdfs, sweep
 
-    import helpers as h
 
     if layout == "inside twosided":
         def load(v):
@@ -323,14 +324,13 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     values = [0.5, 0.0, 0.3, 0.0]
     frames = [(v, np.array(frame)) for v, frame in sweep(scene, name, values, spp=2, seed=3)]
     for v, frame in frames:
-        np.testing.assert_array_equal(frame, image(load(v)))
+        h.assert_same_pixels(scene, 2, frame, image(load(v)))
     assert not np.array_equal(frames[0][1], frames[1][1])
     frozen = frozen_render()
     for _ in range(3):  # recorded (twice), then replayed
-        np.testing.assert_array_equal(np.array(frozen(scene, 2, 3)), image(load(start)))
+        h.assert_same_pixels(scene, 2, frozen(scene, 2, 3), image(load(start)))
     params = mi.traverse(scene)
     key = next(k for k in params.keys() if k == name or k.endswith(f".{name}.value"))
     params[key] = mi.Color3f(0.7)
     params.update()
-    np.testing.assert_array_equal(image(scene), image(load(0.7)))
-    np.testing.assert_array_equal(np.array(frozen(scene, 2, 3)), image(load(0.7)))
+    h.assert_same_pixels(scene, 2, image(scene), image(load(0.7)), frozen(scene, 2, 3))

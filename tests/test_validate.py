@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+import helpers as h
+
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 NAN, INF = float("nan"), float("inf")
 
@@ -46,7 +48,7 @@ def test01_params_update_refuses_and_keeps_the_previous_value(mi, key, value, me
     with pytest.raises(ValueError) as info:
         params.update()
     assert message in str(info.value) and "\n" not in str(info.value)
-    np.testing.assert_array_equal(render(mi, scene), before)
+    h.assert_same_pixels(scene, 1, render(mi, scene), before)
 
 
 def test02_shading_model_parameters_pass_the_gate(mi):
@@ -153,7 +155,7 @@ def test06_sweep_values_pass_the_gate_before_the_first_frame(mi):
         frames = sweep(scene, name, values)
         with pytest.raises(ValueError, match=message):
             next(frames)
-    np.testing.assert_array_equal(render(mi, scene), before)
+    h.assert_same_pixels(scene, 1, render(mi, scene), before)
 
 
 def test07_the_largest_allowed_values_stay_finite(mi):
