@@ -18,7 +18,7 @@ import drjit as dr
 from throughput import scene_dict
 
 import mitsuba_phong
-from mitsuba_phong.sweep import frozen_render
+from mitsuba_phong.rendering import FrozenRenderer
 
 
 def main():
@@ -35,7 +35,7 @@ def main():
     # One frozen function per count, and no plain render between its replays:
     # a replay after a thread-count change and a plain render of the same
     # scene crashed drjit 1.5 (segmentation fault)
-    frozen = {n: frozen_render() for n in counts}
+    frozen = {n: FrozenRenderer() for n in counts}
 
     def frame(render):
         """(wall s, Σ kernel s) of one evaluated frame."""

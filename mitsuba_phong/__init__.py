@@ -1,8 +1,8 @@
 """mitsuba_phong: the classic course lighting model as Mitsuba 3 plugins.
 
     import mitsuba_phong
-    mi = mitsuba_phong.init()          # variant llvm_ad_rgb, plugins registered
-    scene = mi.load_file(mitsuba_phong.scene_path("sphere"))   # a bundled scene
+    mi = mitsuba_phong.init()                      # variant llvm_ad_rgb, plugins registered
+    scene = mitsuba_phong.load("sphere", spp=4)    # a bundled scene (or a path), as the lab loads it
 
 Plugins (``mitsuba_phong.plugins``): BSDFs ``shading_model`` (any registered
 shading model, see ``mitsuba_phong.models``) and ``course_phong`` (its short
@@ -17,8 +17,9 @@ import types
 
 from . import llvm
 from .bundled import scene_path
+from .scene import load
 
-__all__ = ["DEFAULT_VARIANT", "PLUGINS", "init", "register", "scene_path"]
+__all__ = ["DEFAULT_VARIANT", "PLUGINS", "init", "load", "register", "scene_path"]
 __version__ = "0.1.0"
 
 DEFAULT_VARIANT = "llvm_ad_rgb"

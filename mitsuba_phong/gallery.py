@@ -14,6 +14,7 @@ from . import io, rendering
 from .bundled import scene_path
 from .display import SRGB, Display
 from .meshes import mesh_from_trimesh
+from .scene import SceneFile
 
 GOLD = [1.0, 0.71, 0.29]
 #: Non-uniform scale of the ellipsoid figures.
@@ -56,31 +57,54 @@ def _icosphere(name: str, subdivisions: int, M: np.ndarray | None = None, invers
     return {name: mesh_from_trimesh(mesh, name, bsdf)}
 
 
+def _shipped_models() -> list[str]:
+    """The models that ship with the lab, in the order the lecture meets them."""
+    from .models import MODELS
+
+    shipped = [name for name, model in MODELS.items() if model.__module__.startswith(f"{__package__}.models.")]
+    return sorted(shipped, key=lambda name: (name != "course_phong", name))
+
+
+def inputs() -> list[str]:
+    """The files the figures read (the bundled scenes and their meshes)."""
+    return [path for name in ("ambient", "sphere") for path in SceneFile(name).inputs]
+
+
 def figures(res: int):
-    """(title, file stem, scene) for each figure, built lazily."""
+    """(title, file stem, scene) for each figure, built lazily, in rows of
+    :data:`COLUMNS`: ambient, diffuse and the two highlight colours; the
+    exponent and the normalization; normals and where the model is
+    evaluated; every shipped shading model on the default scene."""
     ambient = scene_path("ambient")
-    yield "flat ambient", "ambient_flat", lambda: mi.load_file(
-        ambient, res=str(res), ground="0.85, 0.9, 1.0")
-    yield "two-tone ambient", "ambient_two_tone", lambda: mi.load_file(ambient, res=str(res))
+    yield "flat ambient", "ambient_flat", lambda: SceneFile(
+        ambient, {"res": res, "ground": "0.85, 0.9, 1.0"}).load()
+    yield "two-tone ambient", "ambient_two_tone", lambda: SceneFile(ambient, {"res": res}).load()
     yield "diffuse only", "diffuse_only", lambda: _scene(
         res, _sphere(specular_reflectance={"type": "rgb", "value": [0, 0, 0]}), ambient=False)
-    for s in (4, 16, 64):
-        yield f"shininess {s}", f"shininess_{s}", lambda s=s: _scene(res, _sphere(shininess=float(s)))
     for mode in ("plastic", "metal"):
         yield f"{mode} highlight, gold", f"gold_{mode}", lambda mode=mode: _scene(res, _sphere(
             specular_mode=mode, diffuse_reflectance={"type": "rgb", "value": GOLD},
             specular_reflectance={"type": "rgb", "value": [0.5, 0.5, 0.5]}))
+    for s in (4, 16, 64):
+        yield f"shininess {s}", f"shininess_{s}", lambda s=s: _scene(res, _sphere(shininess=float(s)))
+    for norm in ("course", "energy"):
+        yield f"{norm} normalization, s = 64", f"normalization_{norm}", lambda norm=norm: _scene(
+            res, _sphere(normalization=norm, shininess=64.0))
     yield "normals by the world matrix (wrong)", "ellipsoid_wrong", lambda: _scene(
         res, _icosphere("ellipsoid", 5, SQUASH, inverse_transpose=False))
     yield "normals by the inverse transpose", "ellipsoid_right", lambda: _scene(
         res, _icosphere("ellipsoid", 5, SQUASH))
-    for norm in ("course", "energy"):
-        yield f"{norm} normalization, s = 64", f"normalization_{norm}", lambda norm=norm: _scene(
-            res, _sphere(normalization=norm, shininess=64.0))
     # 80 triangles: coarse enough for per-vertex lighting to lose the highlight
     for title, shading in (("flat", "flat"), ("Gouraud", "vertex"), ("Phong", "pixel")):
         yield f"{title} shading, 80 triangles", f"shading_{shading}", lambda shading=shading: _scene(
             res, _icosphere("coarse_sphere", 1), shading=shading)
+    for name in _shipped_models():
+        yield f"model {name}", f"model_{name}", lambda name=name: SceneFile(
+            "sphere", {"res": res}, model=name).load()
+
+
+#: Figures in a row of the contact sheet.
+COLUMNS = 5
 
 
 def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,
@@ -96,5 +120,5 @@ def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,
             images.append(np.array(image)[..., :3])
             titles.append(title)
     sheet = os.path.join(out_dir, "gallery.png")
-    io.contact_sheet(images, sheet, titles, columns=4, display=display)
+    io.contact_sheet(images, sheet, titles, columns=COLUMNS, display=display)
     return written + [sheet]

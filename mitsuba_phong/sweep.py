@@ -12,7 +12,7 @@ import mitsuba as mi
 from tqdm import tqdm
 
 from . import validate
-from .rendering import check_render
+from .rendering import FrozenRenderer, check_render, shading_bsdfs, structure
 
 
 def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
@@ -30,57 +30,6 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
     return keys
 
 
-def shading_bsdfs(scene: mi.Scene) -> list:
-    """The scene's shading-model BSDFs, also those inside another BSDF
-    (``twosided``, ``blendbsdf``), each once: the plugins that decide in
-    Python which components their kernel code has."""
-    return [node for node in mi.traverse(scene).hierarchy
-            if callable(getattr(node, "has_highlight", None))]
-
-
-def structure(bsdfs: list) -> tuple:
-    """What these shading-model BSDFs decide in Python from parameter values,
-    which a frozen render cannot see: which have a highlight (a constant
-    black specular colour leaves it out of the kernel)."""
-    return tuple(bsdf.has_highlight() for bsdf in bsdfs)
-
-
-def checked_objects(scene: mi.Scene, owners) -> list:
-    """The emitters, sensors and shapes whose values :func:`validate.check_scene`
-    must check again when the parameters of these ``owners`` (the objects
-    ``mi.traverse`` names for their keys) change: those owners themselves, and
-    the emitters and sensors a texture owner belongs to (a point light's
-    intensity). A BSDF's values are its plugin's gate's to check, in
-    ``params.update()``: for them the list is empty, which saves a sweep
-    0.3 ms a value."""
-    objects = [owner for owner in owners if isinstance(owner, (mi.Emitter, mi.Sensor, mi.Shape))]
-    for node in [*scene.emitters(), *scene.sensors()]:
-        params = mi.traverse(node)
-        if not any(node is o for o in objects) and \
-                any(params.properties[k][2] is owner for k in params.keys() for owner in owners):
-            objects.append(node)
-    return objects
-
-
-def frozen_render():
-    """A frozen ``mi.render``: ``render(scene, spp, seed=0, integrator=None)``,
-    recorded by ``dr.freeze`` on its first calls and replayed afterwards. The
-    scene (its parameters opaque: update them before the call, outside the
-    recording, as Mitsuba's point light and perspective sensor read theirs
-    back while updating), the seed and the integrator are inputs; ``spp`` and
-    :func:`structure` key the recordings, so a new sample count or a black
-    specular colour records once and then replays."""
-    frozen = dr.freeze(lambda scene, key, spp, seed, integrator: mi.render(
-        scene, integrator=integrator, spp=spp, seed=seed))
-    last = [None, []]  # the last scene and its shading_bsdfs (a loaded scene graph is fixed)
-
-    def render(scene: mi.Scene, spp: int, seed: int = 0, integrator: mi.Integrator | None = None):
-        if last[0] is not scene:
-            last[:] = scene, shading_bsdfs(scene)
-        return frozen(scene, structure(last[1]), spp, mi.UInt32(seed), integrator)
-    return render
-
-
 def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
           spp: int | None = None, seed: int = 0,
           progress: bool = False) -> Generator[tuple[float | Sequence[float], mi.TensorXf], None, None]:
@@ -90,9 +39,10 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     to every channel of a colour or vector. ``spp`` defaults to the scene's
     sampler. The scene is left with its original values. ``progress`` shows a
     progress bar. Every kind of parameter is frozen: the update runs before
-    the frozen render (Mitsuba's point light and perspective sensor read their
-    position and transform back while updating, which a recording cannot),
-    and the render is keyed on :func:`structure`. A specular colour that
+    the frozen render (:class:`mitsuba_phong.rendering.FrozenRenderer`:
+    Mitsuba's point light and perspective sensor read their position and
+    transform back while updating, which a recording cannot), and the render
+    is keyed on which BSDFs have a highlight. A specular colour that
     passes through black keeps its highlight in the kernel for the whole
     sweep (``keep_highlight``): one recording, and the black frames' pixels
     are those of a plain render, whose kernel has no highlight."""
@@ -101,7 +51,7 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     values = list(values)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
-    objects = checked_objects(scene, [params.properties[k][2] for k in keys])
+    objects = validate.checked_objects(scene, [params.properties[k][2] for k in keys])
     bsdfs = shading_bsdfs(scene)
     structures = set()
     try:  # every value through the validation gate before the first frame
@@ -146,17 +96,11 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     kept = [bsdf for bsdf, *states in zip(bsdfs, *structures) if len(set(states)) > 1]
     for bsdf in kept:
         bsdf.keep_highlight(True)
-    frozen = frozen_render()
+    render = FrozenRenderer()
     try:
         for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
             update(kind(value))
-            if frozen is not None:
-                try:
-                    image = frozen(scene, spp or scene_spp, seed)
-                except RuntimeError:
-                    frozen = None  # not recordable: plain frames from here on
-            if frozen is None:
-                image = mi.render(scene, spp=spp or scene_spp, seed=seed)
+            image = render(scene, spp or scene_spp, seed)
             yield value, image
     finally:
         for bsdf in kept:

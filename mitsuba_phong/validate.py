@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 import threading
 
 import drjit as dr
@@ -104,6 +105,15 @@ TRANSFORM = Bounds(what="a transform with finite entries")
 CLIP = Bounds(0.0, exclusive=True, what="a distance")
 
 
+def one_line(message: str) -> str:
+    """Mitsuba's multi-line error text as one readable line: no "[file.cpp:N]"
+    tags, no embedded Python traceback, list items joined with '; '."""
+    message = re.sub(r"\[[\w.]+\.(?:cpp|h):\d+\]\s*", "", message)
+    message = re.sub(r"Traceback \(most recent call last\):.*?\n(?=\w)", "", message, flags=re.S)
+    lines = [line.strip().lstrip("- ").strip() for line in message.splitlines()]
+    return "; ".join(line for line in lines if line).replace(":;", ":")
+
+
 # ---------------------------------------------------------------- properties
 
 def choice(plugin: str, props: mi.Properties, key: str, choices: tuple[str, ...]) -> str:
@@ -114,6 +124,33 @@ def choice(plugin: str, props: mi.Properties, key: str, choices: tuple[str, ...]
         allowed = ", ".join(f'"{c}"' for c in choices)
         raise ValueError(f'{plugin}: \'{key}\' must be one of {allowed}, got "{value}"')
     return value
+
+
+def flag(plugin: str, props: mi.Properties, key: str, default: bool) -> bool:
+    """The boolean property ``key``."""
+    value = props.get(key, default)
+    if not isinstance(value, bool):
+        raise ValueError(f"{plugin}: '{key}' must be a boolean, got {value!r}")
+    return value
+
+
+def integer(plugin: str, props: mi.Properties, key: str, default: int, minimum: int = 0) -> int:
+    """The integer property ``key``, refused below ``minimum``."""
+    value = props.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{plugin}: '{key}' must be an integer >= {minimum}, got {value!r}")
+    return value
+
+
+def names(plugin: str, props: mi.Properties, key: str, choices: tuple[str, ...]) -> list[str]:
+    """The string property ``key`` as a comma-separated list of ``choices``
+    (default: none), or "all" of them."""
+    value = props.get(key, "")
+    listed = list(choices) if value == "all" else [n.strip() for n in str(value).split(",") if n.strip()]
+    if not isinstance(value, str) or any(n not in choices for n in listed):
+        raise ValueError(f"{plugin}: '{key}' must be \"all\" or a comma-separated list of "
+                         f"{', '.join(choices)}, got \"{value}\"")
+    return listed
 
 
 def number(plugin: str, props: mi.Properties, key: str, default: float, bounds: Bounds) -> float:
@@ -254,3 +291,20 @@ def check_scene(scene: mi.Scene, only=None) -> None:
         params = mi.traverse(shape)
         if "to_world" in params.keys():
             TRANSFORM.check(f"shape '{shape.id()}'", "to_world", np.array(params["to_world"].matrix))
+
+
+def checked_objects(scene: mi.Scene, owners) -> list:
+    """The emitters, sensors and shapes whose values :func:`check_scene` must
+    check again when the parameters of these ``owners`` (the objects
+    ``mi.traverse`` names for their keys) change: those owners themselves,
+    and the emitters and sensors a texture owner belongs to (a point light's
+    intensity). A BSDF's values are its plugin's :class:`Gate`'s to check,
+    in ``params.update()``: for them the list is empty, which saves a sweep
+    0.3 ms a value."""
+    objects = [owner for owner in owners if isinstance(owner, (mi.Emitter, mi.Sensor, mi.Shape))]
+    for node in [*scene.emitters(), *scene.sensors()]:
+        params = mi.traverse(node)
+        if not any(node is o for o in objects) and \
+                any(params.properties[k][2] is owner for k in params.keys() for owner in owners):
+            objects.append(node)
+    return objects

@@ -292,10 +292,15 @@ def test09_aovs_are_layers_of_one_exr(tmp_path):
 
 
 def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
+    """Every figure, the lecture's and a row of every shipped shading model."""
+    from mitsuba_phong.gallery import figures
+
     result = run("gallery", tmp_path, "--res", "16", "--spp", "1")
     assert result.returncode == 0, result.stderr
     exrs = sorted(p.name for p in tmp_path.glob("*.exr"))
-    assert len(exrs) == 15 and "shading_vertex.exr" in exrs and "ellipsoid_wrong.exr" in exrs and "gold_metal.exr" in exrs
+    assert exrs == sorted(f"{stem}.exr" for _, stem, _ in figures(16))
+    assert {"shading_vertex.exr", "ellipsoid_wrong.exr", "gold_metal.exr"} <= set(exrs)
+    assert {f"model_{name}.exr" for name in ("course_phong", "toon", "oren_nayar", "ward", "cool_warm")} <= set(exrs)
     assert (tmp_path / "gallery.png").stat().st_size > 10000
 
 
@@ -470,12 +475,14 @@ def test13_interrupted_sweep_and_gallery_say_what_was_written(tmp_path):
         f"was not written"])
     assert sorted(os.listdir(tmp_path)) == sorted(["s.xml"] + [f"s_shininess_{v}.{e}" for v in (1, 2, 3)
                                                                  for e in ("exr", "png")])
+    from mitsuba_phong.gallery import figures
+
     gallery = tmp_path / "gallery"
     gallery.mkdir()
     status, lines = signalled("write_images 2", signal.SIGINT, "gallery", gallery, "--res", 8,
                               "--spp", 1)
     assert (status, lines) == (130, [
-        f"mitsuba-phong: interrupted; wrote 1 of 15 figures ({gallery / 'ambient_flat.exr'}, with its "
+        f"mitsuba-phong: interrupted; wrote 1 of {len(list(figures(8)))} figures ({gallery / 'ambient_flat.exr'}, with its "
         f".png preview); the contact sheet {gallery / 'gallery.png'} was not written"])
     assert sorted(os.listdir(gallery)) == ["ambient_flat.exr", "ambient_flat.png"]
 

@@ -12,12 +12,14 @@ SCENE = pathlib.Path(__file__).parent.parent / "scenes" / "textured.xml"
 
 
 def tone(tex, warmth, n_dot_l):
-    """π·eval: t·(w·(1, 1, 0) + 0.6·tex) + (1 − t)·(w·(0, 0, 1) + 0.2·tex), t = (1 + N·L)/2."""
+    """π·eval: t·(w·(1, 1, 0) + 0.6·tex) + (1 − t)·(w·(0, 0, 1) + 0.2·tex), t = (1 + N·L)/2,
+    on the whole surface the eye sees: past the terminator too (N·L < 0), down to the
+    cool tone alone facing away from the light."""
     t = (0.5 * (1 + n_dot_l))[:, None]
     w = np.asarray(warmth, np.float64).reshape(-1, 1)
     warm = w * [1.0, 1.0, 0.0] + 0.6 * np.asarray(tex)
     cool = w * [0.0, 0.0, 1.0] + 0.2 * np.asarray(tex)
-    return np.where((n_dot_l > 0)[:, None], t * warm + (1 - t) * cool, 0.0)
+    return t * warm + (1 - t) * cool
 
 
 @pytest.mark.parametrize("warmth", [0.0, 0.4, 1.0])
@@ -40,7 +42,7 @@ def test02_harness(mi):
     testing.check_sampling(bsdf_dict, incidence_degrees=(30,))
     bsdf = mi.load_dict(bsdf_dict)
     testing.check_stability(bsdf)
-    assert testing.check_energy(bsdf, claims_conservation=False).max() > 1
+    assert testing.check_energy(bsdf, claims_conservation=False, past_terminator=True).max() > 1
     assert not bsdf.m_model.energy_conserving and not bsdf.m_model.reciprocal
 
 

@@ -198,7 +198,7 @@ def test05_models_lists_every_shipped_model(mi):
     bounds, its options and components; course_phong's claims follow its
     normalization option."""
     from mitsuba_phong.models import MODELS
-    from mitsuba_phong.models.base import bounds_of
+    from mitsuba_phong.models.base import parameters_of
 
     result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "models"], capture_output=True,
                             text=True, timeout=300)
@@ -213,10 +213,10 @@ def test05_models_lists_every_shipped_model(mi):
         section = sections[name]
         assert f"components:         {', '.join(model.components())}\n" in section
         rows = [" ".join(line.split()) for line in section.splitlines()]
-        for key, default in model.parameters.items():
-            low, high = bounds_of(model, key)
-            shown = f"{default:g}" if isinstance(default, (int, float)) else \
-                "(" + ", ".join(f"{x:g}" for x in default) + ")"
+        for key, parameter in parameters_of(model).items():
+            low, high = parameter.bounds
+            default = parameter.default
+            shown = f"{default:g}" if isinstance(default, float) else "(" + ", ".join(f"{x:g}" for x in default) + ")"
             bounds = f"[{low:g}, {high:g}]" if math.isfinite(low) or math.isfinite(high) \
                 else "any finite value"
             assert any(row.startswith(f"{key} {shown} ") and row.endswith(bounds) for row in rows), \
@@ -232,8 +232,8 @@ def test05_models_lists_every_shipped_model(mi):
 
 
 def test06_claims_read_from_the_instances():
-    from mitsuba_phong.cli import claim
     from mitsuba_phong.models import ShadingModel
+    from mitsuba_phong.models.describe import claim
 
     class Both(ShadingModel):
         options = {"a": ("x", "y"), "b": ("u", "v")}

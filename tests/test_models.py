@@ -156,7 +156,7 @@ def test07_check_model_passes_every_shipped_model(lab, model, options):
     checks = testing.check_model(model, **options)
     claims = lab.load_dict({"type": "shading_model", "model": model, **options}).m_model
     assert checks == ["sampling", "energy"] + (["reciprocity"] if claims.reciprocal else []) + \
-        ["stability", "gradient"]
+        ["stability", "terminator", "gradient"]
 
 
 def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
@@ -165,7 +165,7 @@ def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
     Wrap = wrap_model()
     before = dict(MODELS)
     assert testing.check_model(Wrap, wrap=0.0, tint=(1.0, 0.5, 0.25)) == \
-        ["sampling", "energy", "stability", "gradient"]
+        ["sampling", "energy", "stability", "terminator", "gradient"]
     assert MODELS == before
 
 

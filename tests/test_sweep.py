@@ -261,7 +261,7 @@ def test11_the_scene_checks_run_only_where_they_check_something(mi):
     were, so their checks are skipped; a point light's intensity (a texture
     of the light) and position are the light's to check, the camera's
     transform the camera's, the environment's colours the environment's."""
-    from mitsuba_phong.sweep import checked_objects
+    from mitsuba_phong.validate import checked_objects
 
     scene = mi.load_file(str(SCENES / "sphere.xml"))
     params = mi.traverse(scene)
@@ -302,7 +302,8 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     set by traverse/update (after a frozen render recorded the first value),
     and through black in a sweep, every image, plain or frozen, is bitwise
     equal to a fresh load with that value."""
-    from mitsuba_phong.sweep import frozen_render, shading_bsdfs, sweep
+    from mitsuba_phong.rendering import FrozenRenderer, shading_bsdfs
+    from mitsuba_phong.sweep import sweep
 
 
     if layout == "inside twosided":
@@ -326,7 +327,7 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     for v, frame in frames:
         h.assert_same_pixels(scene, 2, frame, image(load(v)))
     assert not np.array_equal(frames[0][1], frames[1][1])
-    frozen = frozen_render()
+    frozen = FrozenRenderer()
     for _ in range(3):  # recorded (twice), then replayed
         h.assert_same_pixels(scene, 2, frozen(scene, 2, 3), image(load(start)))
     params = mi.traverse(scene)

@@ -434,11 +434,11 @@ def test12_listening_everywhere_answers_to_this_machine_only():
 def test13_a_term_view_of_the_split_uses_the_split_integrator(mi, tmp_path):
     """Split by an integrator option (falloff): in a term view the right half
     is the split scene's integrator with that term, not the view's."""
-    import mitsuba_phong
     from mitsuba_phong.display import SRGB
+    from mitsuba_phong.scene import SceneFile
     from mitsuba_phong.viewer.session import Session
 
-    session = Session(mitsuba_phong.scene_path("sphere"), {"res": "16", "spp": "1"}, SRGB, str(tmp_path))
+    session = Session(SceneFile("sphere", {"res": "16", "spp": "1"}), SRGB, str(tmp_path))
     session.set_split({"switch": "integrator.falloff", "choice": "inverse_square"})
     session.set_view("diffuse")
     left = np.array(session.render_pass(session.scene, 1, 0))

@@ -3,6 +3,8 @@ and the registry that ``{"type": "shading_model", "model": NAME}`` reads."""
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 
 import drjit as dr
@@ -14,12 +16,140 @@ MODELS: dict[str, type] = {}
 RESERVED = ("model", "diffuse_reflectance", "specular_reflectance")
 #: Entry-point group of third-party models (``name = "module:Class"``).
 ENTRY_POINT_GROUP = "mitsuba_phong.models"
-#: Largest channel of an RGB parameter without declared bounds (the gate's
-#: largest reflectance).
-MAX_CHANNEL = 1e6
 #: Share of uniform-hemisphere directions in the default sampler.
 UNIFORM_SHARE = 0.1
 
+
+# ---------------------------------------------------------------- parameters
+
+class Parameter:
+    """A model's declared parameter, one value per lane at the shading point:
+    its ``default``, the ``bounds`` every value (or texel) must lie in, and,
+    for a slider, the ``soft`` range a user would move it in (default: the
+    bounds, cut to [0, max(1, 4·default)] where they are open) on a ``log``
+    scale or not. A property of the ``shading_model`` plugin taking a value
+    or a texture; traversed under its name (differentiable, swept without
+    re-tracing). The kinds are :class:`Float` and :class:`RGB`; a model may
+    declare a bare default instead (a number: Float, a triple: RGB)."""
+
+    #: Bounds where none are declared.
+    unbounded = (-math.inf, math.inf)
+    #: How the validation gate names a value of this kind.
+    what = "a finite number"
+
+    def __init__(self, default, bounds=None, soft=None, log: bool = False):
+        self.default = default
+        self.bounds = tuple(float(b) for b in (self.unbounded if bounds is None else bounds))
+        self.soft, self.log = soft, log
+
+    @staticmethod
+    def declared(value) -> Parameter:
+        """The parameter a model declares as ``value``: a Parameter, a number
+        (Float) or an RGB triple (RGB); TypeError for anything else."""
+        if isinstance(value, Parameter):
+            return value
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return Float(float(value))
+        if isinstance(value, (tuple, list)) and len(value) == 3 and \
+                all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+            return RGB(tuple(float(x) for x in value))
+        raise TypeError(f"a float, an RGB triple, Float(...) or RGB(...), got {value!r}")
+
+    def gate(self):
+        """The validation gate's bounds of a value or texture of it."""
+        from .. import validate
+
+        return validate.Bounds(*self.bounds, what=self.what)
+
+    def slider(self, value: float) -> dict:
+        """The range of a slider that starts at ``value``: minimum, maximum, log."""
+        low, high = self.soft or (max(self.bounds[0], 0.0), min(self.bounds[1], max(1.0, 4.0 * value)))
+        return {"minimum": low, "maximum": max(high, low, value), "log": self.log}
+
+    def shown_bounds(self) -> str:
+        low, high = self.bounds
+        if not (math.isfinite(low) or math.isfinite(high)):
+            return "any finite value"
+        return f"[{low:g}, {high:g}]"
+
+
+class Float(Parameter):
+    """A float parameter: a value (stored opaque, so that a new value does not
+    compile a new kernel) or a float texture (read through ``eval_1``)."""
+
+    def read(self, plugin: str, props: mi.Properties, key: str):
+        from .. import validate
+
+        if key not in props:
+            return dr.opaque(mi.Float, float(self.default))
+        if props.type(key) == mi.Properties.Type.Float:
+            return dr.opaque(mi.Float, validate.number(plugin, props, key, self.default, self.gate()))
+        return validate.texture(plugin, props, key, self.default)
+
+    def at(self, stored, si, active):
+        return stored if isinstance(stored, mi.Float) else stored.eval_1(si, active)
+
+    def shown_default(self) -> str:
+        return f"{self.default:g}"
+
+    def property(self, value: float):
+        """A plugin property of the value ``value`` (the harness's)."""
+        return float(value)
+
+
+class RGB(Parameter):
+    """An RGB parameter: a colour or a texture; each channel within the bounds
+    (by default [0, 1e6]: light adds, as the validation gate has it)."""
+
+    unbounded = (0.0, 1e6)
+    what = "a colour with finite channels"
+
+    def read(self, plugin: str, props: mi.Properties, key: str):
+        from .. import validate
+
+        if key not in props:
+            return mi.load_dict({"type": "rgb", "value": list(self.default)})
+        return validate.texture(plugin, props, key, 0.0)
+
+    def at(self, stored, si, active):
+        return stored.eval(si, active)
+
+    def shown_default(self) -> str:
+        return "(" + ", ".join(f"{x:g}" for x in self.default) + ")"
+
+    def shown_bounds(self) -> str:
+        return f"each channel {super().shown_bounds()}"
+
+    def property(self, value: float):
+        """A grey of any magnitude (Mitsuba's rgb texture refuses channels above 1)."""
+        return {"type": "uniform", "value": float(value)}
+
+
+@functools.cache
+def parameters_of(model: type) -> dict[str, Parameter]:
+    """The parameters ``model`` declares, as :class:`Parameter` objects: its
+    ``parameters`` (Parameters or bare defaults) with the ``bounds`` a model
+    may declare beside bare defaults. TypeError names what is wrong."""
+    declared = {}
+    for key, value in model.parameters.items():
+        if key in RESERVED or not isinstance(key, str) or not key.isidentifier():
+            raise TypeError(f"cannot declare a parameter '{key}'")
+        try:
+            declared[key] = Parameter.declared(value)
+        except TypeError as error:
+            raise TypeError(f"the parameter '{key}' must be {error}") from None
+    for key, bound in model.bounds.items():
+        if key not in declared or not isinstance(bound, (tuple, list)) or len(bound) != 2 or \
+                not bound[0] <= bound[1]:
+            raise TypeError(f"bounds of '{key}' must be (minimum, maximum) of a declared parameter, "
+                            f"got {bound!r}")
+        parameter = copy.copy(declared[key])
+        parameter.bounds = (float(bound[0]), float(bound[1]))
+        declared[key] = parameter
+    return declared
+
+
+# ---------------------------------------------------------------- the model
 
 class ShadingPoint:
     """A model's parameters at the shading point: ``p.diffuse_reflectance``,
@@ -44,20 +174,26 @@ class ShadingPoint:
 class ShadingModel:
     """Base class of a shading model. Write ``diffuse`` and/or ``specular``
     (each BSDF × cos θo in the local frame, ``wi`` to the eye, ``wo`` to the
-    light; the plugin makes both zero below either horizon), declare
-    ``parameters``; ``sample``/``pdf`` are optional.
+    light; the plugin makes both zero where the eye is below the horizon,
+    and where the light is, unless the model shades past the terminator),
+    declare ``parameters``; ``sample``/``pdf`` are optional.
 
     Class attributes:
 
-    - ``parameters``: name -> default, a float or an RGB triple. Each becomes
-      a property of the ``shading_model`` plugin taking a value or a texture,
-      traversed under its name (differentiable, swept without re-tracing).
-    - ``bounds``: name -> (minimum, maximum) of a float parameter or of
-      every channel of an RGB one (default: any finite value).
+    - ``parameters``: name -> :class:`Float` or :class:`RGB` (default,
+      bounds, a slider's range), or a bare default (a float, an RGB triple).
+    - ``bounds``: name -> (minimum, maximum) of a parameter declared by a
+      bare default (a float, or every channel of an RGB one).
     - ``options``: name -> the allowed strings, the first the default:
       choices that change the kernel (e.g. the lobe), passed to ``__init__``.
     - ``energy_conserving``, ``reciprocal``: claims the harness holds the
       model to (:func:`mitsuba_phong.testing.check_model`).
+    - ``shades_past_terminator``: the model is not zero where N·L <= 0 (wrap
+      lighting, Gooch's tone from cool to warm): the plugin then evaluates
+      it for lights below the horizon too, and the default sampler covers
+      the whole sphere. Mitsuba's integrators trace shadow rays, which a
+      closed surface blocks there; the ``course`` integrator (no shadows by
+      default) lets such light reach it.
     - ``anisotropic``: the model depends on the tangent (+x of the local
       frame, the surface's dp/du): the plugin flags it, and the ``course``
       integrator then computes the UV tangent frame at its hits.
@@ -72,6 +208,7 @@ class ShadingModel:
     options: dict = {}
     energy_conserving = False
     reciprocal = False
+    shades_past_terminator = False
     anisotropic = False
     nondifferentiable: tuple = ()
 
@@ -82,41 +219,49 @@ class ShadingModel:
 
     # ---------------------------------------------------------------- the BSDF
 
+    def shaded(self, wi, wo):
+        """Where the model may be non-zero: the eye above the horizon, and the
+        light too unless the model shades past the terminator."""
+        return (wi.z > 0.0) if self.shades_past_terminator else (wi.z > 0.0) & (wo.z > 0.0)
+
     def value(self, wi, wo, p, diffuse: bool = True, specular: bool = True):
         """BSDF × cos θo of the components asked for (Python bools, decided when
         the kernel is traced: a component left out has no code in it), zero
-        below either horizon."""
+        outside :meth:`shaded`."""
         value = self.diffuse(wi, wo, p) if diffuse and "diffuse" in self.components() else None
         if specular and "specular" in self.components():
             term = self.specular(wi, wo, p)
             value = term if value is None else value + term
         if value is None:
             return dr.zeros(mi.Spectrum, dr.width(wo))
-        return dr.select((wi.z > 0.0) & (wo.z > 0.0), value, 0.0)
+        return dr.select(self.shaded(wi, wo), value, 0.0)
 
     def density(self, wi, wo, p, diffuse: bool = True, specular: bool = True):
-        """The density of :meth:`sample`, zero below either horizon (and where
-        no component is asked for)."""
+        """The density of :meth:`sample`, zero outside :meth:`shaded` (and
+        where no component is asked for)."""
         if not (diffuse or specular):
             return dr.zeros(mi.Float, dr.width(wo))
-        return dr.select((wi.z > 0.0) & (wo.z > 0.0), self.pdf(wi, wo, p, diffuse, specular), 0.0)
+        return dr.select(self.shaded(wi, wo), self.pdf(wi, wo, p, diffuse, specular), 0.0)
 
     # ---------------------------------------------------------------- sampling
 
     def sample(self, wi, sample1, sample2, p, diffuse: bool, specular: bool):
         """(wo, whether the specular component was sampled) — by default
         cosine-weighted directions mixed with a share UNIFORM_SHARE of uniform
-        ones, which covers whatever the components return above the horizon
-        (also models that stay bright at grazing angles)."""
+        ones (on the whole sphere for a model that shades past the
+        terminator), which covers whatever the components return where the
+        model is shaded (also models that stay bright at grazing angles)."""
         uniform = sample1 < UNIFORM_SHARE
-        wo = dr.select(uniform, mi.warp.square_to_uniform_hemisphere(sample2),
-                       mi.warp.square_to_cosine_hemisphere(sample2))
+        spread = mi.warp.square_to_uniform_sphere(sample2) if self.shades_past_terminator \
+            else mi.warp.square_to_uniform_hemisphere(sample2)
+        wo = dr.select(uniform, spread, mi.warp.square_to_cosine_hemisphere(sample2))
         return wo, mi.Bool(specular and not diffuse)
 
     def pdf(self, wi, wo, p, diffuse: bool, specular: bool):
         """Density of :meth:`sample`."""
-        return dr.select(wo.z > 0.0, (1.0 - UNIFORM_SHARE) * wo.z * dr.inv_pi
-                         + UNIFORM_SHARE * 0.5 * dr.inv_pi, 0.0)
+        spread = 0.25 * dr.inv_pi if self.shades_past_terminator \
+            else dr.select(wo.z > 0.0, 0.5 * dr.inv_pi, 0.0)
+        return (1.0 - UNIFORM_SHARE) * dr.maximum(wo.z, 0.0) * dr.inv_pi + UNIFORM_SHARE * spread
 
     # ---------------------------------------------------------------- declaration
 
@@ -126,6 +271,27 @@ class ShadingModel:
         return [name for name in ("diffuse", "specular") if callable(getattr(cls, name, None))]
 
 
+# ---------------------------------------------------------------- lobe mixtures
+
+def mixture_pdf(wo, q, lobe_pdf=None):
+    """Density of :func:`mixture_sample`: (1 − q)·max(cos θo, 0)/π + q·lobe_pdf
+    (the cosine alone where there is no lobe)."""
+    pdf = (1.0 - q) * (dr.maximum(wo.z, 0.0) * dr.inv_pi)
+    return pdf if lobe_pdf is None else pdf + q * lobe_pdf
+
+
+def mixture_sample(sample1, sample2, q, lobe_sample=None):
+    """(wo, whether the lobe was picked): with probability ``q`` (``sample1 <
+    q``) the direction ``lobe_sample`` draws from ``sample2`` (a direction, or
+    None: no lobe), else a cosine-weighted one from ``sample2``. How a model
+    mixes a diffuse term's sampling with its highlight's."""
+    wo = mi.warp.square_to_cosine_hemisphere(sample2)
+    if lobe_sample is None:
+        return wo, mi.Bool(False)
+    picked = sample1 < q
+    return dr.select(picked, lobe_sample, wo), picked
+
+
 def register_model(name: str, model: type) -> None:
     """Make ``model`` (a ShadingModel subclass) available as ``"model": name``;
     its declaration is checked here, with errors naming what is wrong."""
@@ -133,17 +299,10 @@ def register_model(name: str, model: type) -> None:
         raise TypeError(f"register_model: '{name}' must be a ShadingModel subclass, got {model!r}")
     if not model.components():
         raise TypeError(f"register_model: '{name}' defines neither diffuse() nor specular()")
-    for key, default in model.parameters.items():
-        if key in RESERVED or not key.isidentifier():
-            raise TypeError(f"register_model: '{name}' cannot declare a parameter '{key}'")
-        if not (isinstance(default, (int, float)) or
-                (isinstance(default, (tuple, list)) and len(default) == 3)):
-            raise TypeError(f"register_model: '{name}': the default of '{key}' must be a float or "
-                            f"an RGB triple, got {default!r}")
-    for key, bound in model.bounds.items():
-        if key not in model.parameters or len(bound) != 2 or not bound[0] <= bound[1]:
-            raise TypeError(f"register_model: '{name}': bounds of '{key}' must be (minimum, maximum) "
-                            f"of a declared parameter, got {bound!r}")
+    try:
+        parameters_of(model)
+    except TypeError as error:
+        raise TypeError(f"register_model: '{name}': {error}") from None
     for key, choices in model.options.items():
         if key in RESERVED or key in model.parameters or not choices or \
                 not all(isinstance(c, str) for c in choices):
@@ -151,14 +310,36 @@ def register_model(name: str, model: type) -> None:
     MODELS[name] = model
 
 
-def bounds_of(model: type, key: str) -> tuple[float, float]:
-    """The declared bounds of ``key``; by default any finite float, and RGB
-    channels in [0, 1e6] (colours: light adds, as the validation gate has it)."""
-    if isinstance(model.parameters[key], (int, float)):
-        default = (-math.inf, math.inf)
-    else:
-        default = (0.0, MAX_CHANNEL)
-    return tuple(model.bounds.get(key, default))
+def import_models(source: str) -> list[str]:
+    """Run the Python file ``source`` (``my_models.py``) or import the module
+    of that name (``my_package.models``), whose code registers shading models
+    with :func:`register_model`; returns the names it registered. Its errors,
+    and a source that registers none, are one-line ImportErrors."""
+    import importlib
+    import importlib.util
+    import os
+    import sys
+
+    before = dict(MODELS)
+    try:
+        if source.endswith(".py") or os.sep in source:
+            if not os.path.isfile(source):
+                raise ImportError(f"no such file: {source}")
+            name = f"mitsuba_phong_models_{os.path.splitext(os.path.basename(source))[0]}"
+            spec = importlib.util.spec_from_file_location(name, source)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module  # dataclasses, pickling and the like look it up
+            spec.loader.exec_module(module)
+        else:
+            importlib.import_module(source)
+    except Exception as error:  # the user's code: whatever it raises, named in one line
+        raise ImportError(f"models from '{source}' failed to load: {type(error).__name__}: "
+                          f"{' '.join(str(error).split())}") from error
+    added = sorted(name for name in MODELS if before.get(name) is not MODELS[name])
+    if not added:
+        raise ImportError(f"models from '{source}': it registered no model; call "
+                          f"mitsuba_phong.models.register_model(NAME, CLASS) in it")
+    return added
 
 
 def load_entry_points() -> list[str]:

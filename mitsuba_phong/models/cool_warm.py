@@ -1,6 +1,6 @@
 """Gooch et al.'s cool-to-warm tone shading (SIGGRAPH 1998), with the
 strength of the temperature shift as a parameter, ``warmth``, that a texture
-can drive (``scenes/cool_warm.xml`` checkers it). Registered as
+can drive (``scenes/textured.xml`` checkers it). Registered as
 ``cool_warm``.
 
     k_cool = w·(0, 0, 1) + a·tex,   k_warm = w·(1, 1, 0) + b·tex
@@ -8,11 +8,12 @@ can drive (``scenes/cool_warm.xml`` checkers it). Registered as
 
 with w = ``warmth`` (the paper's b = y), a = 0.2 and b = 0.6 (the paper's α
 and β). w = 0 is a plain luminance ramp of tex; w = 1 adds a full blue at the
-shadow side and yellow towards the light. Like every model here it is zero
-where N·L <= 0 (the plugin zeroes both horizons), so a surface shows the
-lit half of the ramp, t in (1/2, 1], and the ambient elsewhere. Not energy
-conserving (the tone does not fall to 0 at the terminator) and not
-reciprocal (t depends on the light direction only).
+shadow side and yellow towards the light. The tone runs over the whole
+surface the eye sees, t from 0 facing away from the light to 1 facing it:
+the model shades past the terminator (``shades_past_terminator``), so
+there is no hard edge at N·L = 0. Not energy conserving (the tone does not
+fall to 0 at the terminator) and not reciprocal (t depends on the light
+direction only).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ class CoolWarm(ShadingModel):
 
     parameters = {"warmth": 0.4}
     bounds = {"warmth": (0.0, 1.0)}
+    shades_past_terminator = True  # t = (1 + N·L)/2 is defined on the whole sphere
     #: Gooch et al.'s α and β: the share of tex in the cool and warm tones.
     cool_share, warm_share = 0.2, 0.6
 

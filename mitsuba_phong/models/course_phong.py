@@ -14,7 +14,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .. import validate
-from .base import ShadingModel
+from .base import Float, ShadingModel, mixture_pdf, mixture_sample
 from .lobes import LOBES, power
 
 
@@ -74,8 +74,7 @@ class CoursePhong(ShadingModel):
     (mixture: cosine-weighted directions or the highlight's lobe, picked by
     what each term reflects; cosine: cosine-weighted only)."""
 
-    parameters = {"shininess": 16.0}
-    bounds = {"shininess": (0.0, validate.MAX_SHININESS)}
+    parameters = {"shininess": Float(16.0, bounds=(0.0, validate.MAX_SHININESS), soft=(1.0, 4096.0), log=True)}
     options = {"specular_mode": tuple(SPECULAR_MODES), "lobe": tuple(LOBES),
                "normalization": tuple(NORMALIZATIONS), "sampling": ("mixture", "cosine")}
 
@@ -123,19 +122,14 @@ class CoursePhong(ShadingModel):
 
     def pdf(self, wi, wo, p, diffuse: bool, specular: bool):
         """The mixture (1 − q)·cos θo/π + q·(lobe density)."""
-        q = self.highlight_share(p, diffuse, specular)
-        pdf = (1.0 - q) * (wo.z * dr.inv_pi)
-        if specular and self.lobe_sampling:
-            pdf += q * self.lobe.pdf(wi, wo, p.shininess)
-        return pdf
+        lobe = specular and self.lobe_sampling
+        return mixture_pdf(wo, self.highlight_share(p, diffuse, specular),
+                           self.lobe.pdf(wi, wo, p.shininess) if lobe else None)
 
     def sample(self, wi, sample1, sample2, p, diffuse: bool, specular: bool):
         """``sample1`` picks the lobe, ``sample2`` the direction; directions
         below the horizon are returned as drawn (the plugin gives them zero
         weight)."""
-        q = self.highlight_share(p, diffuse, specular)
-        highlight = sample1 < q
-        wo = mi.warp.square_to_cosine_hemisphere(sample2)
-        if specular and self.lobe_sampling:
-            wo = dr.select(highlight, self.lobe.sample(wi, sample2, p.shininess), wo)
-        return wo, highlight
+        lobe = specular and self.lobe_sampling
+        return mixture_sample(sample1, sample2, self.highlight_share(p, diffuse, specular),
+                              self.lobe.sample(wi, sample2, p.shininess) if lobe else None)

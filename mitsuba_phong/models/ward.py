@@ -34,7 +34,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from .base import ShadingModel
+from .base import ShadingModel, mixture_pdf, mixture_sample
 
 #: The least h_z the formulas divide by. Where both directions are above the
 #: horizon h_z = cos θi + cos θo > 0; the floor keeps the other lanes (and
@@ -130,17 +130,10 @@ class Ward(ShadingModel):
 
     def pdf(self, wi, wo, p, diffuse: bool, specular: bool):
         """The mixture (1 − q)·cos θo/π + q·(Ward's density)."""
-        q = self.highlight_share(p, diffuse, specular)
-        pdf = (1.0 - q) * dr.maximum(wo.z, 0.0) * dr.inv_pi
-        if specular:
-            pdf += q * self.lobe.pdf(wi, wo, p.alpha_x, p.alpha_y)
-        return pdf
+        return mixture_pdf(wo, self.highlight_share(p, diffuse, specular),
+                           self.lobe.pdf(wi, wo, p.alpha_x, p.alpha_y) if specular else None)
 
     def sample(self, wi, sample1, sample2, p, diffuse: bool, specular: bool):
         """``sample1`` picks the lobe, ``sample2`` the direction."""
-        q = self.highlight_share(p, diffuse, specular)
-        highlight = sample1 < q
-        wo = mi.warp.square_to_cosine_hemisphere(sample2)
-        if specular:
-            wo = dr.select(highlight, self.lobe.sample(wi, sample2, p.alpha_x, p.alpha_y), wo)
-        return wo, highlight
+        return mixture_sample(sample1, sample2, self.highlight_share(p, diffuse, specular),
+                              self.lobe.sample(wi, sample2, p.alpha_x, p.alpha_y) if specular else None)

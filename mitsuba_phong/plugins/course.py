@@ -13,6 +13,8 @@ require_variant(__name__)
 FALLOFFS = ("none", "inverse_square")
 #: Terms the integrator can output as extra channels.
 AOVS = ("ambient", "diffuse", "specular", "normal", "position", "albedo")
+#: Of those, the terms of the colour, and the normal.
+TERMS = ("ambient", "diffuse", "specular", "normal")
 #: Relative distance (to 1 + |p|) below which a light counts as at the point.
 NEAR = 2.0 ** -20
 
@@ -141,28 +143,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
     are refused by name.
     """
 
-    #: The choices that change the kernel, name -> choices (the first the
-    #: default), the current one given by :meth:`option`: the viewer offers
-    #: them as switches.
-    options = {"falloff": FALLOFFS, "shading": tuple(SHADINGS)}
-
     def __init__(self, props: mi.Properties):
         mi.SamplingIntegrator.__init__(self, props)
         self.falloff = validate.choice("course", props, "falloff", FALLOFFS)
         self.shading = SHADINGS[validate.choice("course", props, "shading", tuple(SHADINGS))]
-        self.shadows = props.get("shadows", False)
-        if not isinstance(self.shadows, bool):
-            raise ValueError(f"course: 'shadows' must be a boolean, got {self.shadows!r}")
-        aovs = props.get("aovs", "")
-        self.aovs = list(AOVS) if aovs == "all" else [a.strip() for a in aovs.split(",") if a.strip()]
-        unknown = [a for a in self.aovs if a not in AOVS]
-        if unknown:
-            raise ValueError(f"course: 'aovs' must be \"all\" or a comma-separated list of "
-                             f"{', '.join(AOVS)}, got \"{aovs}\"")
-        self.ambient_samples = props.get("ambient_samples", 0)
-        if not (isinstance(self.ambient_samples, int) and self.ambient_samples >= 0):
-            raise ValueError(f"course: 'ambient_samples' must be an integer >= 0, "
-                             f"got {self.ambient_samples!r}")
+        self.shadows = validate.flag("course", props, "shadows", False)
+        self.aovs = validate.names("course", props, "aovs", AOVS)
+        self.ambient_samples = validate.integer("course", props, "ambient_samples", 0)
 
     def check(self, scene: mi.Scene):
         """Refuse a scene this integrator cannot render, before any trace: an
@@ -172,9 +159,15 @@ class CourseIntegrator(mi.SamplingIntegrator):
         self.shading.check(scene)
         return lights
 
-    def option(self, name: str) -> str:
-        """The current choice of the option ``name`` (see :attr:`options`)."""
-        return {"falloff": self.falloff, "shading": self.shading.name}[name]
+    def switches(self) -> dict[str, tuple[list[str], str]]:
+        """The choices that change the kernel, name -> (choices, the current
+        one): what a viewer offers as switches."""
+        return {"falloff": (list(FALLOFFS), self.falloff), "shading": (list(SHADINGS), self.shading.name)}
+
+    def term_aovs(self) -> tuple[str, ...]:
+        """The AOVs that show one term of the colour (or the normal) alone:
+        what a viewer offers as views."""
+        return TERMS
 
     def lights(self, scene: mi.Scene):
         """(hemisphere emitters, point emitters) of ``scene``; other types are refused."""

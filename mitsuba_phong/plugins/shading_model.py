@@ -58,7 +58,9 @@ class ShadingModelBSDF(mi.BSDF):
     The model's ``diffuse`` and ``specular`` are the BSDF's components (flags
     DiffuseReflection and GlossyReflection, in that order): a
     ``BSDFContext`` selects them, and the ``course`` integrator's diffuse and
-    specular AOVs follow them. Both are zero below either horizon. A constant
+    specular AOVs follow them. Both are zero where the eye is below the
+    horizon, and where the light is unless the model shades past the
+    terminator (``shades_past_terminator``: wrap lighting, Gooch). A constant
     black ``specular_reflectance`` leaves the specular component out of the
     kernel (unless :meth:`keep_highlight`). Sampling and pdf come from the
     model.
@@ -81,25 +83,11 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_specular_reflectance = validate.texture(plugin, props, "specular_reflectance", 1.0)
         gate = {"diffuse_reflectance": validate.REFLECTANCE,
                 "specular_reflectance": validate.REFLECTANCE}
+        self.m_declared = base.parameters_of(model_class)
         self.m_parameters = {}  # name -> opaque Float, or a texture
-        for key, default in model_class.parameters.items():
-            minimum, maximum = base.bounds_of(model_class, key)
-            if isinstance(default, (int, float)):
-                bounds = validate.Bounds(minimum, maximum)
-                if key in props and props.type(key) == mi.Properties.Type.Float:
-                    value = validate.number(plugin, props, key, default, bounds)
-                    self.m_parameters[key] = dr.opaque(mi.Float, value)
-                elif key in props:
-                    self.m_parameters[key] = validate.texture(plugin, props, key, default)
-                else:
-                    self.m_parameters[key] = dr.opaque(mi.Float, float(default))
-            else:
-                bounds = validate.Bounds(minimum, maximum, what="a colour with finite channels")
-                if key in props:
-                    self.m_parameters[key] = validate.texture(plugin, props, key, 0.0)
-                else:
-                    self.m_parameters[key] = mi.load_dict({"type": "rgb", "value": list(default)})
-            gate[key] = bounds
+        for key, parameter in self.m_declared.items():
+            self.m_parameters[key] = parameter.read(plugin, props, key)
+            gate[key] = parameter.gate()
         options = {key: validate.choice(plugin, props, key, choices)
                    for key, choices in model_class.options.items()}
         self.m_options = options
@@ -162,6 +150,20 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_keep_highlight = keep
         self.parameters_changed(["specular_reflectance"])
 
+    def switches(self) -> dict[str, tuple[list[str], str]]:
+        """The choices that change this BSDF's kernel, name -> (choices, the
+        current one): the model of a ``shading_model``, and the model's options."""
+        found = {}
+        if self.m_plugin == "shading_model":
+            found["model"] = (sorted(base.MODELS), self.m_name)
+        for option, choices in type(self.m_model).options.items():
+            found[option] = (list(choices), self.m_options[option])
+        return found
+
+    def declared_parameters(self) -> dict:
+        """The model's parameters by name (:class:`mitsuba_phong.models.base.Parameter`)."""
+        return dict(self.m_declared)
+
     def traverse(self, callback: mi.TraversalCallback):
         flags = +mi.ParamFlags.Differentiable
         callback.put("diffuse_reflectance", self.m_diffuse_reflectance, flags)
@@ -176,12 +178,7 @@ class ShadingModelBSDF(mi.BSDF):
         sources = {"diffuse_reflectance": lambda: self.m_diffuse_reflectance.eval(si, active),
                    "specular_reflectance": lambda: self.m_specular_reflectance.eval(si, active)}
         for key, value in self.m_parameters.items():
-            if isinstance(value, mi.Float):
-                sources[key] = lambda value=value: value
-            elif isinstance(self.m_model.parameters[key], (int, float)):
-                sources[key] = lambda value=value: value.eval_1(si, active)
-            else:
-                sources[key] = lambda value=value: value.eval(si, active)
+            sources[key] = lambda value=value, parameter=self.m_declared[key]: parameter.at(value, si, active)
         return base.ShadingPoint(sources)
 
     def enabled(self, ctx) -> tuple[bool, bool]:

@@ -34,7 +34,7 @@ import struct
 
 from aiohttp import WSMsgType, web
 
-from ..cli import one_line
+from ..validate import one_line
 
 STATIC = pathlib.Path(__file__).parent / "static"
 #: The files the server serves, and nothing else.

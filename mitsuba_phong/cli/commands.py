@@ -1,0 +1,366 @@
+"""The commands, one class each: its name and help, its arguments, and
+``run(args)``. :data:`COMMANDS` is what the parser is assembled from; a new
+command is a class here and its entry in that table.
+
+Nothing here imports mitsuba or drjit before a command runs: signals are
+handled from the first line of ``main``, also while they load."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+
+from . import outputs
+from .errors import CLIError, plugin_errors
+from .outputs import RUN
+
+# ---------------------------------------------------------------- shared options
+
+def lab_options() -> argparse.ArgumentParser:
+    """--variant and --models: every command that uses the plugins."""
+    options = argparse.ArgumentParser(add_help=False)
+    options.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
+    options.add_argument("--models", action="append", default=[], metavar="FILE.py|MODULE",
+                         help="a Python file or module that registers shading models "
+                              "(register_model), before the scene loads (repeatable)")
+    return options
+
+
+def scene_options() -> argparse.ArgumentParser:
+    """SCENE, -D and --model: every command that loads a scene."""
+    options = argparse.ArgumentParser(add_help=False)
+    options.add_argument("scene", help="Mitsuba XML scene file, or the name of a bundled scene "
+                                       "(see `mitsuba-phong scenes`)")
+    options.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
+                         help="substitute $NAME in the scene file (repeatable; res=N scales the "
+                              "whole image of a bundled scene)")
+    options.add_argument("--model", help="put this shading model on every BSDF of the scene "
+                                         "(see `mitsuba-phong models`)")
+    return options
+
+
+def sampling_options() -> argparse.ArgumentParser:
+    """--spp and --seed: every command that renders a scene file."""
+    options = argparse.ArgumentParser(add_help=False)
+    options.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
+    options.add_argument("--seed", type=int, default=0,
+                         help="sampler seed: the same seed gives the same image, bit for bit "
+                              "(renders split by time, passes over 0.5 s: up to noise; default: 0)")
+    return options
+
+
+def display_option(name: str):
+    """The display transform named by --display (argparse's type)."""
+    from mitsuba_phong.display import named
+
+    try:
+        return named(name)
+    except ValueError as error:  # argparse shows only this kind's message
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def display_options() -> argparse.ArgumentParser:
+    from mitsuba_phong.display import DISPLAYS, SRGB
+
+    options = argparse.ArgumentParser(add_help=False)
+    options.add_argument("--display", type=display_option, default=SRGB.name,
+                         metavar="{" + ",".join(DISPLAYS) + "}",
+                         help="how the PNG previews are made 8-bit: srgb, the sRGB encoding a "
+                              "viewer expects, or shader, the value itself as the lecture's GL "
+                              "shader writes it (default: srgb; the EXR stays linear)")
+    return options
+
+
+# ---------------------------------------------------------------- set-up shared by the commands
+
+def init_lab(args):
+    """mitsuba_phong.init(--variant), then the --models files: their errors
+    (also an installed package's broken model entry point) as one-line
+    CLIErrors. Returns the mitsuba module."""
+    import mitsuba_phong
+    from mitsuba_phong.llvm import LLVMError
+
+    try:
+        mi = mitsuba_phong.init(args.variant)  # first: mitsuba loads only once the libLLVM is checked
+        from mitsuba_phong.models import import_models
+
+        for source in args.models:
+            import_models(source)
+        return mi
+    except LLVMError as error:  # one line already; mitsuba must not load (its drjit would print)
+        raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+    except (RuntimeError, ValueError, ImportError) as error:
+        from mitsuba_phong.validate import one_line
+
+        raise CLIError(one_line(str(error).removeprefix("mitsuba_phong: "))) from None
+    except TypeError as error:  # an installed package's model (a --models file's is an ImportError)
+        if not str(error).startswith("register_model:"):
+            raise
+        from mitsuba_phong.validate import one_line
+
+        raise CLIError(f"a model entry point (group mitsuba_phong.models) was refused: "
+                       f"{one_line(str(error))}") from None
+
+
+def check_sampling(args) -> None:
+    if args.spp is not None and args.spp < 1:
+        raise CLIError(f"--spp must be a positive integer, got {args.spp}")
+    if not 0 <= args.seed < 2 ** 32:
+        raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
+
+
+def defines_of(args) -> dict[str, str]:
+    """The -D values, name -> value."""
+    defines = {}
+    for text in args.defines:
+        name, sep, value = text.partition("=")
+        if not sep or not name.isidentifier():
+            raise CLIError(f"-D expects name=value, got '{text}'")
+        defines[name] = value
+    return defines
+
+
+def scene_path(args) -> str:
+    """The file SCENE names (a path, or a bundled scene's), before anything loads."""
+    from mitsuba_phong import bundled
+
+    try:
+        return bundled.resolve(args.scene)
+    except ValueError as error:
+        raise CLIError(str(error)) from None
+
+
+def scene_file(args):
+    """The checked scene file of SCENE, -D and --model (the lab set up first)."""
+    from mitsuba_phong.scene import SceneFile
+
+    defines = defines_of(args)
+    init_lab(args)  # first: it refuses a libLLVM that would abort; --models before --model
+    with plugin_errors():
+        return SceneFile(args.scene, defines, model=args.model)
+
+
+def load(args):
+    """(scene file, loaded scene) of SCENE: checked, repaired (and said so)."""
+    scene = scene_file(args)
+    with plugin_errors():
+        loaded = scene.load()
+    for mesh, count in scene.repaired.items():
+        print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
+    return scene, loaded
+
+
+# ---------------------------------------------------------------- the commands
+
+class Command:
+    """A command: ``name``, ``help``, the option groups it takes
+    (``parents``), its own :meth:`arguments` and :meth:`run`."""
+
+    name = help = ""
+    parents = ()
+
+    def arguments(self, parser: argparse.ArgumentParser) -> None:
+        """Add the command's own arguments."""
+
+    def run(self, args) -> None:
+        raise NotImplementedError
+
+
+class Render(Command):
+    name, help = "render", "render a Mitsuba XML scene to EXR and a PNG preview"
+    parents = (scene_options, sampling_options, lab_options, display_options)
+
+    def arguments(self, parser):
+        parser.add_argument("-o", "--output", help="output EXR (default: SCENE.exr beside the scene "
+                                                   "file; a bundled scene's in the working folder)")
+        parser.add_argument("--pixel-centers", action="store_true",
+                            help="one sample at each pixel centre, box filter (rasterizer parity)")
+
+    def run(self, args):
+        check_sampling(args)
+        output = args.output or outputs.default_output(scene_path(args))
+        outputs.check_output(output)
+        scene, loaded = load(args)  # first: mitsuba loads only once the libLLVM is checked
+        from mitsuba_phong import io, rendering
+
+        outputs.check_not_inputs(outputs.outputs_of(output), scene.inputs)
+        outputs.make_folder(os.path.dirname(output))
+        RUN.outputs = outputs.Outputs([output], "image")
+        pixel_format = "rgb"  # of --pixel-centers renders
+        with plugin_errors():  # a film the EXR writer cannot name: refused before the render
+            if not args.pixel_centers and loaded.sensors():
+                pixel_format = io.pixel_format(loaded.sensors()[0].film())
+        print(f"rendering {scene.name}", flush=True)
+        with plugin_errors():
+            image = rendering.render(loaded, spp=args.spp, pixel_centers=args.pixel_centers,
+                                     seed=args.seed, progress=True)
+        aovs = [] if args.pixel_centers else loaded.integrator().aov_names()
+        outputs.write_finite(image, output, aovs, pixel_format, display=args.display)
+
+
+class Sweep(Command):
+    name, help = "sweep", "render one scene for several values of a parameter, one EXR and PNG each " \
+                          "and a contact sheet"
+    parents = (scene_options, sampling_options, lab_options, display_options)
+
+    def arguments(self, parser):
+        parser.add_argument("--param", required=True,
+                            help="traverse key, or a name that ends keys (shininess: every BSDF's)")
+        parser.add_argument("--values", required=True,
+                            help="comma-separated numbers, e.g. 1,4,16,64, or vectors: '0 4 5,2 4 5'")
+        parser.add_argument("-o", "--output", default=".", help="output folder (default: the working folder)")
+
+    def run(self, args):
+        check_sampling(args)
+        outputs.check_folder(os.path.abspath(args.output))
+        try:  # "1,4,16" or vectors "0 4 5,1 4 5"
+            values = [[float(x) for x in v.split()] for v in args.values.split(",")]
+        except ValueError:
+            raise CLIError(f"--values expects comma-separated numbers (or space-separated vectors), "
+                           f"got '{args.values}'") from None
+        values = [v[0] if len(v) == 1 else v for v in values]
+        names = [" ".join(f"{x:.10g}" for x in (v if isinstance(v, list) else [v])) for v in values]
+        if len(set(names)) != len(names) or not all(names):
+            raise CLIError(f"--values must be distinct and non-empty, got '{args.values}'")
+        scene, loaded = load(args)
+        from mitsuba_phong import io
+        from mitsuba_phong.sweep import sweep
+
+        stem = os.path.join(args.output, f"{os.path.splitext(os.path.basename(scene.path))[0]}_{args.param}")
+        exrs = [f"{stem}_{name.replace(' ', '_')}.exr" for name in names]
+        sheet = f"{stem}_sheet.png"
+        outputs.check_not_inputs([*(path for exr in exrs for path in outputs.outputs_of(exr)), sheet],
+                                 scene.inputs)
+        outputs.make_folder(args.output)
+        RUN.outputs = outputs.Outputs(exrs, "frames", sheet)
+        images = []
+        with plugin_errors():
+            pixel_format = io.pixel_format(loaded.sensors()[0].film())
+            # closing: on an error or a signal, the scene's values come back and
+            # the progress bar ends its line before the message
+            with contextlib.closing(sweep(loaded, args.param, values, spp=args.spp, seed=args.seed,
+                                          progress=True)) as frames:
+                # frames first: zip then asks the sweep for one more, which ends
+                # it there (its progress at n/n, the scene's values back)
+                for (_, image), exr in zip(frames, exrs):
+                    outputs.write_finite(image, exr, (), pixel_format, display=args.display)
+                    images.append(image)
+        outputs.write(lambda *a: io.contact_sheet(*a, display=args.display), images, sheet,
+                      [f"{args.param} = {name}" for name in names])
+        print(sheet)
+
+
+class Gallery(Command):
+    name, help = "gallery", "render the lecture's figures into a folder, with a labelled contact " \
+                            "sheet gallery.png"
+    parents = (lab_options, display_options)
+
+    def arguments(self, parser):
+        parser.add_argument("output", help="output folder")
+        parser.add_argument("--res", type=int, default=256, help="image size in pixels (default: 256)")
+        parser.add_argument("--spp", type=int, default=16, help="samples per pixel (default: 16)")
+
+    def run(self, args):
+        outputs.check_folder(os.path.abspath(args.output))
+        if args.res < 1 or args.spp < 1:
+            raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
+        init_lab(args)
+        from mitsuba_phong import io
+        from mitsuba_phong.gallery import figures, gallery, inputs
+
+        exrs = [os.path.join(args.output, f"{stem}.exr") for _, stem, _ in figures(args.res)]
+        sheet = os.path.join(args.output, "gallery.png")
+        outputs.check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet], inputs())
+        outputs.make_folder(args.output)
+        RUN.outputs = outputs.Outputs(exrs, "figures", sheet)
+        with plugin_errors():
+            outputs.write(lambda *_: gallery(args.output, args.res, args.spp, display=args.display), None,
+                          args.output)
+
+
+class Scenes(Command):
+    name, help = "scenes", "list the bundled scenes, which SCENE may name"
+
+    def run(self, args):
+        from mitsuba_phong import bundled
+        from mitsuba_phong.models.describe import table
+
+        rows = [(name, bundled.describe(name)) for name in bundled.names()]
+        sys.stdout.write("\n".join(table(rows, indent="")) + "\n")
+        print(f"(in {bundled.SCENES}; e.g. mitsuba-phong render sphere)")
+
+
+class Models(Command):
+    name, help = "models", "list the registered shading models (built-in, installed packages', " \
+                           "--models files'): parameters, defaults, bounds, options, components, claims"
+    parents = (lab_options,)
+
+    def run(self, args):
+        from mitsuba_phong.models.describe import listing
+
+        init_lab(args)  # registers the installed packages' and the --models files' models too
+        sys.stdout.write(listing())
+
+
+class LLVM(Command):
+    name, help = "llvm", "print the libLLVM drjit will use, or what to install"
+
+    def run(self, args):
+        from mitsuba_phong.llvm import LLVMError, configure, find_libllvm
+
+        try:  # none configured: find_libllvm() says what it found and what to install
+            print(configure() or find_libllvm())
+        except LLVMError as error:
+            raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
+
+
+class View(Command):
+    name, help = "view", "show a scene live in the browser: its parameters as controls, switches, " \
+                         "term views, a split view, save"
+    parents = (scene_options, lab_options, display_options)
+
+    def arguments(self, parser):
+        parser.add_argument("--port", type=int, default=8000, help="port to listen on (0: a free one; "
+                                                                   "default: 8000)")
+        parser.add_argument("--host", default="127.0.0.1",
+                            help="address to listen on (default: 127.0.0.1, this machine only)")
+        parser.add_argument("--no-browser", action="store_true", help="print the URL without opening a browser")
+        parser.add_argument("-o", "--output", default=".",
+                            help="folder that Save writes into (default: the working folder)")
+
+    def run(self, args):
+        import asyncio
+        import importlib.util
+        import webbrowser
+
+        if importlib.util.find_spec("aiohttp") is None:
+            raise CLIError("the viewer needs aiohttp: pip install aiohttp (in a clone of the "
+                           "repository: .venv/bin/pip install -e '.[view]')")
+        if not 0 <= args.port < 65536:
+            raise CLIError(f"--port must be from 0 (a free port) to 65535, got {args.port}")
+        outputs.check_folder(os.path.abspath(args.output))
+        scene = scene_file(args)
+        from mitsuba_phong.viewer.server import Viewer, serve
+        from mitsuba_phong.viewer.session import Session
+
+        with plugin_errors():  # the session loads and checks the scene
+            session = Session(scene, args.display, args.output)
+        outputs.make_folder(args.output)
+        RUN.outputs = outputs.Saves(session)
+
+        def ready(url):
+            print(url, flush=True)
+            if not args.no_browser:
+                webbrowser.open(url)
+
+        try:
+            asyncio.run(serve(Viewer(session, args.host), args.port, ready))
+        except OSError as error:
+            raise CLIError(f"cannot listen on {args.host}:{args.port}: {error.strerror or error}") from None
+
+
+#: The commands by name, in the order --help lists them.
+COMMANDS = {command.name: command for command in (Render(), Sweep(), Gallery(), Scenes(), Models(), LLVM(),
+                                                  View())}

@@ -1,0 +1,23 @@
+"""The command line's errors: one line each, exit status 1."""
+
+from __future__ import annotations
+
+import contextlib
+
+
+class CLIError(Exception):
+    """A user error, printed as one line."""
+
+
+@contextlib.contextmanager
+def plugin_errors():
+    """Mitsuba's, the plugins' and the library's errors as one-line CLIErrors."""
+    try:
+        yield
+    except (RuntimeError, ValueError) as error:
+        from mitsuba_phong.validate import one_line
+
+        cause = error.__cause__ or error  # errors raised inside a plugin during the render
+        if isinstance(cause, KeyboardInterrupt):  # Ctrl-C while Mitsuba ran a Python plugin
+            raise cause from None
+        raise CLIError(one_line(str(cause))) from None

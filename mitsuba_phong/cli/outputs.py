@@ -1,0 +1,189 @@
+"""The command line's output policy: folders checked before anything renders
+and created after, inputs never overwritten, renders with non-finite pixels
+set aside, and the line that says what was written when a signal ends the
+command (:data:`RUN`)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+from .errors import CLIError
+
+
+class Run:
+    """The running command: the signals that came, in order (one that lands
+    while drjit runs a kernel or a module initializes may come back as another
+    error, or none, and must still end the command with the outputs
+    unwritten), and its outputs once known (what :meth:`summary` reports)."""
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self) -> None:
+        """A new command: no signal yet, no outputs known."""
+        self.signals: list[int] = []
+        self.outputs = None
+
+    def summary(self) -> str:
+        return self.outputs.summary() if self.outputs else "no output written"
+
+
+#: The command that runs in this process.
+RUN = Run()
+
+
+def check_folder(folder: str) -> None:
+    """A folder the command may write into: one that exists and is writable,
+    or one that :func:`make_folder` can create (its nearest existing parent a
+    writable folder)."""
+    existing = os.path.abspath(folder)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        raise CLIError(f"output folder '{folder}': '{existing}' is a file, not a folder")
+    not_writable = f"output folder '{folder}' is not writable" + (
+        f" ('{existing}' is not)" if existing != os.path.abspath(folder) else "")
+    if not os.access(existing, os.W_OK):
+        raise CLIError(not_writable)
+    try:  # a file made and removed there: permissions alone miss /proc, read-only mounts
+        fd, probe = tempfile.mkstemp(prefix=".mitsuba-phong.", dir=existing)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise CLIError(f"{not_writable}: {error.strerror or error}") from None
+
+
+def make_folder(folder: str) -> None:
+    """Create the output folder (and its parents) once the inputs are checked."""
+    try:
+        os.makedirs(folder or ".", exist_ok=True)
+    except OSError as error:
+        raise CLIError(f"cannot create the output folder '{folder}': "
+                       f"{error.strerror or error}") from None
+
+
+def check_output(output: str) -> None:
+    """An EXR name to render to, in a folder the command may write into."""
+    if os.path.isdir(output):
+        raise CLIError(f"output '{output}' is a folder; give a file name ending in .exr")
+    if not output.endswith(".exr"):
+        raise CLIError(f"output '{output}' must end in .exr (a PNG preview is written beside it)")
+    check_folder(os.path.dirname(output) or ".")
+
+
+def default_output(scene: str) -> str:
+    """SCENE.exr beside the scene file, as Mitsuba's ``mitsuba`` writes it; a
+    bundled scene's in the working folder (not inside the installed package)."""
+    from mitsuba_phong import bundled
+
+    output = os.path.splitext(scene)[0] + ".exr"
+    if os.path.realpath(os.path.dirname(scene)) == os.path.realpath(bundled.SCENES):
+        return os.path.basename(output)
+    return output
+
+
+def check_not_inputs(outputs, inputs) -> None:
+    """Refuse, before rendering, an output that is (the same file as) an input."""
+    for output in outputs:
+        for source in inputs:
+            if os.path.exists(output) and os.path.samefile(output, source):
+                raise CLIError(f"output '{output}' would overwrite '{source}', an input of the "
+                               f"render; choose another output name")
+
+
+def _identity(path: str):
+    """What tells a file at ``path`` from the one a rename puts there."""
+    try:
+        status = os.stat(path)
+    except OSError:
+        return None
+    return status.st_dev, status.st_ino, status.st_mtime_ns
+
+
+class Outputs:
+    """A command's output files, to say which were written when a signal
+    ends it: those that are new files since the command started (a signal
+    can land right after a rename, before the writer returns)."""
+
+    def __init__(self, exrs, unit: str, sheet: str | None = None):
+        self.exrs, self.unit, self.sheet = list(exrs), unit, sheet
+        self.before = {path: _identity(path) for path in [*self.exrs, sheet] if path}
+
+    def _written(self, path) -> bool:
+        return _identity(path) != self.before[path]
+
+    def summary(self) -> str:
+        written = [path for path in self.exrs if self._written(path)]
+        if not written:
+            return "no output written"
+        listed = ", ".join(written) if len(written) <= 2 else f"{written[0]} … {written[-1]}"
+        text = (f"wrote {len(written)} of {len(self.exrs)} {self.unit} ({listed}, "
+                f"{'each ' if len(written) > 1 else ''}with its .png preview)")
+        if self.sheet:
+            text += (f"; and the contact sheet {self.sheet}" if self._written(self.sheet)
+                     else f"; the contact sheet {self.sheet} was not written")
+        return text
+
+
+class Saves:
+    """The viewer's saves, for the line a signal ends it with."""
+
+    def __init__(self, session):
+        self.session = session
+
+    def summary(self) -> str:
+        saved = self.session.saved
+        if not saved:
+            return "no view saved"
+        return (f"saved {len(saved)} view{'s' if len(saved) > 1 else ''} "
+                f"({', '.join(saved)}, each with its .exr and .png)")
+
+
+def nonfinite_path(output: str) -> str:
+    """Where :func:`write_finite` puts a render with NaN or infinite pixels."""
+    return os.path.splitext(output)[0] + ".nonfinite.exr"
+
+
+def outputs_of(output: str) -> list[str]:
+    """Every file a render to ``output`` may write: the EXR and its preview,
+    or the pair for inspection of a non-finite render."""
+    from mitsuba_phong import io
+
+    return [path for exr in (output, nonfinite_path(output)) for path in (exr, io.preview_path(exr))]
+
+
+def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb", *, display) -> None:
+    """Write the EXR/PNG pair of a render at ``output``, the PNG by the display
+    transform ``display`` — unless a pixel is NaN or infinite: then the pair
+    goes to ``STEM.nonfinite.exr`` for inspection, ``output`` is left as it
+    was, and a CLIError says how many pixels are bad and where the first one
+    is."""
+    import numpy as np
+
+    from mitsuba_phong import io
+
+    bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
+    if not bad.any():
+        write(io.write_images, image, output, aovs, pixel_format, display)
+        return
+    inspect = nonfinite_path(output)
+    write(io.write_images, image, inspect, aovs, pixel_format, display)
+    y, x = np.argwhere(bad)[0]
+    raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
+                   f"first at x={x}, y={y}; written to {inspect} for inspection, {output} left as it was")
+
+
+def write(writer, *args) -> None:
+    """``writer(*args)`` (``args[1]``: the path), unless a signal came (drjit
+    may have swallowed its KeyboardInterrupt); prints the paths written;
+    OSErrors as one line."""
+    if RUN.signals:
+        raise KeyboardInterrupt
+    try:
+        paths = writer(*args)
+    except OSError as error:
+        raise CLIError(f"cannot write '{error.filename or args[1]}': "
+                       f"{error.strerror or error}") from None
+    for path in paths or []:
+        print(path)

@@ -1,0 +1,306 @@
+"""A scene file as the lab loads it: the one way scripts, the command line,
+sweeps, the gallery and the viewer load a scene.
+
+    import mitsuba_phong
+    scene = mitsuba_phong.load("sphere", spp=4, res=256)   # a path, or a bundled scene's name
+
+:class:`SceneFile` reads and parses the file once and holds it as an XML
+tree that Mitsuba then loads as it is (``mi.load_string``):
+
+- ``$name`` is substituted from the ``-D`` values and the file's
+  ``<default>``\\ s; an undefined ``$name``, a ``-D`` the file does not use
+  and an empty ``-D`` value are refused;
+- ``res`` keeps the image's aspect: where the file declares ``<default>``\\ s
+  for ``res`` and for ``width`` or ``height``, a ``res`` given without them
+  scales them by the defaults' ratio (shininess: 768×256, ``res=128`` gives
+  384×128);
+- ``<include>``\\ s are inlined, and file names are made absolute where the
+  file exists (the naming file's folder first, then the working folder, as
+  Mitsuba resolves them), so the tree loads from anywhere and a saved copy
+  stands alone;
+- top-level shapes, emitters and sensors without an id get one
+  (``shape_0``, …), so that traverse keys stay the same across reloads;
+- a ``model`` puts that shading model on every BSDF of the scene;
+- before Mitsuba's loaders run, what they misreport or crash on is refused:
+  film sizes and sample counts below 1, broken OBJ and PLY files;
+- after loading, the values the gate checks in Mitsuba's own plugins
+  (:func:`mitsuba_phong.validate.check_scene`) and every mesh's face indices;
+  broken vertex normals are repaired (:attr:`SceneFile.repaired`).
+
+Every refusal is a ValueError of one line."""
+
+from __future__ import annotations
+
+import os
+import re
+import xml.etree.ElementTree as ElementTree
+from collections.abc import Mapping
+
+from . import bundled
+
+#: Top-level plugins that get an id where the file gives none.
+NAMED = ("shape", "emitter", "sensor")
+#: Integers that Mitsuba misreports or crashes on below 1 (SIGFPE at sample_count 0).
+COUNTS = {"film": ("width", "height", "crop_width", "crop_height"), "sampler": ("sample_count",)}
+#: Mesh types whose files are checked before Mitsuba's loaders read them.
+MESH_TYPES = ("obj", "ply")
+#: The defines that keep the image's aspect: res, and the sides that follow it.
+RES, SIDES = "res", ("width", "height")
+#: Deepest chain of <include>s (a file that includes itself is refused sooner).
+MAX_INCLUDE_DEPTH = 16
+#: The shading model's properties that another BSDF's carry over (a
+#: Mitsuba ``diffuse`` BSDF's reflectance becomes the diffuse reflectance).
+CARRIED = {"diffuse_reflectance": "diffuse_reflectance", "reflectance": "diffuse_reflectance",
+           "specular_reflectance": "specular_reflectance"}
+
+_PARAMETER = re.compile(r"\$(\w+)")
+
+
+def _file_names(element):
+    """(attribute, value) of each file name ``element`` holds: a ``filename``
+    attribute (an include, a spectrum) or ``<string name="filename">``."""
+    if element.get("filename") is not None:
+        yield "filename", element.get("filename")
+    if element.tag == "string" and element.get("name") == "filename" and element.get("value"):
+        yield "value", element.get("value")
+
+
+class SceneFile:
+    """The scene file ``source`` (a path, or a bundled scene's name) with the
+    ``defines`` (``-D`` values, name -> value) and, where given, the shading
+    ``model`` on every BSDF: parsed, substituted and checked here (see the
+    module's description); :meth:`load` makes a Mitsuba scene of it."""
+
+    def __init__(self, source: str, defines: Mapping[str, object] | None = None,
+                 model: str | None = None):
+        self.name = bundled.resolve(source)  # ValueError: neither a file nor a bundled scene
+        self.path = os.path.abspath(self.name)
+        if not os.access(self.path, os.R_OK):
+            raise ValueError(f"scene file '{self.name}' is not readable")
+        self.defines = {name: str(value) for name, value in (defines or {}).items()}
+        for name, value in self.defines.items():
+            if not re.fullmatch(r"[A-Za-z_]\w*", name):
+                raise ValueError(f"-D '{name}': a parameter name is letters, digits and '_'")
+            if not value.strip():
+                raise ValueError(f"-D {name}= has an empty value (Mitsuba would read it as 0); "
+                                 f"give a value or leave the -D out")
+        self.inputs: list[str] = []  # the files read, in order: set by _parse
+        self.repaired: dict[str, int] = {}  # by load(): mesh -> vertex normals replaced
+        self.root = self._expand(self.path, dict(self.defines), set(), 0)
+        self.parameters = sorted(self.parameters)
+        unused = {k: v for k, v in self.defines.items() if k not in self._used}
+        if unused:
+            listed = ", ".join(f"${k}={v}" for k, v in unused.items())
+            raise ValueError(f"scene '{self.name}' does not use {listed} (unused parameters: {listed}); "
+                             f"its parameters: {', '.join(self.parameters) or 'none'}")
+        self._name_plugins()
+        if model is not None:
+            self._put_model(model)
+        self._check_before_loading()
+
+    # ---------------------------------------------------------------- parsing
+
+    def _parse(self, path: str):
+        """The root element of ``path``, read once; Mitsuba's own message for
+        malformed XML."""
+        try:
+            with open(path, "rb") as file:
+                text = file.read()
+        except OSError as error:
+            raise ValueError(f"scene file '{path}' is not readable: {error.strerror or error}") from None
+        self.inputs.append(path)
+        try:
+            return ElementTree.fromstring(text)
+        except ElementTree.ParseError as error:
+            import mitsuba as mi
+
+            mi.load_file(path)  # raises Mitsuba's message, which names the file and the line
+            raise ValueError(f"scene '{path}' is not well-formed XML: {error}") from None
+
+    def _expand(self, path: str, params: dict, chain: set, depth: int):
+        """The tree of ``path`` with its defaults applied, ``$name``\\ s
+        substituted, file names made absolute and includes inlined."""
+        if path in chain or depth > MAX_INCLUDE_DEPTH:
+            raise ValueError(f"scene '{self.name}': <include> of '{path}' runs in a circle "
+                             f"(or deeper than {MAX_INCLUDE_DEPTH} files)")
+        root = self._parse(path)
+        if root.tag != "scene":
+            raise ValueError(f"scene file '{path}' must have <scene> as its root element, not <{root.tag}>")
+        defaults = {d.get("name"): d.get("value", "") for d in root.iter("default")}
+        if depth == 0:
+            self.parameters, self._used = set(defaults), set()
+            self._keep_aspect(params, defaults)
+        for name, value in defaults.items():
+            params.setdefault(name, value)
+        folder = os.path.dirname(path)
+        for parent in list(root.iter()):
+            for child in list(parent):
+                if child.tag == "default":
+                    parent.remove(child)
+        for element in root.iter():
+            for key, text in element.attrib.items():
+                element.set(key, self._substitute(text, params, path))
+            for attribute, name in _file_names(element):
+                element.set(attribute, self._resolved(name, folder))
+        for parent in list(root.iter()):
+            for child in list(parent):
+                if child.tag == "include":
+                    included = self._expand(child.get("filename", ""), params, chain | {path}, depth + 1)
+                    position = list(parent).index(child)
+                    parent.remove(child)
+                    for offset, element in enumerate(included):
+                        parent.insert(position + offset, element)
+        return root
+
+    def _keep_aspect(self, params: dict, defaults: dict) -> None:
+        """``res`` given alone scales the sides the file declares with it."""
+        if RES not in params or RES not in defaults:
+            return
+        try:
+            res, default_res = int(params[RES]), int(defaults[RES])
+        except ValueError:
+            return
+        for side in SIDES:
+            if side in defaults and side not in params and re.fullmatch(r"\d+", defaults[side]):
+                params[side] = str(max(1, round(res * int(defaults[side]) / max(default_res, 1))))
+                self._used.add(side)  # derived, not the user's: never "unused"
+
+    def _substitute(self, text: str, params: dict, path: str) -> str:
+        def value(match):
+            name = match[1]
+            if name not in params:
+                raise ValueError(f"scene '{path}': undefined parameter: ${name} (give it with "
+                                 f"-D {name}=VALUE, or a <default name=\"{name}\" value=…/>)")
+            self._used.add(name)
+            return params[name]
+        return _PARAMETER.sub(value, text)
+
+    def _resolved(self, name: str, folder: str) -> str:
+        """``name`` as an absolute path where such a file exists (the naming
+        file's folder, then the working folder), else as it is (for Mitsuba's
+        own resolver, and its message if it is missing); an existing file is an
+        input."""
+        if not name:
+            return name
+        for base in dict.fromkeys([folder, os.getcwd()]):
+            candidate = os.path.join(base, name)
+            if os.path.isfile(candidate):
+                candidate = os.path.abspath(candidate)
+                if candidate not in self.inputs:
+                    self.inputs.append(candidate)
+                return candidate
+        return name
+
+    def _name_plugins(self) -> None:
+        """An id for each top-level shape, emitter and sensor without one."""
+        taken = {e.get("id") for e in self.root.iter() if e.get("id")}
+        counts = dict.fromkeys(NAMED, 0)
+        for element in self.root:
+            if element.tag in NAMED and not element.get("id"):
+                while f"{element.tag}_{counts[element.tag]}" in taken:
+                    counts[element.tag] += 1
+                element.set("id", f"{element.tag}_{counts[element.tag]}")
+                taken.add(element.get("id"))
+
+    def _put_model(self, name: str) -> None:
+        """The shading model ``name`` on every BSDF that holds no other BSDF
+        (a ``twosided`` keeps its wrapper): its reflectances carry over (a
+        Mitsuba ``diffuse``'s reflectance as the diffuse one), and those of
+        the model's parameters and options the BSDF gives."""
+        from .models import MODELS
+
+        if name not in MODELS:
+            raise ValueError(f"model '{name}' is not registered; the models: {', '.join(sorted(MODELS))}")
+        model = MODELS[name]
+        kept = {**CARRIED, **{key: key for key in [*model.parameters, *model.options]}}
+        for bsdf in self.root.iter("bsdf"):
+            if bsdf.find("bsdf") is not None or bsdf.get("type") == "shading_model" and \
+                    any(c.get("name") == "model" and c.get("value") == name for c in bsdf):
+                continue
+            children = [c for c in bsdf if c.get("name") in kept]
+            for child in list(bsdf):
+                bsdf.remove(child)
+            bsdf.set("type", "shading_model")
+            ElementTree.SubElement(bsdf, "string", name="model", value=name)
+            for child in children:
+                child.set("name", kept[child.get("name")])
+                bsdf.append(child)
+
+    # ---------------------------------------------------------------- checks
+
+    def _check_before_loading(self) -> None:
+        """Refuse what Mitsuba's loaders misreport or crash on: a film side or a
+        sample count < 1 (a perspective sensor reports a zero width as a bad
+        field of view; SIGFPE at 0 samples) and broken OBJ and PLY files."""
+        from . import validate
+        from .meshes import check_mesh_file
+
+        for tag, names in COUNTS.items():
+            for element in self.root.iter(tag):
+                for child in element.iter("integer"):
+                    if child.get("name") in names and re.fullmatch(r"-?\d+", child.get("value", "")):
+                        validate.COUNT.check(f"{self.name}: the {tag}", child.get("name"),
+                                             int(child.get("value")))
+        for shape in self.root.iter("shape"):
+            for child in shape.findall("string[@name='filename']"):
+                path = child.get("value", "")
+                if shape.get("type") in MESH_TYPES and os.path.isabs(path) and os.path.isfile(path):
+                    check_mesh_file(path)
+
+    def check_loaded(self, scene) -> None:
+        """What a loaded scene must pass, whichever integrator renders it: the
+        gate's checks of Mitsuba's own plugins and every mesh's face indices;
+        then broken vertex normals are repaired (:attr:`repaired`)."""
+        import mitsuba as mi
+
+        from . import validate
+        from .meshes import check_faces, repair_normals
+
+        validate.check_scene(scene)
+        for shape in scene.shapes():
+            params = mi.traverse(shape) if shape.is_mesh() else {}
+            if "faces" in params:  # not a rectangle's: it has no face buffer
+                # named by its file, from its description, where it has one
+                file = re.search(r'name = "(.*)"', str(shape))
+                check_faces(params["faces"], shape.vertex_count(), file[1] if file else shape.id())
+        self.repaired = repair_normals(scene)
+
+    # ---------------------------------------------------------------- loading
+
+    def xml(self, root=None) -> str:
+        """The tree (default: this file's) as the text of a scene file that
+        stands alone: values substituted, file names absolute."""
+        return ElementTree.tostring(self.root if root is None else root, encoding="unicode")
+
+    def load(self, root=None):
+        """The Mitsuba scene of the tree (default: this file's), checked and
+        repaired (:meth:`check_loaded`). Mitsuba's errors as one line, without
+        the position in a text that is not the file."""
+        import mitsuba as mi
+
+        from .validate import one_line
+
+        try:
+            scene = mi.load_string(self.xml(root))
+        except RuntimeError as error:
+            message = re.sub(r"Error while loading string \(line \d+, col \d+\):\s*", "", str(error))
+            raise ValueError(f"{self.name}: {one_line(message)}") from None
+        self.check_loaded(scene)
+        return scene
+
+
+def load(source: str, model: str | None = None, **defines):
+    """The Mitsuba scene of ``source`` (a path, or a bundled scene's name) as
+    the lab loads it (see :class:`SceneFile`): ``defines`` substitute the
+    file's ``$name``\\ s (``spp=4, res=256``), ``model`` puts a shading model
+    on every BSDF. Sets the default variant and registers the plugins where
+    no variant is set yet."""
+    import mitsuba as mi
+
+    import mitsuba_phong
+
+    if mi.variant() is None:
+        mitsuba_phong.init()
+    else:
+        mitsuba_phong.register()
+    return SceneFile(source, defines, model).load()
