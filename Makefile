@@ -44,16 +44,17 @@ lowest: setup
 	PYTHONPATH=$(VENV)/lowest $(BIN)/python -m pytest -p no:cacheprovider \
 	    tests/test_meshes.py tests/test_scenes.py tests/test_cli.py tests/test_display.py
 
-# The README's figures from the current code, and the energy and
-# ambient-occlusion tables and plots in docs/ (about a minute)
+# The figures of the README and docs/ from the current code, the energy and
+# ambient-occlusion tables and plots, and the generated pages (plugins.md
+# from the plugins' docstrings, performance.md from benchmarks/results/;
+# about a minute)
 docs: setup
-	$(BIN)/mitsuba-phong render sphere -D res=320 -o out/docs/sphere.exr > /dev/null
-	cp out/docs/sphere.png docs/sphere.png
 	$(BIN)/mitsuba-phong gallery out/docs/gallery > /dev/null
 	cp out/docs/gallery/gallery.png docs/gallery.png
 	$(BIN)/python examples/inverse_rendering.py --out docs > /dev/null
 	$(BIN)/python docs/energy.py > /dev/null
 	$(BIN)/python docs/ambient_occlusion.py > /dev/null
+	$(BIN)/python docs/build.py > /dev/null
 
 setup: $(VENV)/.installed llvm
 

@@ -17,7 +17,6 @@ import types
 
 from . import llvm
 from .bundled import scene_path
-from .scene import load
 
 __all__ = ["DEFAULT_VARIANT", "PLUGINS", "init", "load", "register", "scene_path"]
 __version__ = "0.1.0"
@@ -68,6 +67,23 @@ def init(variant: str | None = None) -> types.ModuleType:
 
     models.load_entry_points()  # third-party models, installed with pip
     return mi
+
+
+def load(source: str, model: str | None = None, **defines):
+    """The Mitsuba scene of ``source`` (a path, or a bundled scene's name) as
+    the lab loads it (:class:`mitsuba_phong.scene.SceneFile`: parsed once,
+    checked, repaired): ``defines`` substitute each ``$name`` of the
+    file (``spp=4, res=256``), ``model`` puts a shading model on every BSDF. Sets
+    the default variant and registers the plugins where no variant is set yet."""
+    import mitsuba as mi
+
+    from .scene import SceneFile
+
+    if mi.variant() is None:
+        init()
+    else:
+        register()
+    return SceneFile(source, defines, model).load()
 
 
 def register() -> None:

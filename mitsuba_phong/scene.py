@@ -8,13 +8,13 @@ sweeps, the gallery and the viewer load a scene.
 tree that Mitsuba then loads as it is (``mi.load_string``):
 
 - ``$name`` is substituted from the ``-D`` values and the file's
-  ``<default>``\\ s; an undefined ``$name``, a ``-D`` the file does not use
+  ``<default>`` elements; an undefined ``$name``, a ``-D`` the file does not use
   and an empty ``-D`` value are refused;
-- ``res`` keeps the image's aspect: where the file declares ``<default>``\\ s
+- ``res`` keeps the image's aspect: where the file declares ``<default>`` elements
   for ``res`` and for ``width`` or ``height``, a ``res`` given without them
   scales them by the defaults' ratio (shininess: 768×256, ``res=128`` gives
   384×128);
-- ``<include>``\\ s are inlined, and file names are made absolute where the
+- ``<include>`` elements are inlined, and file names are made absolute where the
   file exists (the naming file's folder first, then the working folder, as
   Mitsuba resolves them), so the tree loads from anywhere and a saved copy
   stands alone;
@@ -108,7 +108,8 @@ class SceneFile:
                 text = file.read()
         except OSError as error:
             raise ValueError(f"scene file '{path}' is not readable: {error.strerror or error}") from None
-        self.inputs.append(path)
+        if path not in self.inputs:  # an include is one already, by its name
+            self.inputs.append(path)
         try:
             return ElementTree.fromstring(text)
         except ElementTree.ParseError as error:
@@ -118,7 +119,7 @@ class SceneFile:
             raise ValueError(f"scene '{path}' is not well-formed XML: {error}") from None
 
     def _expand(self, path: str, params: dict, chain: set, depth: int):
-        """The tree of ``path`` with its defaults applied, ``$name``\\ s
+        """The tree of ``path`` with its defaults applied, each ``$name``
         substituted, file names made absolute and includes inlined."""
         if path in chain or depth > MAX_INCLUDE_DEPTH:
             raise ValueError(f"scene '{self.name}': <include> of '{path}' runs in a circle "
@@ -288,19 +289,3 @@ class SceneFile:
         self.check_loaded(scene)
         return scene
 
-
-def load(source: str, model: str | None = None, **defines):
-    """The Mitsuba scene of ``source`` (a path, or a bundled scene's name) as
-    the lab loads it (see :class:`SceneFile`): ``defines`` substitute the
-    file's ``$name``\\ s (``spp=4, res=256``), ``model`` puts a shading model
-    on every BSDF. Sets the default variant and registers the plugins where
-    no variant is set yet."""
-    import mitsuba as mi
-
-    import mitsuba_phong
-
-    if mi.variant() is None:
-        mitsuba_phong.init()
-    else:
-        mitsuba_phong.register()
-    return SceneFile(source, defines, model).load()

@@ -1,0 +1,220 @@
+"""The scene layer (mitsuba_phong.scene): one parse, -D refusals, the image's
+aspect, includes, file names, ids, a model on every BSDF, models from a
+script, and every face loading through it."""
+
+import builtins
+import os
+import pathlib
+import subprocess
+import sys
+import xml.etree.ElementTree as ElementTree
+
+import numpy as np
+import pytest
+
+import helpers as h
+
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
+
+MINIMAL = """<scene version="3.0.0">
+    <default name="spp" value="1"/>
+    <integrator type="course"/>
+    <sensor type="perspective">
+        <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/>
+            <rfilter type="box"/></film>
+        <sampler type="independent"><integer name="sample_count" value="$spp"/></sampler>
+    </sensor>
+    <emitter type="point"><point name="position" x="2" y="3" z="4"/></emitter>
+    {body}
+</scene>
+"""
+
+WRAP = '''
+import drjit as dr
+from mitsuba_phong.models import ShadingModel, register_model
+
+
+class Wrap(ShadingModel):
+    parameters = {"wrap": 0.5}
+    bounds = {"wrap": (0.0, 1.0)}
+    shades_past_terminator = True
+
+    def diffuse(self, wi, wo, p):
+        return p.diffuse_reflectance * dr.inv_pi * dr.maximum((wo.z + p.wrap) / (1 + p.wrap), 0)
+
+
+register_model("student_wrap", Wrap)
+'''
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "mitsuba_phong", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test01_load_is_mitsubas_scene_checked(mi):
+    """mitsuba_phong.load gives the scene mi.load_file gives for a bundled
+    scene: the same pixels (box filter, power-of-two count: bit for bit)."""
+    import mitsuba_phong
+
+    ours = mitsuba_phong.load("sphere", res=16, spp=2)
+    theirs = mi.load_file(str(SCENES / "sphere.xml"), res="16", spp="2")
+    h.assert_same_pixels(ours, None, mi.render(ours, seed=1), mi.render(theirs, seed=1))
+
+
+def test02_a_cli_render_reads_and_parses_the_file_once(mi, tmp_path, monkeypatch):
+    """The scene file is opened once and parsed once for a whole render (its
+    checks, the load, the listing of its inputs); Mitsuba gets the text."""
+    from mitsuba_phong import cli, scene
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='<shape type="sphere"/>'))
+    opened, parsed = [], []
+    real_open, real_parse = builtins.open, ElementTree.fromstring
+    monkeypatch.setattr(builtins, "open", lambda file, *a, **k: (
+        opened.append(file) if os.fspath(file) == str(path) else None) or real_open(file, *a, **k))
+    monkeypatch.setattr(scene.ElementTree, "fromstring", lambda text, *a: parsed.append(1) or real_parse(text, *a))
+    monkeypatch.setattr(mi, "load_file", lambda *a, **k: pytest.fail("Mitsuba read the file itself"))
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "out.exr")]) == 0
+    assert len(opened) == 1 and len(parsed) == 1
+
+
+@pytest.mark.parametrize("defines, message", [
+    ({"colour": "1"}, "does not use $colour=1 (unused parameters: $colour=1); its parameters: spp"),
+    ({"spp": ""}, "-D spp= has an empty value (Mitsuba would read it as 0)"),
+    ({"spp": "  "}, "-D spp= has an empty value"),
+    ({"2x": "1"}, "-D '2x': a parameter name is letters, digits and '_'"),
+])
+def test03_defines_are_used_and_have_values(mi, tmp_path, defines, message):
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='<shape type="sphere"/>'))
+    with pytest.raises(ValueError, match=None) as error:
+        SceneFile(str(path), defines)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test04_undefined_parameter_names_the_file(mi, tmp_path):
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "u.xml"
+    path.write_text(MINIMAL.format(body='<shape type="sphere"><float name="radius" value="$radius"/></shape>'))
+    with pytest.raises(ValueError, match=r"u.xml': undefined parameter: \$radius \(give it with -D radius=VALUE"):
+        SceneFile(str(path))
+
+
+@pytest.mark.parametrize("name", ["sphere", "shininess", "metal_vs_plastic", "textured", "ambient", "plane",
+                                  "sphere_on_plane"])
+def test05_res_scales_the_whole_image(mi, name):
+    """-D res=N gives every bundled scene an image of its own aspect, N high;
+    a width given as well wins."""
+    from mitsuba_phong.scene import SceneFile
+
+    defaults = {d.get("name"): d.get("value") for d in ElementTree.parse(SCENES / f"{name}.xml").iter("default")}
+    aspect = int(defaults.get("width", defaults["res"])) / int(defaults["res"])
+    film = mitsuba_loaded_film(SceneFile(name, {"res": 32}))
+    assert film == (round(32 * aspect), 32)
+    if "width" in defaults:
+        assert mitsuba_loaded_film(SceneFile(name, {"res": 32, "width": 40})) == (40, 32)
+
+
+def mitsuba_loaded_film(scene_file):
+    root = scene_file.root
+    film = root.find("sensor").find("film")
+    return tuple(int(film.find(f"integer[@name='{side}']").get("value")) for side in ("width", "height"))
+
+
+def test06_includes_inlined_and_file_names_absolute(mi, tmp_path, monkeypatch):
+    """An <include> in another folder, whose mesh is named relative to it:
+    the tree holds both, with absolute names, loads from any working folder,
+    and lists every file it reads; a file that includes itself is refused."""
+    from mitsuba_phong.meshes import bumpy_sphere, write_obj
+    from mitsuba_phong.scene import SceneFile
+
+    (tmp_path / "parts" / "meshes").mkdir(parents=True)
+    write_obj(bumpy_sphere(1), str(tmp_path / "parts" / "meshes" / "ball.obj"))
+    (tmp_path / "parts" / "ball.xml").write_text(
+        '<scene version="3.0.0"><shape type="obj" id="ball"><string name="filename" value="meshes/ball.obj"/>'
+        '<bsdf type="course_phong"><float name="shininess" value="$s"/></bsdf></shape></scene>')
+    main = tmp_path / "main.xml"
+    main.write_text(MINIMAL.format(body='<default name="s" value="8"/><include filename="parts/ball.xml"/>'))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    scene_file = SceneFile(str(main), {"s": "20"})
+    assert scene_file.inputs == [str(main), str(tmp_path / "parts" / "ball.xml"),
+                                 str(tmp_path / "parts" / "meshes" / "ball.obj")]
+    assert 'value="' + str(tmp_path / "parts" / "meshes" / "ball.obj") + '"' in scene_file.xml()
+    scene = scene_file.load()
+    assert mi.traverse(scene)["ball.bsdf.shininess"][0] == 20.0
+    (tmp_path / "loop.xml").write_text('<scene version="3.0.0"><include filename="loop.xml"/></scene>')
+    with pytest.raises(ValueError, match="runs in a circle"):
+        SceneFile(str(tmp_path / "loop.xml"))
+
+
+def test07_unnamed_plugins_get_ids(mi, tmp_path):
+    """Top-level shapes, emitters and sensors without an id get one that no
+    other plugin has; named ones keep theirs."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='<shape type="sphere" id="shape_0"/><shape type="sphere"/>'))
+    root = SceneFile(str(path)).root
+    assert [e.get("id") for e in root.iter("shape")] == ["shape_0", "shape_1"]
+    assert root.find("emitter").get("id") == "emitter_0" and root.find("sensor").get("id") == "sensor_0"
+
+
+def test08_a_model_on_every_bsdf(mi, tmp_path):
+    """model= puts the shading model on every BSDF: the reflectances carry
+    over (a Mitsuba diffuse's reflectance as the diffuse one), the model's
+    own parameters where given, nothing else; a twosided keeps its wrapper."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='''
+        <shape type="sphere" id="a"><bsdf type="course_phong"><rgb name="diffuse_reflectance" value="0.2, 0.3, 0.4"/>
+            <float name="shininess" value="3"/></bsdf></shape>
+        <shape type="sphere" id="b"><bsdf type="twosided"><bsdf type="diffuse">
+            <rgb name="reflectance" value="0.7, 0.1, 0.1"/></bsdf></bsdf></shape>
+        <shape type="sphere" id="c"><bsdf type="course_phong"><float name="shininess" value="3"/></bsdf></shape>'''))
+    scene = SceneFile(str(path), model="toon").load()
+    params = mi.traverse(scene)
+    assert {shape.id(): shape.bsdf().switches()["model"][1] for shape in scene.shapes()
+            if callable(getattr(shape.bsdf(), "switches", None))} == {"a": "toon", "c": "toon"}
+    assert "b.bsdf.brdf_0.bands" in params.keys()  # inside its twosided
+    assert np.allclose(np.ravel(params["a.bsdf.diffuse_reflectance.value"]), [0.2, 0.3, 0.4])
+    assert np.allclose(np.ravel(params["b.bsdf.brdf_0.diffuse_reflectance.value"]), [0.7, 0.1, 0.1])
+    assert not [k for k in params.keys() if k.endswith("shininess")]
+    with pytest.raises(ValueError, match="model 'gooch' is not registered; the models: .*cool_warm, course_phong"):
+        SceneFile(str(path), model="gooch")
+
+
+def test09_a_scripts_model_on_a_bundled_scene(tmp_path):
+    """--models FILE.py registers a student's model for the command; --model
+    puts it on a bundled scene; `models` lists it; a script that registers
+    nothing, or fails, is one line."""
+    (tmp_path / "wrap.py").write_text(WRAP)
+    result = run("render", "sphere", "--models", "wrap.py", "--model", "student_wrap", "-D", "res=16",
+                 "--spp", 1, "-o", "out.exr", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "out.exr").is_file()
+    listing = run("models", "--models", tmp_path / "wrap.py")
+    assert listing.returncode == 0 and "student_wrap: registered by mitsuba_phong_models_wrap:Wrap" in listing.stdout
+    assert "past terminator:    yes" in listing.stdout
+    (tmp_path / "empty.py").write_text("x = 1\n")
+    (tmp_path / "broken.py").write_text("raise RuntimeError('no luck')\n")
+    for name, message in [("empty.py", "it registered no model; call mitsuba_phong.models.register_model"),
+                          ("broken.py", "failed to load: RuntimeError: no luck"), ("gone.py", "no such file: gone.py")]:
+        result = run("render", "sphere", "--models", name, "-o", "x.exr", cwd=tmp_path)
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 1 and len(lines) == 1 and message in lines[0], result.stderr
+
+
+def test10_every_face_refuses_an_unused_define(tmp_path):
+    """render, sweep and view load through the scene layer alike."""
+    for args in (["render", "sphere", "-o", tmp_path / "x.exr"],
+                 ["sweep", "sphere", "--param", "shininess", "--values", "1,2", "-o", tmp_path],
+                 ["view", "sphere", "--no-browser", "--port", "0"]):
+        result = run(*args, "-D", "nonsense=1")
+        assert result.returncode == 1 and "does not use $nonsense=1" in result.stderr, (args, result.stderr)
