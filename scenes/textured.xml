@@ -9,6 +9,7 @@
 <scene version="3.0.0">
     <default name="spp" value="16"/>
     <default name="res" value="256"/>
+    <!-- the width follows res where only res is given (mitsuba-phong keeps the aspect) -->
     <default name="width" value="512"/>
 
     <integrator type="course"/>
