@@ -14,6 +14,7 @@ from . import io, rendering
 from .bundled import scene_path
 from .display import SRGB, Display
 from .meshes import mesh_from_trimesh
+from .models.base import shipped_models
 from .scene import SceneFile
 
 GOLD = [1.0, 0.71, 0.29]
@@ -57,14 +58,6 @@ def _icosphere(name: str, subdivisions: int, M: np.ndarray | None = None, invers
     return {name: mesh_from_trimesh(mesh, name, bsdf)}
 
 
-def _shipped_models() -> list[str]:
-    """The models that ship with the lab, in the order the lecture meets them."""
-    from .models import MODELS
-
-    shipped = [name for name, model in MODELS.items() if model.__module__.startswith(f"{__package__}.models.")]
-    return sorted(shipped, key=lambda name: (name != "course_phong", name))
-
-
 def inputs() -> list[str]:
     """The files the figures read (the bundled scenes and their meshes)."""
     return [path for name in ("ambient", "sphere") for path in SceneFile(name).inputs]
@@ -98,7 +91,7 @@ def figures(res: int):
     for title, shading in (("flat", "flat"), ("Gouraud", "vertex"), ("Phong", "pixel")):
         yield f"{title} shading, 80 triangles", f"shading_{shading}", lambda shading=shading: _scene(
             res, _icosphere("coarse_sphere", 1), shading=shading)
-    for name in _shipped_models():
+    for name in shipped_models():
         yield f"model {name}", f"model_{name}", lambda name=name: SceneFile(
             "sphere", {"res": res}, model=name).load()
 

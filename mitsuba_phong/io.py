@@ -1,6 +1,7 @@
-"""Writing files, in one place: the atomic writers (an error or Ctrl-C
-leaves the earlier file, never a partial one: :func:`atomic_write`; missing
-folders are created) and the lab's output formats — renders as a float EXR +
+"""Writing files, in one place: the atomic writers (an error, a signal or a
+kill leaves the earlier file, never a partial one: :func:`atomic_write`, on
+:mod:`mitsuba_phong.atomic`; missing folders are created) and the lab's
+output formats — renders as a float EXR +
 PNG preview pair, renamed together (:func:`write_images`), contact sheets of
 previews (both 8-bit by a display transform: :mod:`mitsuba_phong.display`),
 and the reports of the benchmark and docs scripts (markdown, JSON, a
@@ -11,113 +12,30 @@ still the standard library's (imports are absolute)."""
 
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import os
 import pathlib
 import re
-import signal
-import tempfile
-import threading
 from collections.abc import Sequence
 
 import mitsuba as mi
 import numpy as np
 
+from . import atomic
 from .display import SRGB, Display
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextlib.contextmanager
-def _temporary(path: str):
-    """A temporary file name beside ``path`` (so that a rename is atomic), with
-    the mode a new file gets; removed unless it was renamed away. The folder
-    is created where it is missing."""
-    folder = os.path.dirname(os.path.abspath(path))
-    with _naming(path):  # a folder that refuses files: the error names the file asked for
-        os.makedirs(folder, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.",
-                                   suffix=os.path.splitext(path)[1], dir=folder)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
-    try:
-        yield tmp
-    finally:
-        if os.path.lexists(tmp):
-            os.unlink(tmp)
-
-
-@contextlib.contextmanager
-def _signals_held():
-    """Hold back (main thread, POSIX) every signal that has a Python handler
-    while a few renames run: Ctrl-C's, and SIGTERM's and SIGHUP's from the
-    command line. Their handlers raise, which must not happen between them."""
-    main = threading.current_thread() is threading.main_thread()
-    if main and hasattr(signal, "pthread_sigmask"):
-        held = {s for s in signal.valid_signals() if callable(signal.getsignal(s))}
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-        try:
-            yield
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-    else:
-        yield
-
-
-@contextlib.contextmanager
-def _naming(path: str):
-    """OSErrors inside name ``path``, the file asked for, rather than a
-    temporary (``cannot write 'x.exr': No space left on device``)."""
-    try:
-        yield
-    except OSError as error:
-        raise OSError(error.errno, error.strerror, path) from None
 
 
 def atomic_write(path: str, write) -> None:
     """Call ``write(temporary_path)`` and rename the result onto ``path``: an
-    error or Ctrl-C leaves any earlier file intact and no partial file.
-    OSErrors name ``path``."""
-    with _naming(path), _temporary(path) as tmp:
-        write(tmp)
-        os.replace(tmp, path)
+    error or a signal leaves any earlier file intact and no partial file
+    (:mod:`mitsuba_phong.atomic`). OSErrors name ``path``."""
+    atomic.write(path, write)
 
 
 def write_bytes(path: str, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (see :func:`atomic_write`)."""
     atomic_write(path, lambda tmp: pathlib.Path(tmp).write_bytes(data))
-
-
-def _replace_together(renames) -> None:
-    """``os.replace(tmp, path)`` for each (tmp, path, backup) in turn, all or
-    none: each earlier file is first moved to its ``backup`` name, and if a
-    rename fails the ones done are undone (the earlier files put back, new
-    ones without an earlier file removed). OSErrors name the path."""
-    done = []  # (path, its earlier file's backup or None), to undo
-    try:
-        for tmp, path, backup in renames:
-            with _naming(path):
-                # a folder stays, for the rename onto it to fail as "Is a directory"
-                had = os.path.islink(path) or os.path.lexists(path) and not os.path.isdir(path)
-                if had:
-                    os.replace(path, backup)
-                    done.append((path, backup))
-                os.replace(tmp, path)
-                if not had:
-                    done.append((path, None))
-    except BaseException:
-        for path, backup in reversed(done):
-            if backup is not None:
-                os.replace(backup, path)
-            else:
-                os.unlink(path)
-        raise
 
 
 def write_exr(path: str, image, channel_names) -> None:
@@ -161,10 +79,10 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     integrator's AOV channels named ``aov_names`` as layers, linear whatever
     the ``display`` — and an 8-bit PNG preview of the colour by ``display``
     beside it (same name, .png), atomically and
-    as a pair: both are written to temporary files, then renamed with Ctrl-C
-    held back, the second rename's failure undoing the first; an error or an
-    interrupt leaves the earlier pair (or no file) or the new one. OSErrors
-    (a full disk, a folder in the way) name the file they concern."""
+    as a pair (:func:`mitsuba_phong.atomic.replacing`): an error, a signal,
+    a kill or a second writer leaves the earlier pair (or no file) or one
+    writer's new pair. OSErrors (a full disk, a folder in the way) name the
+    file they concern."""
     pixels = np.array(image, dtype=np.float32)
     base = list(pixel_format.upper())
     names = [*base, *aov_names]
@@ -175,14 +93,11 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     display.encode(mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
                              getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))).write(
         preview, mi.Bitmap.FileFormat.PNG)
-    with _temporary(exr_path) as exr_tmp, _temporary(png_path) as png_tmp, \
-            _temporary(exr_path) as exr_backup, _temporary(png_path) as png_backup:
-        with _naming(png_path), open(png_tmp, "wb") as file:
+    with atomic.replacing([exr_path, png_path]) as (exr_tmp, png_tmp):
+        with atomic.naming(png_path), open(png_tmp, "wb") as file:
             file.write(preview.raw_buffer())
-        with _naming(exr_path):  # the large file last: a full disk stops it before any rename
+        with atomic.naming(exr_path):  # the large file last: a full disk stops it before any rename
             write_exr(exr_tmp, pixels[..., :len(names)], names)
-        with _signals_held():
-            _replace_together([(exr_tmp, exr_path, exr_backup), (png_tmp, png_path, png_backup)])
     return exr_path, png_path
 
 

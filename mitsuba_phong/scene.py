@@ -56,6 +56,26 @@ CARRIED = {"diffuse_reflectance": "diffuse_reflectance", "reflectance": "diffuse
 _PARAMETER = re.compile(r"\$(\w+)")
 
 
+def _text(value) -> str:
+    """A Python value as Mitsuba's text: a sequence's items separated by
+    commas (an RGB, a point), a bool as true or false."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_text(v) for v in value)
+    return str(value)
+
+
+def _utf8(text: str) -> bool:
+    """Whether ``text`` is UTF-8 text (a command line's bytes that are not
+    arrive as surrogates)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
 def _file_names(element):
     """(attribute, value) of each file name ``element`` holds: a ``filename``
     attribute (an include, a spectrum) or ``<string name="filename">``."""
@@ -73,17 +93,24 @@ class SceneFile:
 
     def __init__(self, source: str, defines: Mapping[str, object] | None = None,
                  model: str | None = None):
+        if os.path.isdir(source):
+            raise ValueError(f"scene '{source}' is a folder, not a scene file")
         self.name = bundled.resolve(source)  # ValueError: neither a file nor a bundled scene
         self.path = os.path.abspath(self.name)
         if not os.access(self.path, os.R_OK):
             raise ValueError(f"scene file '{self.name}' is not readable")
-        self.defines = {name: str(value) for name, value in (defines or {}).items()}
+        self.defines = {name: _text(value) for name, value in (defines or {}).items()}
         for name, value in self.defines.items():
             if not re.fullmatch(r"[A-Za-z_]\w*", name):
                 raise ValueError(f"-D '{name}': a parameter name is letters, digits and '_'")
             if not value.strip():
                 raise ValueError(f"-D {name}= has an empty value (Mitsuba would read it as 0); "
                                  f"give a value or leave the -D out")
+            if "$" in value:
+                raise ValueError(f"-D {name}={value}: a value may not hold '$' (Mitsuba would read "
+                                 f"it as a parameter again)")
+            if not _utf8(value):
+                raise ValueError(f"-D {name}=…: the value is not valid UTF-8 text")
         self.inputs: list[str] = []  # the files read, in order: set by _parse
         self.repaired: dict[str, int] = {}  # by load(): mesh -> vertex normals replaced
         self.root = self._expand(self.path, dict(self.defines), set(), 0)
@@ -91,8 +118,8 @@ class SceneFile:
         unused = {k: v for k, v in self.defines.items() if k not in self._used}
         if unused:
             listed = ", ".join(f"${k}={v}" for k, v in unused.items())
-            raise ValueError(f"scene '{self.name}' does not use {listed} (unused parameters: {listed}); "
-                             f"its parameters: {', '.join(self.parameters) or 'none'}")
+            uses = ", ".join(f"${name}" for name in sorted(self._used - set(self._derived))) or "no parameter"
+            raise ValueError(f"unused parameters: {listed} (scene '{self.name}' uses {uses})")
         self._name_plugins()
         if model is not None:
             self._put_model(model)
@@ -113,9 +140,6 @@ class SceneFile:
         try:
             return ElementTree.fromstring(text)
         except ElementTree.ParseError as error:
-            import mitsuba as mi
-
-            mi.load_file(path)  # raises Mitsuba's message, which names the file and the line
             raise ValueError(f"scene '{path}' is not well-formed XML: {error}") from None
 
     def _expand(self, path: str, params: dict, chain: set, depth: int):
@@ -128,8 +152,10 @@ class SceneFile:
         if root.tag != "scene":
             raise ValueError(f"scene file '{path}' must have <scene> as its root element, not <{root.tag}>")
         defaults = {d.get("name"): d.get("value", "") for d in root.iter("default")}
+        if None in defaults:
+            raise ValueError(f"scene '{path}': a <default> needs a name (and a value)")
         if depth == 0:
-            self.parameters, self._used = set(defaults), set()
+            self.parameters, self._used, self._derived = set(defaults), set(), []
             self._keep_aspect(params, defaults)
         for name, value in defaults.items():
             params.setdefault(name, value)
@@ -140,13 +166,21 @@ class SceneFile:
                     parent.remove(child)
         for element in root.iter():
             for key, text in element.attrib.items():
-                element.set(key, self._substitute(text, params, path))
+                value = self._substitute(text, params, path)
+                if "$" in value:  # "$$x", "${x}": Mitsuba would substitute again
+                    raise ValueError(f"scene '{path}': '{text}' holds a '$' that is not a parameter "
+                                     f"($name, name letters, digits and '_')")
+                element.set(key, value)
             for attribute, name in _file_names(element):
                 element.set(attribute, self._resolved(name, folder))
         for parent in list(root.iter()):
             for child in list(parent):
                 if child.tag == "include":
-                    included = self._expand(child.get("filename", ""), params, chain | {path}, depth + 1)
+                    included_path = child.get("filename", "")
+                    if not os.path.isfile(included_path):
+                        raise ValueError(f"scene '{path}': <include> of '{included_path}': no such file "
+                                         f"(a name is read from the including file's folder)")
+                    included = self._expand(included_path, params, chain | {path}, depth + 1)
                     position = list(parent).index(child)
                     parent.remove(child)
                     for offset, element in enumerate(included):
@@ -164,7 +198,7 @@ class SceneFile:
         for side in SIDES:
             if side in defaults and side not in params and re.fullmatch(r"\d+", defaults[side]):
                 params[side] = str(max(1, round(res * int(defaults[side]) / max(default_res, 1))))
-                self._used.add(side)  # derived, not the user's: never "unused"
+                self._derived.append(side)
 
     def _substitute(self, text: str, params: dict, path: str) -> str:
         def value(match):
@@ -204,19 +238,25 @@ class SceneFile:
                 taken.add(element.get("id"))
 
     def _put_model(self, name: str) -> None:
-        """The shading model ``name`` on every BSDF that holds no other BSDF
-        (a ``twosided`` keeps its wrapper): its reflectances carry over (a
-        Mitsuba ``diffuse``'s reflectance as the diffuse one), and those of
-        the model's parameters and options the BSDF gives."""
+        """The shading model ``name`` on every BSDF that holds no other BSDF (a
+        ``twosided`` or ``blendbsdf`` keeps its wrapper, nested or referenced),
+        and on every shape that has none (Mitsuba gives it a diffuse one): its
+        reflectances carry over (a Mitsuba ``diffuse``'s reflectance as the
+        diffuse one), and those of the model's parameters and options the BSDF
+        gives."""
         from .models import MODELS
 
         if name not in MODELS:
             raise ValueError(f"model '{name}' is not registered; the models: {', '.join(sorted(MODELS))}")
         model = MODELS[name]
         kept = {**CARRIED, **{key: key for key in [*model.parameters, *model.options]}}
+
+        def holds_bsdf(element) -> bool:  # a nested BSDF, or one by reference (unnamed)
+            return element.find("bsdf") is not None or any(
+                c.tag == "ref" and c.get("name") is None for c in element)
+
         for bsdf in self.root.iter("bsdf"):
-            if bsdf.find("bsdf") is not None or bsdf.get("type") == "shading_model" and \
-                    any(c.get("name") == "model" and c.get("value") == name for c in bsdf):
+            if holds_bsdf(bsdf):
                 continue
             children = [c for c in bsdf if c.get("name") in kept]
             for child in list(bsdf):
@@ -226,6 +266,10 @@ class SceneFile:
             for child in children:
                 child.set("name", kept[child.get("name")])
                 bsdf.append(child)
+        for shape in self.root.iter("shape"):
+            if shape.get("type") not in ("instance", "shapegroup") and not holds_bsdf(shape):
+                bsdf = ElementTree.SubElement(shape, "bsdf", type="shading_model")
+                ElementTree.SubElement(bsdf, "string", name="model", value=name)
 
     # ---------------------------------------------------------------- checks
 
@@ -271,7 +315,10 @@ class SceneFile:
     def xml(self, root=None) -> str:
         """The tree (default: this file's) as the text of a scene file that
         stands alone: values substituted, file names absolute."""
-        return ElementTree.tostring(self.root if root is None else root, encoding="unicode")
+        text = ElementTree.tostring(self.root if root is None else root, encoding="unicode")
+        if not _utf8(text):  # a file name of bytes that are no UTF-8: Mitsuba reads UTF-8 only
+            raise ValueError(f"scene '{self.name}': a value or a file name in it is not valid UTF-8 text")
+        return text
 
     def load(self, root=None):
         """The Mitsuba scene of the tree (default: this file's), checked and
@@ -284,7 +331,8 @@ class SceneFile:
         try:
             scene = mi.load_string(self.xml(root))
         except RuntimeError as error:
-            message = re.sub(r"Error while loading string \(line \d+, col \d+\):\s*", "", str(error))
+            message = re.sub(r"(?:Error while loading string|At string) \(line \d+, col \d+\):\s*", "",
+                             str(error))
             raise ValueError(f"{self.name}: {one_line(message)}") from None
         self.check_loaded(scene)
         return scene

@@ -33,7 +33,7 @@ def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
 def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
           spp: int | None = None, seed: int = 0,
           progress: bool = False) -> Generator[tuple[float | Sequence[float], mi.TensorXf], None, None]:
-    """Yield (value, image) for each of ``values`` given to the scene
+    """(value, image) for each of ``values`` given to the scene
     parameter(s) ``name`` (see :func:`parameter_keys`): numbers, or anything
     the parameter's type takes (a colour, a point, a transform); a number goes
     to every channel of a colour or vector. ``spp`` defaults to the scene's
@@ -45,7 +45,9 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     is keyed on which BSDFs have a highlight. A specular colour that
     passes through black keeps its highlight in the kernel for the whole
     sweep (``keep_highlight``): one recording, and the black frames' pixels
-    are those of a plain render, whose kernel has no highlight."""
+    are those of a plain render, whose kernel has no highlight. Every value
+    is checked here, before this returns the frames (a generator: close it
+    to end the sweep early, the scene's values back)."""
     params = mi.traverse(scene)
     keys = parameter_keys(scene, name)
     values = list(values)
@@ -73,13 +75,20 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
             params[k] = v
         params.update()
     sensor = scene.sensors()[0]
-    sampler = sensor.sampler()
-    scene_spp = sampler.sample_count()
+    scene_spp = sensor.sampler().sample_count()
     if spp is not None:  # the scene's count and film passed check_scene above
         validate.check_sample_count(spp)
     # one pass of all samples; the caller may keep each frame
     pixels = int(dr.prod(sensor.film().crop_size()))
     check_render(sensor, scene.integrator(), pixels * (spp or scene_spp), images=1)
+
+    return _frames(scene, name, params, keys, values, originals, kind, bsdfs, structures, spp, seed, progress)
+
+
+def _frames(scene, name, params, keys, values, originals, kind, bsdfs, structures, spp, seed, progress):
+    """The frames of a sweep whose values have passed the gate."""
+    sampler = scene.sensors()[0].sampler()
+    scene_spp = sampler.sample_count()
 
     def update(value):
         for k in keys:

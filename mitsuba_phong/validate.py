@@ -110,7 +110,7 @@ def one_line(message: str) -> str:
     tags, no embedded Python traceback, list items joined with '; '."""
     message = re.sub(r"\[[\w.]+\.(?:cpp|h):\d+\]\s*", "", message)
     message = re.sub(r"Traceback \(most recent call last\):.*?\n(?=\w)", "", message, flags=re.S)
-    lines = [line.strip().lstrip("- ").strip() for line in message.splitlines()]
+    lines = [re.sub(r"^-\s+", "", line.strip()) for line in message.splitlines()]  # "- item", not "-D"
     return "; ".join(line for line in lines if line).replace(":;", ":")
 
 

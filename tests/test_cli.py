@@ -97,7 +97,7 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
     args, fragment = {
         "missing scene": (["render", tmp_path / "nope.xml", "-o", out], "does not exist"),
         "malformed xml": (["render", write(tmp_path / "bad.xml", "<scene><shape></scene>"), "-o", out],
-                          "Start-end tags mismatch"),
+                          "bad.xml' is not well-formed XML: mismatched tag: line 1, column 16"),
         "unknown plugin": (["render", write(tmp_path / "p.xml", MINIMAL.format(
             body='<shape type="sphere"><bsdf type="phongg"/></shape>')), "-o", out],
             'Plugin "phongg" not found'),

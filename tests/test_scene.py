@@ -80,7 +80,8 @@ def test02_a_cli_render_reads_and_parses_the_file_once(mi, tmp_path, monkeypatch
 
 
 @pytest.mark.parametrize("defines, message", [
-    ({"colour": "1"}, "does not use $colour=1 (unused parameters: $colour=1); its parameters: spp"),
+    ({"colour": "1"}, "unused parameters: $colour=1 (scene '"),
+    ({"spp": "$x"}, "-D spp=$x: a value may not hold '$'"),
     ({"spp": ""}, "-D spp= has an empty value (Mitsuba would read it as 0)"),
     ({"spp": "  "}, "-D spp= has an empty value"),
     ({"2x": "1"}, "-D '2x': a parameter name is letters, digits and '_'"),
@@ -217,4 +218,66 @@ def test10_every_face_refuses_an_unused_define(tmp_path):
                  ["sweep", "sphere", "--param", "shininess", "--values", "1,2", "-o", tmp_path],
                  ["view", "sphere", "--no-browser", "--port", "0"]):
         result = run(*args, "-D", "nonsense=1")
-        assert result.returncode == 1 and "does not use $nonsense=1" in result.stderr, (args, result.stderr)
+        assert result.returncode == 1 and "unused parameters: $nonsense=1" in result.stderr, (args, result.stderr)
+
+
+@pytest.mark.parametrize("body, defines, message", [
+    ('<default value="7"/>', {}, "a <default> needs a name (and a value)"),
+    ('<shape type="sphere"><string name="id" value="$$spp"/></shape>', {}, "holds a '$' that is not a parameter"),
+    ('<include filename="nope.xml"/>', {}, "<include> of 'nope.xml': no such file"),
+    ('<shape type="sphere"/>', {"spp": "\udcff"}, "-D spp=…: the value is not valid UTF-8 text"),
+    ('<shape type="sphere"/><shape type="sphere"', {}, "is not well-formed XML: not well-formed (invalid token): line"),
+])
+def test11_what_the_file_or_the_defines_get_wrong_is_one_line(tmp_path, body, defines, message):
+    """Refused before Mitsuba reads anything (no variant needed): a ValueError of one line."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body=body))
+    with pytest.raises(ValueError) as error:
+        SceneFile(str(path), defines)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test12_python_values_and_folders(mi, tmp_path):
+    """load() takes Python values (a tuple is a colour), and names a folder as one."""
+    import mitsuba_phong
+
+    scene = mitsuba_phong.load("ambient", res=8, ground=(0.85, 0.9, 1.0))
+    assert np.allclose(np.ravel(mi.traverse(scene)["environment.ground"]), [0.85, 0.9, 1.0])
+    with pytest.raises(ValueError, match="is a folder, not a scene file"):
+        mitsuba_phong.load(str(tmp_path))
+
+
+def test13_a_model_on_referenced_and_missing_bsdfs(mi, tmp_path):
+    """A twosided whose BSDF is a reference keeps its wrapper (the referenced
+    BSDF gets the model); a shape without a BSDF gets one."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='''
+        <bsdf type="diffuse" id="red"><rgb name="reflectance" value="1, 0, 0"/></bsdf>
+        <shape type="sphere" id="a"><bsdf type="twosided"><ref id="red"/></bsdf></shape>
+        <shape type="sphere" id="b"/>'''))
+    scene = SceneFile(str(path), model="toon").load()
+    params = mi.traverse(scene)
+    assert np.allclose(np.ravel(params["red.diffuse_reflectance.value"]), [1, 0, 0])
+    assert {s.id(): s.bsdf().class_name() for s in scene.shapes()}["a"] == "TwoSidedBRDF"
+    assert "b.bsdf.bands" in params.keys()
+
+
+def test14_models_scripts_and_modules(tmp_path):
+    """A module name is found in the working folder too; a file that is not
+    .py, a script that exits, one that takes a shipped model's name: one line."""
+    (tmp_path / "student_models.py").write_text(WRAP)
+    listing = run("models", "--models", "student_models", cwd=tmp_path)
+    assert listing.returncode == 0 and "student_wrap:" in listing.stdout, listing.stderr
+    (tmp_path / "wrap.txt").write_text(WRAP)
+    (tmp_path / "exits.py").write_text("import sys\nsys.exit(3)\n")
+    (tmp_path / "taken.py").write_text(WRAP.replace('register_model("student_wrap"', 'register_model("course_phong"'))
+    for name, message in [("wrap.txt", "a Python file (NAME.py) or a module name"),
+                          ("exits.py", "called sys.exit(3)"),
+                          ("taken.py", "'course_phong' is a shipped model (mitsuba_phong.models.course_phong")]:
+        result = run("models", "--models", name, cwd=tmp_path)
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 1 and len(lines) == 1 and message in lines[0], (name, result.stderr)

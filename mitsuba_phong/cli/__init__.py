@@ -25,6 +25,8 @@ policy), :mod:`.errors`.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import signal
 import sys
 import threading
@@ -33,10 +35,13 @@ from .commands import COMMANDS
 from .errors import CLIError
 from .outputs import RUN
 
-__all__ = ["CLIError", "main", "parser"]
+__all__ = ["CLIError", "main", "parser", "run"]
 
 #: The signals that end a command as Ctrl-C does.
 INTERRUPTS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: Seconds a signal may wait for Python to take it (a kernel that runs on,
+#: a loader in C++) before the command ends at once, as it would have.
+GRACE = 1.0
 
 
 def parser() -> argparse.ArgumentParser:
@@ -60,23 +65,100 @@ def parser() -> argparse.ArgumentParser:
 
 def _on_signal(signum, frame):
     RUN.signals.append(signum)
-    raise KeyboardInterrupt
+    if not RUN.deferring:
+        raise KeyboardInterrupt
+
+
+def _closing_line(signum: int) -> str:
+    by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
+    return f"mitsuba-phong: interrupted{by}; {RUN.summary()}"
 
 
 def _interrupted() -> int:
     signum = RUN.signals[0] if RUN.signals else signal.SIGINT
-    by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
-    print(f"mitsuba-phong: interrupted{by}; {RUN.summary()}", file=sys.stderr)
+    if RUN.end():
+        print(_closing_line(signum), file=sys.stderr)
     return 128 + signum
 
 
+def _watch(wakeup: int) -> None:
+    """The watchdog thread: each signal's number arrives on ``wakeup`` (the C
+    handler writes it, whichever thread the signal landed on and whatever the
+    main thread runs); one the main thread has not ended the command for
+    within GRACE seconds ends it here: between atomic renames, never in one
+    (:data:`mitsuba_phong.atomic.CRITICAL`), the temporaries removed, the
+    closing line, the exit status."""
+    import time
+
+    from mitsuba_phong import atomic
+
+    while True:
+        try:
+            data = os.read(wakeup, 64)
+        except OSError:
+            return
+        numbers = [n for n in data if n in INTERRUPTS]
+        if not numbers:
+            continue
+        time.sleep(GRACE)
+        with atomic.CRITICAL:
+            if not RUN.active or not RUN.end():
+                return  # the main thread is ending the command
+            for tmp in atomic.live_temporaries():
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+            signum = RUN.signals[0] if RUN.signals else numbers[0]
+            os.write(2, (_closing_line(signum) + "\n").encode())
+            os._exit(128 + signum)
+
+
+_watchdog: list[threading.Thread] = []  # started once a process
+
+
+def _install_signals() -> None:
+    """The handlers of INTERRUPTS, and the watchdog that backs them."""
+    for signum in INTERRUPTS:
+        signal.signal(signum, _on_signal)
+    if not _watchdog:
+        read, write = os.pipe()
+        os.set_blocking(write, False)
+        signal.set_wakeup_fd(write, warn_on_full_buffer=False)
+        _watchdog.append(threading.Thread(target=_watch, args=(read,), name="mitsuba-phong signals", daemon=True))
+        _watchdog[0].start()
+
+
 def main(argv=None) -> int:
-    """Run one command; returns the exit status."""
+    """Run one command in this process; returns the exit status. The signal
+    handlers it installs are put back afterwards."""
+    return _main(argv, restore=True)
+
+
+def _main(argv, restore: bool) -> int:
     RUN.reset()
+    previous = {}
     if threading.current_thread() is threading.main_thread():
         # first: a signal while mitsuba and drjit load must not print a traceback
-        for signum in INTERRUPTS:
-            signal.signal(signum, _on_signal)
+        previous = {signum: signal.getsignal(signum) for signum in INTERRUPTS}
+        _install_signals()
+    RUN.active = True
+    try:
+        return _command(argv)
+    finally:
+        if not restore:
+            RUN.deferring += 1  # the command is over: a signal from here on changes nothing
+        RUN.active = False
+        if restore:
+            for signum, handler in previous.items():  # a caller in this process gets its own back
+                signal.signal(signum, handler)
+
+
+def _error(message: str) -> int:
+    if RUN.end():
+        print(f"mitsuba-phong: error: {message}", file=sys.stderr)
+    return 1
+
+
+def _command(argv) -> int:
     try:
         args = parser().parse_args(argv)
         COMMANDS[args.command].run(args)
@@ -85,14 +167,43 @@ def main(argv=None) -> int:
     except CLIError as error:
         if RUN.signals:
             return _interrupted()
-        print(f"mitsuba-phong: error: {error}", file=sys.stderr)
-        return 1
+        return _error(str(error))
     except Exception:
         if RUN.signals:  # a signal surfaced as another error
             return _interrupted()
         raise
+    except SystemExit as exit:  # argparse's usage errors, --help, --version
+        if RUN.signals:
+            return _interrupted()
+        return exit.code if isinstance(exit.code, int) else 2
     return 0
 
 
+def run() -> None:
+    """The ``mitsuba-phong`` command: the command, then the process ends
+    without Python's finalization, which drjit's threads may still be in the
+    middle of (``Fatal Python error: PyThreadState_Get … finalizing``), and
+    without a temporary left by a cleanup that a signal cut short."""
+    try:
+        status = _main(None, restore=False)
+    except KeyboardInterrupt:  # a signal in the last statements of the command
+        status = _interrupted()
+    except BaseException:  # an unforeseen error: its traceback, as Python prints one
+        import traceback
+
+        traceback.print_exc()
+        status = 1
+    from mitsuba_phong import atomic
+
+    with atomic.CRITICAL:
+        for tmp in atomic.live_temporaries():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

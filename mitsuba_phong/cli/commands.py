@@ -83,11 +83,12 @@ def init_lab(args):
     from mitsuba_phong.llvm import LLVMError
 
     try:
-        mi = mitsuba_phong.init(args.variant)  # first: mitsuba loads only once the libLLVM is checked
-        from mitsuba_phong.models import import_models
+        with RUN.deferred():  # C++ initializing: a signal is raised once it is done
+            mi = mitsuba_phong.init(args.variant)  # first: mitsuba loads only once the libLLVM is checked
+            from mitsuba_phong.models import import_models
 
-        for source in args.models:
-            import_models(source)
+            for source in args.models:
+                import_models(source)
         return mi
     except LLVMError as error:  # one line already; mitsuba must not load (its drjit would print)
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
@@ -138,14 +139,14 @@ def scene_file(args):
 
     defines = defines_of(args)
     init_lab(args)  # first: it refuses a libLLVM that would abort; --models before --model
-    with plugin_errors():
+    with RUN.deferred(), plugin_errors():
         return SceneFile(args.scene, defines, model=args.model)
 
 
 def load(args):
     """(scene file, loaded scene) of SCENE: checked, repaired (and said so)."""
     scene = scene_file(args)
-    with plugin_errors():
+    with RUN.deferred(), plugin_errors():  # Mitsuba's loader calls the Python plugins
         loaded = scene.load()
     for mesh, count in scene.repaired.items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
@@ -209,7 +210,8 @@ class Sweep(Command):
         parser.add_argument("--param", required=True,
                             help="traverse key, or a name that ends keys (shininess: every BSDF's)")
         parser.add_argument("--values", required=True,
-                            help="comma-separated numbers, e.g. 1,4,16,64, or vectors: '0 4 5,2 4 5'")
+                            help="comma-separated numbers, e.g. 1,4,16,64, or vectors: '0 4 5,2 4 5' "
+                                 "(values that start with '-': --values=-1,2)")
         parser.add_argument("-o", "--output", default=".", help="output folder (default: the working folder)")
 
     def run(self, args):
@@ -233,15 +235,16 @@ class Sweep(Command):
         sheet = f"{stem}_sheet.png"
         outputs.check_not_inputs([*(path for exr in exrs for path in outputs.outputs_of(exr)), sheet],
                                  scene.inputs)
-        outputs.make_folder(args.output)
+        with plugin_errors():
+            pixel_format = io.pixel_format(loaded.sensors()[0].film())
+            frames = sweep(loaded, args.param, values, spp=args.spp, seed=args.seed, progress=True)
+        outputs.make_folder(args.output)  # once every value has passed the gate
         RUN.outputs = outputs.Outputs(exrs, "frames", sheet)
         images = []
         with plugin_errors():
-            pixel_format = io.pixel_format(loaded.sensors()[0].film())
             # closing: on an error or a signal, the scene's values come back and
             # the progress bar ends its line before the message
-            with contextlib.closing(sweep(loaded, args.param, values, spp=args.spp, seed=args.seed,
-                                          progress=True)) as frames:
+            with contextlib.closing(frames):
                 # frames first: zip then asks the sweep for one more, which ends
                 # it there (its progress at n/n, the scene's values back)
                 for (_, image), exr in zip(frames, exrs):
@@ -267,9 +270,12 @@ class Gallery(Command):
         if args.res < 1 or args.spp < 1:
             raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
         init_lab(args)
-        from mitsuba_phong import io
+        from mitsuba_phong import io, rendering
         from mitsuba_phong.gallery import figures, gallery, inputs
 
+        with plugin_errors():  # a size no render could take: refused before the folder is made
+            rendering.check_memory(args.res, args.res, block_channels=5, image_channels=3, images=1,
+                                   lanes=args.res * args.res * args.spp)
         exrs = [os.path.join(args.output, f"{stem}.exr") for _, stem, _ in figures(args.res)]
         sheet = os.path.join(args.output, "gallery.png")
         outputs.check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet], inputs())
@@ -345,7 +351,7 @@ class View(Command):
         from mitsuba_phong.viewer.server import Viewer, serve
         from mitsuba_phong.viewer.session import Session
 
-        with plugin_errors():  # the session loads and checks the scene
+        with RUN.deferred(), plugin_errors():  # the session loads and checks the scene
             session = Session(scene, args.display, args.output)
         outputs.make_folder(args.output)
         RUN.outputs = outputs.Saves(session)

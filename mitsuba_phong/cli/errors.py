@@ -20,4 +20,7 @@ def plugin_errors():
         cause = error.__cause__ or error  # errors raised inside a plugin during the render
         if isinstance(cause, KeyboardInterrupt):  # Ctrl-C while Mitsuba ran a Python plugin
             raise cause from None
-        raise CLIError(one_line(str(cause))) from None
+        # Mitsuba's and the gate's errors say what they are; others (a model's own
+        # code raising KeyError) are named by their type
+        text = str(cause) if isinstance(cause, (RuntimeError, ValueError)) else f"{type(cause).__name__}: {cause}"
+        raise CLIError(one_line(text)) from None

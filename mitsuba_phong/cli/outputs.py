@@ -5,8 +5,10 @@ command (:data:`RUN`)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+import threading
 
 from .errors import CLIError
 
@@ -15,7 +17,8 @@ class Run:
     """The running command: the signals that came, in order (one that lands
     while drjit runs a kernel or a module initializes may come back as another
     error, or none, and must still end the command with the outputs
-    unwritten), and its outputs once known (what :meth:`summary` reports)."""
+    unwritten), whether a signal may raise now (not while :meth:`deferred`),
+    and its outputs once known (what :meth:`summary` reports)."""
 
     def __init__(self):
         self.reset()
@@ -24,6 +27,28 @@ class Run:
         """A new command: no signal yet, no outputs known."""
         self.signals: list[int] = []
         self.outputs = None
+        self.deferring = 0
+        self.active = False  # a command runs (signals are this module's to handle)
+        self._ended = threading.Lock()
+
+    @contextlib.contextmanager
+    def deferred(self):
+        """A region where a signal is recorded but not raised (C++ that calls
+        back into Python: importing mitsuba, setting the variant, loading a
+        scene's Python plugins, where an exception thrown through it aborts
+        the process); one that came is raised when the region ends."""
+        self.deferring += 1
+        try:
+            yield
+        finally:
+            self.deferring -= 1
+        if self.signals and not self.deferring:
+            raise KeyboardInterrupt
+
+    def end(self) -> bool:
+        """Claim the one closing line (the main thread, or a face that ends
+        the process at once); False once it is claimed."""
+        return self._ended.acquire(blocking=False)
 
     def summary(self) -> str:
         return self.outputs.summary() if self.outputs else "no output written"
@@ -46,10 +71,9 @@ def check_folder(folder: str) -> None:
         f" ('{existing}' is not)" if existing != os.path.abspath(folder) else "")
     if not os.access(existing, os.W_OK):
         raise CLIError(not_writable)
-    try:  # a file made and removed there: permissions alone miss /proc, read-only mounts
-        fd, probe = tempfile.mkstemp(prefix=".mitsuba-phong.", dir=existing)
-        os.close(fd)
-        os.unlink(probe)
+    try:  # a file made there: permissions alone miss /proc, read-only mounts. Unnamed
+        # (O_TMPFILE where the system has it), so that a signal cannot leave it behind
+        tempfile.TemporaryFile(dir=existing).close()
     except OSError as error:
         raise CLIError(f"{not_writable}: {error.strerror or error}") from None
 

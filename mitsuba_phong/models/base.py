@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import re
 
 import drjit as dr
 import mitsuba as mi
@@ -292,37 +293,72 @@ def mixture_sample(sample1, sample2, q, lobe_sample=None):
     return dr.select(picked, lobe_sample, wo), picked
 
 
+#: The claims a model declares, each a bool.
+CLAIMS = ("energy_conserving", "reciprocal", "shades_past_terminator", "anisotropic")
+
+
+def is_shipped(model: type) -> bool:
+    """Whether ``model`` ships with the lab (defined in ``mitsuba_phong.models``)."""
+    return model.__module__.startswith(f"{__package__}.")
+
+
+def shipped_models() -> list[str]:
+    """The registered names of the shipped models, the lecture's first."""
+    return sorted((name for name, model in MODELS.items() if is_shipped(model)),
+                  key=lambda name: (name != "course_phong", name))
+
+
 def register_model(name: str, model: type) -> None:
     """Make ``model`` (a ShadingModel subclass) available as ``"model": name``;
-    its declaration is checked here, with errors naming what is wrong."""
+    its declaration is checked here, with errors naming what is wrong. A name
+    registered before by another of your models is replaced (a notebook's
+    cell run again); the shipped models' names are not."""
+    if not (isinstance(name, str) and re.fullmatch(r"\S+", name)):
+        raise TypeError(f"register_model: a model's name is a non-empty string without spaces, got {name!r}")
     if not (isinstance(model, type) and issubclass(model, ShadingModel)):
         raise TypeError(f"register_model: '{name}' must be a ShadingModel subclass, got {model!r}")
+    if name in MODELS and MODELS[name] is not model and is_shipped(MODELS[name]):
+        raise TypeError(f"register_model: '{name}' is a shipped model ({MODELS[name].__module__}."
+                        f"{MODELS[name].__name__}); register yours under another name")
     if not model.components():
         raise TypeError(f"register_model: '{name}' defines neither diffuse() nor specular()")
     try:
         parameters_of(model)
     except TypeError as error:
         raise TypeError(f"register_model: '{name}': {error}") from None
+    if not isinstance(model.options, dict):
+        raise TypeError(f"register_model: '{name}': options must be a dict of name -> choices, "
+                        f"got {model.options!r}")
     for key, choices in model.options.items():
-        if key in RESERVED or key in model.parameters or not choices or \
-                not all(isinstance(c, str) for c in choices):
-            raise TypeError(f"register_model: '{name}': option '{key}' must list its strings")
+        if key in RESERVED or key in model.parameters or isinstance(choices, str) or \
+                not isinstance(choices, (tuple, list)) or not choices or \
+                not all(isinstance(c, str) and c for c in choices):
+            raise TypeError(f"register_model: '{name}': option '{key}' must be a tuple of its choices "
+                            f"(non-empty strings, the first the default), got {choices!r}")
+    for claim in CLAIMS:
+        if not isinstance(getattr(model, claim), bool):
+            raise TypeError(f"register_model: '{name}': '{claim}' must be True or False, "
+                            f"got {getattr(model, claim)!r}")
     MODELS[name] = model
 
 
 def import_models(source: str) -> list[str]:
     """Run the Python file ``source`` (``my_models.py``) or import the module
-    of that name (``my_package.models``), whose code registers shading models
-    with :func:`register_model`; returns the names it registered. Its errors,
-    and a source that registers none, are one-line ImportErrors."""
+    of that name (``my_package.models``, also from the working folder), whose
+    code registers shading models with :func:`register_model`; returns the
+    names it registered. Its errors, and a source that registers none, are
+    one-line ImportErrors."""
     import importlib
     import importlib.util
     import os
     import sys
 
     before = dict(MODELS)
+    as_file = source.endswith(".py") or os.sep in source or "/" in source
+    if not as_file and os.path.isfile(source):
+        raise ImportError(f"models from '{source}': a Python file (NAME.py) or a module name")
     try:
-        if source.endswith(".py") or os.sep in source:
+        if as_file:
             if not os.path.isfile(source):
                 raise ImportError(f"no such file: {source}")
             name = f"mitsuba_phong_models_{os.path.splitext(os.path.basename(source))[0]}"
@@ -331,7 +367,13 @@ def import_models(source: str) -> list[str]:
             sys.modules[name] = module  # dataclasses, pickling and the like look it up
             spec.loader.exec_module(module)
         else:
-            importlib.import_module(source)
+            sys.path.insert(0, os.getcwd())  # as `python -m` has it
+            try:
+                importlib.import_module(source)
+            finally:
+                sys.path.remove(os.getcwd())
+    except SystemExit as error:
+        raise ImportError(f"models from '{source}' called sys.exit({error.code!r})") from None
     except Exception as error:  # the user's code: whatever it raises, named in one line
         raise ImportError(f"models from '{source}' failed to load: {type(error).__name__}: "
                           f"{' '.join(str(error).split())}") from error

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import itertools
 
-from .base import ENTRY_POINT_GROUP, MODELS, parameters_of
+from .base import ENTRY_POINT_GROUP, MODELS, is_shipped, parameters_of
 
 #: The claims listed for each model, and how they are named.
 CLAIMS = {"energy_conserving": "energy conserving", "reciprocal": "reciprocal",
@@ -50,7 +50,7 @@ def source(name: str, model: type) -> str:
                 entry.value.replace(" ", ""):
             distribution = entry.dist.name if getattr(entry, "dist", None) else "a package"
             return f"entry point of {distribution} ({entry.value})"
-    if model.__module__.split(".")[0] == "mitsuba_phong":
+    if is_shipped(model):
         return f"built-in ({model.__module__}:{model.__qualname__})"
     return f"registered by {model.__module__}:{model.__qualname__}"
 

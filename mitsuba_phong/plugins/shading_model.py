@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import contextlib
+
 import drjit as dr
 import mitsuba as mi
 
@@ -76,7 +78,7 @@ class ShadingModelBSDF(mi.BSDF):
                              f"{', '.join(sorted(base.MODELS))}, got \"{name}\"")
         self.m_name, model_class = name, base.MODELS[name]
         # errors name the model too: "shading_model (toon): 'bands' must be …"
-        plugin = self.m_plugin if model else f"shading_model ({name})"
+        plugin = self.m_label = self.m_plugin if model else f"shading_model ({name})"
 
         # ------------------------------- parameters: reflectances, then the model's
         self.m_diffuse_reflectance = validate.texture(plugin, props, "diffuse_reflectance", 0.5)
@@ -192,26 +194,40 @@ class ShadingModelBSDF(mi.BSDF):
 
     # ---------------------------------------------------------------- eval
 
+    @contextlib.contextmanager
+    def model_code(self):
+        """The model's own code: an error it raises names the model and its type
+        (``shading_model (wrap): KeyError: 'k'``)."""
+        try:
+            yield
+        except Exception as error:
+            raise RuntimeError(f"{self.m_label}: the model's code raised {type(error).__name__}: "
+                               f"{error}") from error
+
     def eval(self, ctx, si, wo, active=True):
-        value = self.m_model.value(si.wi, wo, self.point(si, active), *self.enabled(ctx))
+        with self.model_code():
+            value = self.m_model.value(si.wi, wo, self.point(si, active), *self.enabled(ctx))
         return dr.select(active, value, 0.0)
 
     def pdf(self, ctx, si, wo, active=True):
-        pdf = self.m_model.density(si.wi, wo, self.point(si, active), *self.enabled(ctx))
+        with self.model_code():
+            pdf = self.m_model.density(si.wi, wo, self.point(si, active), *self.enabled(ctx))
         return dr.select(active, pdf, 0.0)
 
     def eval_pdf(self, ctx, si, wo, active=True):
         p, enabled = self.point(si, active), self.enabled(ctx)
-        return (dr.select(active, self.m_model.value(si.wi, wo, p, *enabled), 0.0),
-                dr.select(active, self.m_model.density(si.wi, wo, p, *enabled), 0.0))
+        with self.model_code():
+            value, pdf = self.m_model.value(si.wi, wo, p, *enabled), self.m_model.density(si.wi, wo, p, *enabled)
+        return dr.select(active, value, 0.0), dr.select(active, pdf, 0.0)
 
     # ---------------------------------------------------------------- sample
 
     def sample(self, ctx, si, sample1, sample2, active=True):
         p, (diffuse, specular) = self.point(si, active), self.enabled(ctx)
-        wo, picked_specular = self.m_model.sample(si.wi, sample1, sample2, p, diffuse, specular)
-        value = self.m_model.value(si.wi, wo, p, diffuse, specular)
-        pdf = self.m_model.density(si.wi, wo, p, diffuse, specular)
+        with self.model_code():
+            wo, picked_specular = self.m_model.sample(si.wi, sample1, sample2, p, diffuse, specular)
+            value = self.m_model.value(si.wi, wo, p, diffuse, specular)
+            pdf = self.m_model.density(si.wi, wo, p, diffuse, specular)
         valid = active & (pdf > 0.0)  # rejects wi or wo below the horizon
 
         bs = mi.BSDFSample3f()
