@@ -1,23 +1,27 @@
 """Files replaced atomically, alone or as a group (an EXR and its PNG
 preview), with no moment at which a fault loses data:
 
-- Every file is written to a hidden temporary beside it
-  (``.NAME.XXXXXX.mitsuba-phong-tmp``) and renamed onto its name: the
-  earlier file keeps its name until the new one replaces it, and an error
-  leaves no partial file.
-- A group's renames run in a critical section in which no signal's Python
-  handler runs (in the main thread: Ctrl-C, SIGTERM and SIGHUP are held
-  until the renames are done, also when they land on one of drjit's
-  threads), and a failed rename undoes the ones before it (the earlier file
-  put back from a hard link).
+- Every file is written to a hidden temporary beside it, named for the
+  process that writes it (``.NAME.pidPID-XXXX.mitsuba-phong-tmp``), and
+  renamed onto its name: the earlier file keeps its name until the new one
+  replaces it, and an error leaves no partial file.
 - A group's renames are recorded first in a journal beside them
-  (``.NAME.mitsuba-phong-journal``), after the temporaries are on disk: a
+  (``.NAME.mitsuba-phong-journal``), once the temporaries are on disk: a
   process killed between two renames (SIGKILL, an OOM kill, power loss)
   leaves a journal that the next write into that folder completes.
-- Writers take turns per folder (``flock`` on the folder: released by the
+- Commits take turns per folder (``flock`` on the folder: released by the
   kernel when a process dies, and no lock file is left): two processes that
   write one pair leave one writer's pair, never one's EXR with the other's
-  PNG. Under that lock the temporaries of dead writers are removed.
+  PNG. Under that lock the temporaries of writers that are no longer
+  running are removed.
+- A commit runs with every signal's Python handler held back (in the main
+  thread, where those handlers run, whichever thread a signal landed on):
+  one that comes is handled once the renames are done. A failed rename
+  undoes the ones before it (the earlier file put back from a hard link).
+
+The lab's command line handles signals at safe points only (see
+:mod:`mitsuba_phong.interrupts`); the holding back is for handlers that
+raise anywhere, as Python's default Ctrl-C does.
 
 Standard library only: the command line uses it before mitsuba loads."""
 
@@ -27,6 +31,7 @@ import contextlib
 import errno
 import json
 import os
+import re
 import signal
 import tempfile
 import threading
@@ -40,6 +45,7 @@ JOURNAL_SUFFIX = ".mitsuba-phong-journal"
 #: without Python's unwinding (os._exit) takes it first.
 CRITICAL = threading.RLock()
 
+_OWNER = re.compile(r"\.pid(\d+)-[^/]*" + re.escape(TEMP_SUFFIX) + "$")
 _live: set[str] = set()  # the temporaries of this process not yet renamed or removed
 _live_lock = threading.Lock()
 
@@ -68,13 +74,52 @@ def naming(path: str) -> Iterator[None]:
         raise OSError(error.errno, error.strerror, path) from None
 
 
+class SignalsHeld:
+    """``with SignalsHeld():`` — in the main thread, every signal with a
+    Python handler is recorded, not handled, until the block ends; then the
+    recorded ones are raised again for their own handlers. Elsewhere it does
+    nothing: a signal's Python handler always runs in the main thread. The
+    handlers come back whatever lands while they are swapped (a handler put
+    back that raises while the others are put back raises at the end)."""
+
+    def __enter__(self):
+        self.came: list[int] = []
+        self.swapped = {}
+        if threading.current_thread() is threading.main_thread():
+            try:
+                for signum in sorted(signal.valid_signals()):
+                    handler = signal.getsignal(signum)
+                    if callable(handler):
+                        self.swapped[signum] = handler  # first: put back, whatever lands next
+                        signal.signal(signum, lambda number, frame: self.came.append(number))
+            except BaseException:
+                self.__exit__(None, None, None)
+                raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        interrupted = None
+        for signum, handler in self.swapped.items():
+            while True:
+                try:
+                    signal.signal(signum, handler)
+                    break
+                except KeyboardInterrupt as error:  # one put back before fired: the others first
+                    interrupted = interrupted or error
+        self.swapped = {}
+        if interrupted is not None:
+            raise interrupted
+        for signum in dict.fromkeys(self.came):
+            signal.raise_signal(signum)
+
+
 def _temporary(path: str) -> str:
-    """A new temporary beside ``path`` (so that a rename is atomic), with the
-    mode a new file gets, registered as live (call it with signals deferred:
-    made and registered as one step)."""
+    """A new temporary beside ``path`` (so that a rename is atomic), named for
+    this process, with the mode a new file gets, registered as live (call it
+    with signals held: made and registered as one step)."""
     folder, name = os.path.split(os.path.abspath(path))
     with naming(path):
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=TEMP_SUFFIX, dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.pid{os.getpid()}-", suffix=TEMP_SUFFIX, dir=folder)
     with _live_lock:
         _live.add(tmp)
     os.close(fd)
@@ -82,15 +127,28 @@ def _temporary(path: str) -> str:
     return tmp
 
 
-def _forget(tmp: str) -> None:
+def _remove(tmp: str) -> None:
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(tmp)
     with _live_lock:
         _live.discard(tmp)
 
 
-def _remove(tmp: str) -> None:
-    with contextlib.suppress(FileNotFoundError):
-        os.unlink(tmp)
-    _forget(tmp)
+def _remove_all(temps) -> None:
+    """Remove every one of these temporaries that is still there, also when
+    signals keep coming (one that lands while they are being held is raised
+    there: the removal is tried again), then raise the first."""
+    interrupted = None
+    while any(tmp in _live for tmp in temps):
+        try:
+            with SignalsHeld():
+                for tmp in temps:
+                    if tmp in _live:
+                        _remove(tmp)
+        except KeyboardInterrupt as error:
+            interrupted = interrupted or error
+    if interrupted is not None:
+        raise interrupted
 
 
 def _fsync(path: str) -> None:
@@ -104,28 +162,23 @@ def _fsync(path: str) -> None:
             os.close(fd)
 
 
-@contextlib.contextmanager
-def _folder_locked(folder: str) -> Iterator[None]:
-    """The folder's writers' lock (where the filesystem has one), and under
-    it what killed writers left behind, cleared."""
-    fd = None
-    with contextlib.suppress(OSError):
-        import fcntl
-
-        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-        fcntl.flock(fd, fcntl.LOCK_EX)
+def _running(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
     try:
-        recover(folder)
-        yield
-    finally:
-        if fd is not None:
-            os.close(fd)  # releases the lock
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's: running
+        return True
+    return True
 
 
 def recover(folder: str) -> list[str]:
     """Complete the groups that killed writers left half renamed (their
-    journals), and remove orphaned temporaries. Call it with the folder's
-    lock held (every writer here does). Returns the files completed."""
+    journals), and remove the temporaries of writers no longer running.
+    Call it with the folder's lock held (every commit here does). Returns
+    the files completed."""
     completed = []
     try:
         names = os.listdir(folder)
@@ -139,47 +192,35 @@ def recover(folder: str) -> list[str]:
                     renames = json.load(file)["renames"]
             except (OSError, ValueError, KeyError):
                 renames = []  # written with its own temporary and rename: never partial
-            with _signals_deferred(), CRITICAL:
-                for tmp, path in renames:
-                    if os.path.exists(tmp):
-                        os.replace(tmp, path)
-                        completed.append(path)
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(journal)
+            for tmp, path in renames:
+                if os.path.exists(tmp):
+                    os.replace(tmp, path)
+                    completed.append(path)
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(journal)
     for name in names:
-        path = os.path.join(folder, name)
-        if name.startswith(".") and name.endswith(TEMP_SUFFIX) and path not in _live:
+        owner = _OWNER.search(name)
+        if name.startswith(".") and owner and not _running(int(owner[1])):
             with contextlib.suppress(OSError):
-                os.unlink(path)
+                os.unlink(os.path.join(folder, name))
     if completed:
         _fsync(folder)
     return completed
 
 
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """In the main thread: every signal with a Python handler is recorded,
-    not handled, until the block ends; then the recorded ones are raised
-    again for their own handlers. (A signal's Python handler always runs in
-    the main thread, whichever thread the signal landed on: elsewhere there
-    is nothing to defer.)"""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    came: list[int] = []
-    handlers = {}
-    try:
-        for signum in sorted(signal.valid_signals()):
-            handler = signal.getsignal(signum)
-            if callable(handler):
-                handlers[signum] = handler
-                signal.signal(signum, lambda number, frame: came.append(number))
-        yield
-    finally:
-        for signum, handler in handlers.items():
-            signal.signal(signum, handler)
-        for signum in dict.fromkeys(came):
-            signal.raise_signal(signum)
+def _lock(folder: str):
+    """The folder's commit lock, held (where the filesystem has one): its fd, or None."""
+    with contextlib.suppress(OSError):
+        import fcntl
+
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError:
+            os.close(fd)
+            raise
+        return fd
+    return None
 
 
 def _journal(renames) -> str:
@@ -207,71 +248,95 @@ def _commit(renames) -> None:
             raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), path)
     for tmp, _ in renames:
         _fsync(tmp)
-    with _signals_deferred(), CRITICAL:
-        journal = _journal(renames) if len(renames) > 1 else None
-        done = []  # (path, its earlier file's hard link or None)
+    folders = sorted({os.path.dirname(path) for _, path in renames})
+    with SignalsHeld(), CRITICAL:
+        locks = []
         try:
-            for tmp, path in renames:
-                with naming(path):
-                    backup = None
-                    if os.path.lexists(path):
-                        backup = _temporary(path)
-                        os.unlink(backup)
-                        try:
-                            os.link(path, backup, follow_symlinks=False)
-                        except OSError:  # no hard links here: no undo for this one
-                            _forget(backup)
-                            backup = None
-                    os.replace(tmp, path)
-                    _forget(tmp)
-                    done.append((path, backup))
-        except BaseException:
-            for path, backup in reversed(done):
-                if backup is not None:
-                    os.replace(backup, path)
-                    _forget(backup)
-                else:
-                    os.unlink(path)
-            raise
+            for folder in folders:
+                locks.append(_lock(folder))
+                recover(folder)
+            journal = _journal(renames) if len(renames) > 1 else None
+            _rename_all(renames, journal)
         finally:
-            if journal is not None:
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(journal)
-            for _, backup in done:
-                if backup is not None:
-                    _remove(backup)
-    _fsync(os.path.dirname(os.path.abspath(renames[0][1])))
+            for fd in locks:
+                if fd is not None:
+                    os.close(fd)  # releases the lock
+    _fsync(folders[0])
 
 
-@contextlib.contextmanager
-def replacing(paths: Sequence[str]) -> Iterator[list[str]]:
-    """Write ``paths`` as a group: yields one temporary per path, which the
+def _rename_all(renames, journal) -> None:
+    done = []  # (path, its earlier file's hard link or None)
+    try:
+        for tmp, path in renames:
+            with naming(path):
+                backup = None
+                if os.path.lexists(path):
+                    backup = _temporary(path)
+                    os.unlink(backup)
+                    try:
+                        os.link(path, backup, follow_symlinks=False)
+                    except OSError:  # no hard links here: no undo for this one
+                        _remove(backup)
+                        backup = None
+                os.replace(tmp, path)
+                with _live_lock:
+                    _live.discard(tmp)
+                done.append((path, backup))
+    except BaseException:
+        for path, backup in reversed(done):
+            if backup is not None:
+                os.replace(backup, path)
+            else:
+                os.unlink(path)
+        raise
+    finally:
+        if journal is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(journal)
+        for _, backup in done:
+            if backup is not None:
+                _remove(backup)
+
+
+class replacing:
+    """``with replacing(paths) as temps:`` — one temporary per path, which the
     block writes; when it ends without an error they are renamed onto the
     paths together (see the module), and otherwise removed, the paths left
     as they were. Missing folders are created. OSErrors name the path."""
-    paths = [os.path.abspath(p) for p in paths]
-    folders = sorted({os.path.dirname(p) for p in paths})
-    with contextlib.ExitStack() as stack:
-        for folder, path in ((f, next(p for p in paths if os.path.dirname(p) == f)) for f in folders):
+
+    def __init__(self, paths: Sequence[str]):
+        self.paths = [os.path.abspath(p) for p in paths]
+        self.temps: list[str] = []
+
+    def __enter__(self) -> list[str]:
+        for path in self.paths:
             with naming(path):
-                os.makedirs(folder, exist_ok=True)
-            stack.enter_context(_folder_locked(folder))
-        temps = []
+                os.makedirs(os.path.dirname(path), exist_ok=True)
         try:
-            with _signals_deferred():  # a signal comes once every one is made and known here
-                for path in paths:
-                    temps.append(_temporary(path))
-            yield temps
-            _commit(list(zip(temps, paths)))
+            with SignalsHeld():  # a signal comes once every one is made and known here
+                for path in self.paths:
+                    self.temps.append(_temporary(path))
+        except BaseException:
+            _remove_all(self.temps)
+            raise
+        return list(self.temps)
+
+    def __exit__(self, kind, error, traceback) -> None:
+        try:
+            if kind is None:
+                _commit(list(zip(self.temps, self.paths)))
         finally:
-            with _signals_deferred():  # all of them, also when a signal ended the block
-                for tmp in temps:
-                    if tmp in _live:
-                        _remove(tmp)
+            _remove_all(self.temps)
+
+    def __del__(self) -> None:
+        # a signal's handler that raised at the very start of __exit__ skipped it:
+        # the temporaries go when this group is dropped
+        with contextlib.suppress(BaseException):
+            _remove_all(self.temps)
 
 
 def write(path: str, write_into) -> None:
     """Call ``write_into(temporary_path)`` and rename the result onto
-    ``path`` (:func:`replacing` for one file)."""
+    ``path`` (:class:`replacing` for one file)."""
     with naming(path), replacing([path]) as (tmp,):
         write_into(tmp)

@@ -10,7 +10,7 @@ import numpy as np
 import trimesh
 from tqdm import tqdm
 
-from . import io, rendering
+from . import interrupts, io, rendering
 from .bundled import scene_path
 from .display import SRGB, Display
 from .meshes import mesh_from_trimesh
@@ -108,6 +108,7 @@ def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,
     # with: an error or Ctrl-C ends the progress bar's line before the message
     with tqdm(list(figures(res)), desc="gallery", unit="figure", disable=not progress) as bar:
         for title, stem, make in bar:
+            interrupts.check()  # a safe point: between figures
             image = rendering.render(make(), spp=spp)
             written += io.write_images(image, os.path.join(out_dir, f"{stem}.exr"), display=display)
             images.append(np.array(image)[..., :3])

@@ -101,6 +101,50 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     return exr_path, png_path
 
 
+class BadPixels(ValueError):
+    """A render with pixels no image should have: :func:`write_checked`
+    wrote it for inspection instead (``written``: those files)."""
+
+    def __init__(self, message: str, written: Sequence[str]):
+        super().__init__(message)
+        self.written = list(written)
+
+
+def inspection_path(exr_path: str) -> str:
+    """Where :func:`write_checked` puts a render with bad pixels."""
+    return os.path.splitext(exr_path)[0] + ".nonfinite.exr"
+
+
+def pixel_problems(image, colour_channels: int = 3) -> str | None:
+    """What is wrong with a render's pixels, one line, or None: NaN or
+    infinite values in any channel, negative ones in the colour (the first
+    ``colour_channels``; AOVs such as normals may be negative). The light of
+    the course model adds: a negative pixel is a model, a texture or a light
+    below 0 that no check caught."""
+    pixels = np.asarray(image)
+    nonfinite = ~np.all(np.isfinite(pixels), axis=-1)
+    negative = np.any(pixels[..., :colour_channels] < 0, axis=-1) & ~nonfinite
+    if not (nonfinite.any() or negative.any()):
+        return None
+    parts = [f"{int(bad.sum())} of {bad.size} pixels are {what}" for bad, what in
+             ((nonfinite, "not finite (NaN or infinite)"), (negative, "negative")) if bad.any()]
+    y, x = np.argwhere(nonfinite | negative)[0]
+    return f"{'; '.join(parts)}, the first at x={x}, y={y}"
+
+
+def write_checked(image, exr_path: str, aov_names: Sequence[str] = (), pixel_format: str = "rgb",
+                  display: Display = SRGB) -> tuple[str, str]:
+    """:func:`write_images`, unless a pixel is bad (:func:`pixel_problems`):
+    then the pair goes to ``STEM.nonfinite.exr`` for inspection, ``exr_path``
+    is left as it was, and BadPixels says what and where."""
+    problem = pixel_problems(image, len(pixel_format))
+    if problem is None:
+        return write_images(image, exr_path, aov_names, pixel_format, display)
+    inspect = inspection_path(exr_path)
+    written = write_images(image, inspect, aov_names, pixel_format, display)
+    raise BadPixels(f"{problem}; written to {inspect} for inspection, {exr_path} left as it was", written)
+
+
 def figure_png(fig, dpi: int = 80) -> bytes:
     """A matplotlib figure as PNG bytes: rendered before anything is written,
     so that a plotting error leaves every file as it was."""

@@ -14,7 +14,7 @@ import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
-from . import validate
+from . import interrupts, validate
 
 
 def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrator | None = None):
@@ -223,6 +223,7 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         try:
             k = 0
             while pending:
+                interrupts.check()  # a safe point: between passes
                 part = pending.pop()
                 if splits and pass_seconds is not None:
                     lanes = (FIRST_PASS_LANES if seconds_per_lane is None

@@ -11,7 +11,7 @@ import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
-from . import validate
+from . import interrupts, validate
 from .rendering import FrozenRenderer, check_render, shading_bsdfs, structure
 
 
@@ -106,12 +106,15 @@ def _frames(scene, name, params, keys, values, originals, kind, bsdfs, structure
     for bsdf in kept:
         bsdf.keep_highlight(True)
     render = FrozenRenderer()
+    bar = tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame")
     try:
-        for value in tqdm(values, desc=f"sweep {name}", disable=not progress, unit="frame"):
+        for value in bar:
+            interrupts.check()  # a safe point: between frames
             update(kind(value))
             image = render(scene, spp or scene_spp, seed)
             yield value, image
     finally:
+        bar.close()  # now: an error or a signal ends the bar's line before the message
         for bsdf in kept:
             bsdf.keep_highlight(False)
         for k, v in originals.items():

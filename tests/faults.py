@@ -58,7 +58,8 @@ WRITER = textwrap.dedent("""
 
     write(1)
     print("ready", flush=True)
-    counts = {"writes": 0, "interrupted": 0, "lost": 0, "mismatched": 0, "temporaries": 0}
+    counts = {"writes": 0, "interrupted": 0, "lost": 0, "mismatched": 0, "hidden right after": 0,
+              "temporaries": 0}
     k = 1
     for _ in range(count):
         k = k % 254 + 1
@@ -74,12 +75,12 @@ WRITER = textwrap.dedent("""
             counts["lost"] += 1
         elif e != p or (e, p) not in (before, (k, k)):
             counts["mismatched"] += 1
+        counts["hidden right after"] += sum(1 for name in os.listdir(folder) if name.startswith("."))
+        # the next write into the folder, where no signal interrupts: it removes
+        # what an interrupted one left (a signal in Python's own machinery can
+        # skip a cleanup), and repairs a pair
+        io.write_images(np.full((1, 1, 3), k / 255.0, np.float32), exr, display=SHADER)
         counts["temporaries"] += sum(1 for name in os.listdir(folder) if name.startswith("."))
-        for name in os.listdir(folder):  # so that the next try starts clean
-            if name.startswith("."):
-                os.unlink(os.path.join(folder, name))
-        if e is None or p is None or e != p:  # repaired where no signal interrupts
-            io.write_images(np.full((1, 1, 3), k / 255.0, np.float32), exr, display=SHADER)
     print("COUNTS " + json.dumps(counts), flush=True)
 """)
 
@@ -93,7 +94,8 @@ def signals_during_writes(folder, writes: int, seed: int = 0, gap: float = 0.03)
     """One process writes pairs over and over; SIGTERM, SIGINT and SIGHUP come
     at random moments (1 ms to ``gap`` seconds apart). Returns the counts: writes completed,
     interrupted, and after an interrupted write: a file lost, a pair that is
-    neither the earlier nor the new one, temporaries left."""
+    neither the earlier nor the new one, hidden files right after it, and
+    temporaries left after the next write into the folder."""
     rng = random.Random(seed)
     child = _writer(folder, writes, "signals")
     assert child.stdout.readline().strip() == "ready", child.communicate()

@@ -198,7 +198,7 @@ def test05_models_lists_every_shipped_model(mi):
     bounds, its options and components; course_phong's claims follow its
     normalization option."""
     from mitsuba_phong.models import MODELS
-    from mitsuba_phong.models.base import parameters_of
+    from mitsuba_phong.models.parameters import parameters_of
 
     result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "models"], capture_output=True,
                             text=True, timeout=300)

@@ -152,9 +152,8 @@ def test06_sweep_values_pass_the_gate_before_the_first_frame(mi):
             ("shininess", [4.0, NAN], "sweep: course_phong: 'shininess' must be a finite number"),
             ("light.position", [[0, 4, 5], [0, NAN, 5]], "sweep: point light 'light': 'position'"),
             ("light.intensity.value", [1.0, -2.0], "sweep: point light 'light': 'intensity'")]:
-        frames = sweep(scene, name, values)
-        with pytest.raises(ValueError, match=message):
-            next(frames)
+        with pytest.raises(ValueError, match=message):  # by sweep() itself, before it returns its frames
+            sweep(scene, name, values)
     h.assert_same_pixels(scene, 1, render(mi, scene), before)
 
 

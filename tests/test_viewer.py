@@ -4,8 +4,10 @@ the page in a real browser (Debian's chromium through Playwright; skipped
 with a message where either is missing)."""
 
 import asyncio
+import contextlib
 import json
 import os
+import pathlib
 import re
 import struct
 import subprocess
@@ -101,7 +103,12 @@ def value(state, key):
 
 
 def run(coroutine):
-    return asyncio.run(coroutine)
+    """The coroutine to its end, in a thread of its own: the browser tests'
+    Playwright keeps an event loop running in this one."""
+    import concurrent.futures
+
+    with concurrent.futures.ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, coroutine).result()
 
 
 def test01_url_and_assets(server):
@@ -428,7 +435,7 @@ def test12_listening_everywhere_answers_to_this_machine_only():
     hosts = viewer.allowed_hosts()
     assert {"127.0.0.1:8123", "localhost:8123", f"{socket.gethostname()}:8123"} <= hosts
     assert "evil.example:8123" not in hosts and "127.0.0.1:8124" not in hosts
-    assert Viewer(session=None).allowed_hosts() == {"127.0.0.1:None", "localhost:None"}
+    assert Viewer(session=None).allowed_hosts() == {"127.0.0.1", "localhost", "[::1]"}  # not bound yet: no port
 
 
 def test13_a_term_view_of_the_split_uses_the_split_integrator(mi, tmp_path):
@@ -445,3 +452,177 @@ def test13_a_term_view_of_the_split_uses_the_split_integrator(mi, tmp_path):
     right = np.array(session.render_pass(session.split_scene, 1, 0))
     # the same diffuse term, divided by π·d² (d ≈ 6 from the light): clearly apart
     assert np.abs(left - right).max() > 0.1
+
+
+# ---------------------------------------------------------------- no client can stall or kill it
+
+@pytest.fixture
+def own_server(tmp_path, request):
+    """A viewer of the default scene (4 spp, 64² or the test's ``res`` mark)
+    whose stderr the test reads: (URL, process)."""
+    res = request.node.get_closest_marker("res").args[0] if request.node.get_closest_marker("res") else 64
+    process = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "-D", f"res={res}",
+                                "-D", "spp=4", "--port", "0", "--no-browser", "-o", str(tmp_path)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = process.stdout.readline().strip()
+    assert url, process.stderr.read()
+    yield url, process
+    if process.poll() is None:
+        process.terminate()
+        process.communicate(timeout=30)
+
+
+def stalled_tab(url):
+    """A WebSocket client that completes its handshake and then never reads
+    (a stopped browser): a small receive buffer, so that it fills soon."""
+    import base64
+    import socket
+
+    port, token = parts(url)
+    client = socket.socket()
+    client.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    client.connect(("127.0.0.1", port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    client.sendall((f"GET /ws?token={token} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                    f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+                    f"Origin: http://127.0.0.1:{port}\r\n\r\n").encode())
+    assert client.recv(12) == b"HTTP/1.1 101", "no WebSocket handshake"
+    return client
+
+
+@pytest.mark.res(512)
+def test14_a_stalled_tab_slows_no_other_and_is_dropped(own_server):
+    """While one tab stops reading, another moves a slider for 8 s and gets
+    the frame of every move (before: the render loop waited on the stalled
+    tab's send, and every tab froze for good once the stalled connection's
+    buffers were full: frames of 512² fill them within a second or two);
+    the stalled tab is dropped (its connection aborted) once a send to it
+    has waited STALLED seconds, long before the server's 30 s heartbeat."""
+    import time
+
+    from mitsuba_phong.viewer.tabs import STALLED
+
+    url, _ = own_server
+    stalled = stalled_tab(url)
+
+    async def go():
+        async with Tab(url) as tab:
+            await tab.until(lambda m: m.get("type") == "state")
+            start, moves = time.monotonic(), 0
+            while time.monotonic() - start < STALLED + 3:
+                seq = await tab.send(set={SHININESS: 2.0 + moves % 500})
+                await tab.until(lambda m: m.get("frame", 0) >= seq, timeout=20)
+                moves += 1
+            return moves
+    assert run(go()) > 50
+    time.sleep(STALLED + 1)  # the send to the stalled tab that the moves left waiting times out
+    stalled.settimeout(15)  # under the heartbeat's 30 s: a tab still connected times out here
+    received = 0
+    try:
+        with contextlib.suppress(ConnectionResetError):  # an aborted connection may reset
+            while chunk := stalled.recv(1 << 16):  # what was buffered, then the end
+                received += len(chunk)
+    except TimeoutError:
+        pytest.fail(f"the stalled tab was not dropped (it had been sent {received} bytes)")
+    finally:
+        stalled.close()
+    assert received > 0
+
+
+def test15_hostile_messages_and_requests_are_one_line(own_server):
+    """A message nested too deeply for the JSON parser, huge numbers and
+    wrong types get one line each and the tab keeps working; malformed HTTP
+    requests are answered 400 and the terminal shows no traceback."""
+    import socket
+
+    url, process = own_server
+    port, _ = parts(url)
+
+    async def go():
+        async with Tab(url) as tab:
+            await tab.until(lambda m: m.get("type") == "state")
+            await tab.ws.send_str("[" * 30000 + "]" * 30000)
+            seen = await tab.until(lambda m: m.get("type") == "error")
+            assert seen[-1]["message"] == "malformed message (nested too deeply)"
+            for message in ({"seq": 1, "set": {SHININESS: 10 ** 400}}, {"seq": 2, "view": {"a": [1]}},
+                            {"seq": 3, "split": {"switch": {}, "choice": 1}}, {"seq": 4, "switch": {"x": None}}):
+                await tab.ws.send_str(json.dumps(message))
+                seen = await tab.until(lambda m: m.get("type") == "error")
+                assert "\n" not in seen[-1]["message"]
+            seq = await tab.send(set={SHININESS: 48})
+            await tab.until(lambda m: m.get("frame", 0) >= seq)
+    run(go())
+    for payload in (b"GARBAGE\r\n\r\n", f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Length: -5\r\n\r\n".encode(),
+                    b"GET /" + b"a" * 10000 + b" HTTP/1.1\r\n\r\n"):
+        with socket.create_connection(("127.0.0.1", port)) as client:
+            client.sendall(payload)
+            assert client.recv(64).startswith((b"HTTP/1.0 400", b"HTTP/1.1 400"))
+    process.terminate()
+    _, stderr = process.communicate(timeout=30)
+    assert "Traceback" not in stderr, stderr
+    assert all(line.startswith("mitsuba-phong") for line in stderr.splitlines() if line.strip()), stderr
+
+
+def test16_save_checks_pixels_and_switches_leave_nothing_half_done(mi, tmp_path):
+    """Save runs the finite-pixel check of `render` (Mitsuba's diffuse at NaN:
+    no EXR at the save's name, the pair for inspection); a switch that the
+    split view cannot follow is refused whole (before: the switch stayed,
+    and Save wrote it)."""
+    from mitsuba_phong import io
+    from mitsuba_phong.display import SRGB
+    from mitsuba_phong.scene import SceneFile
+    from mitsuba_phong.viewer.session import Session
+
+    nan = tmp_path / "nan.xml"
+    nan.write_text((pathlib.Path(mitsuba_phong_scenes()) / "sphere.xml").read_text().replace(
+        '<bsdf type="course_phong">', '<bsdf type="diffuse"><rgb name="reflectance" value="nan, 0, 0"/></bsdf>'
+        '<!--').replace('</bsdf>\n    </shape>', '-->\n    </shape>'))
+    session = Session(SceneFile(str(nan), {"res": "8", "spp": "1"}), SRGB, str(tmp_path / "saves"))
+    with pytest.raises(io.BadPixels, match="pixels are not finite"):
+        session.save()
+    assert sorted(os.listdir(tmp_path / "saves")) == ["nan_view1.nonfinite.exr", "nan_view1.nonfinite.png"]
+
+    model = tmp_path / "model.xml"
+    model.write_text((pathlib.Path(mitsuba_phong_scenes()) / "sphere.xml").read_text().replace(
+        '<bsdf type="course_phong">', '<bsdf type="shading_model"><string name="model" value="course_phong"/>'))
+    session = Session(SceneFile(str(model), {"res": "8", "spp": "1"}), SRGB, str(tmp_path))
+    session.set_split({"switch": "sphere.bsdf.specular_mode", "choice": "metal"})
+    with pytest.raises(ValueError, match="switch 'sphere.bsdf.model' = 'toon': unknown switch 'sphere.bsdf.specular_mode'"):
+        session.switch("sphere.bsdf.model", "toon")
+    assert session.switches()["sphere.bsdf.model"]["value"] == "course_phong"
+    assert session.split == {"switch": "sphere.bsdf.specular_mode", "choice": "metal"}
+    assert 'value="course_phong"' in io_text(session)
+
+
+def mitsuba_phong_scenes():
+    from mitsuba_phong import bundled
+
+    return bundled.SCENES
+
+
+def io_text(session):
+    import xml.etree.ElementTree as ElementTree
+
+    return ElementTree.tostring(session.saved_xml(), encoding="unicode")
+
+
+def test17_addresses_for_every_family_and_port(monkeypatch):
+    """IPv6 addresses in brackets, port 80 without a port (as browsers send
+    Host and Origin there); an empty --host is refused; the browser is
+    handed a file only this user can read, not the token on its command line."""
+    from mitsuba_phong.viewer import server
+
+    viewer = server.Viewer(session=None, host="::1", token="t0ken")
+    viewer.port = 8123
+    assert viewer.url() == "http://[::1]:8123/?token=t0ken" and "[::1]:8123" in viewer.allowed_hosts()
+    viewer = server.Viewer(session=None, host="127.0.0.1", token="t0ken")
+    viewer.port = 80
+    assert viewer.url() == "http://127.0.0.1/?token=t0ken" and {"127.0.0.1", "127.0.0.1:80"} <= viewer.allowed_hosts()
+    opened = []
+    monkeypatch.setattr("webbrowser.open", opened.append)
+    path = server.open_browser(viewer.url())
+    assert len(opened) == 1 and "t0ken" not in opened[0] and opened[0] == pathlib.Path(path).as_uri()
+    assert os.stat(path).st_mode & 0o077 == 0 and "t0ken" in pathlib.Path(path).read_text()
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "--no-browser", "--host", ""],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and "--host must be an address or a name" in result.stderr

@@ -31,6 +31,8 @@ import signal
 import sys
 import threading
 
+from mitsuba_phong import interrupts
+
 from .commands import COMMANDS
 from .errors import CLIError
 from .outputs import RUN
@@ -64,9 +66,9 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _on_signal(signum, frame):
-    RUN.signals.append(signum)
-    if not RUN.deferring:
-        raise KeyboardInterrupt
+    """Record the signal: the work stops at its next safe point
+    (:mod:`mitsuba_phong.interrupts`), or the watchdog ends it."""
+    interrupts.request(signum)
 
 
 def _closing_line(signum: int) -> str:
@@ -75,7 +77,7 @@ def _closing_line(signum: int) -> str:
 
 
 def _interrupted() -> int:
-    signum = RUN.signals[0] if RUN.signals else signal.SIGINT
+    signum = interrupts.requested() or signal.SIGINT
     if RUN.end():
         print(_closing_line(signum), file=sys.stderr)
     return 128 + signum
@@ -103,11 +105,16 @@ def _watch(wakeup: int) -> None:
         time.sleep(GRACE)
         with atomic.CRITICAL:
             if not RUN.active or not RUN.end():
-                return  # the main thread is ending the command
+                continue  # no command runs, or the main thread is ending it
             for tmp in atomic.live_temporaries():
                 with contextlib.suppress(OSError):
                     os.unlink(tmp)
-            signum = RUN.signals[0] if RUN.signals else numbers[0]
+            with contextlib.suppress(Exception):  # a progress bar ends its line before the message
+                from tqdm import tqdm
+
+                for bar in list(tqdm._instances):
+                    bar.close()
+            signum = interrupts.requested() or numbers[0]
             os.write(2, (_closing_line(signum) + "\n").encode())
             os._exit(128 + signum)
 
@@ -144,11 +151,9 @@ def _main(argv, restore: bool) -> int:
     try:
         return _command(argv)
     finally:
-        if not restore:
-            RUN.deferring += 1  # the command is over: a signal from here on changes nothing
-        RUN.active = False
-        if restore:
-            for signum, handler in previous.items():  # a caller in this process gets its own back
+        RUN.active = False  # the command is over: a signal from here on changes nothing
+        if restore:  # a caller in this process gets its own back
+            for signum, handler in previous.items():
                 signal.signal(signum, handler)
 
 
@@ -162,18 +167,19 @@ def _command(argv) -> int:
     try:
         args = parser().parse_args(argv)
         COMMANDS[args.command].run(args)
+        interrupts.check()  # a signal during the last steps: the line says what was written
     except KeyboardInterrupt:
         return _interrupted()
     except CLIError as error:
-        if RUN.signals:
+        if interrupts.requested():
             return _interrupted()
         return _error(str(error))
     except Exception:
-        if RUN.signals:  # a signal surfaced as another error
+        if interrupts.requested():  # a signal surfaced as another error
             return _interrupted()
         raise
     except SystemExit as exit:  # argparse's usage errors, --help, --version
-        if RUN.signals:
+        if interrupts.requested():
             return _interrupted()
         return exit.code if isinstance(exit.code, int) else 2
     return 0

@@ -12,6 +12,8 @@ import contextlib
 import os
 import sys
 
+from mitsuba_phong import interrupts
+
 from . import outputs
 from .errors import CLIError, plugin_errors
 from .outputs import RUN
@@ -83,12 +85,12 @@ def init_lab(args):
     from mitsuba_phong.llvm import LLVMError
 
     try:
-        with RUN.deferred():  # C++ initializing: a signal is raised once it is done
-            mi = mitsuba_phong.init(args.variant)  # first: mitsuba loads only once the libLLVM is checked
-            from mitsuba_phong.models import import_models
+        mi = mitsuba_phong.init(args.variant)  # first: mitsuba loads only once the libLLVM is checked
+        from mitsuba_phong.models import import_models
 
-            for source in args.models:
-                import_models(source)
+        for source in args.models:
+            import_models(source)
+        interrupts.check()
         return mi
     except LLVMError as error:  # one line already; mitsuba must not load (its drjit would print)
         raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
@@ -139,15 +141,18 @@ def scene_file(args):
 
     defines = defines_of(args)
     init_lab(args)  # first: it refuses a libLLVM that would abort; --models before --model
-    with RUN.deferred(), plugin_errors():
-        return SceneFile(args.scene, defines, model=args.model)
+    with plugin_errors():
+        scene = SceneFile(args.scene, defines, model=args.model)
+    interrupts.check()
+    return scene
 
 
 def load(args):
     """(scene file, loaded scene) of SCENE: checked, repaired (and said so)."""
     scene = scene_file(args)
-    with RUN.deferred(), plugin_errors():  # Mitsuba's loader calls the Python plugins
+    with plugin_errors():
         loaded = scene.load()
+    interrupts.check()
     for mesh, count in scene.repaired.items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
     return scene, loaded
@@ -198,7 +203,7 @@ class Render(Command):
             image = rendering.render(loaded, spp=args.spp, pixel_centers=args.pixel_centers,
                                      seed=args.seed, progress=True)
         aovs = [] if args.pixel_centers else loaded.integrator().aov_names()
-        outputs.write_finite(image, output, aovs, pixel_format, display=args.display)
+        outputs.write_render(image, output, aovs, pixel_format, display=args.display)
 
 
 class Sweep(Command):
@@ -248,7 +253,7 @@ class Sweep(Command):
                 # frames first: zip then asks the sweep for one more, which ends
                 # it there (its progress at n/n, the scene's values back)
                 for (_, image), exr in zip(frames, exrs):
-                    outputs.write_finite(image, exr, (), pixel_format, display=args.display)
+                    outputs.write_render(image, exr, (), pixel_format, display=args.display)
                     images.append(image)
         outputs.write(lambda *a: io.contact_sheet(*a, display=args.display), images, sheet,
                       [f"{args.param} = {name}" for name in names])
@@ -339,32 +344,42 @@ class View(Command):
     def run(self, args):
         import asyncio
         import importlib.util
-        import webbrowser
 
         if importlib.util.find_spec("aiohttp") is None:
             raise CLIError("the viewer needs aiohttp: pip install aiohttp (in a clone of the "
                            "repository: .venv/bin/pip install -e '.[view]')")
         if not 0 <= args.port < 65536:
             raise CLIError(f"--port must be from 0 (a free port) to 65535, got {args.port}")
+        if not args.host.strip():
+            raise CLIError("--host must be an address or a name (127.0.0.1, ::1, localhost; 0.0.0.0 or :: "
+                           "for every address), got an empty one, which would mean every address")
         outputs.check_folder(os.path.abspath(args.output))
         scene = scene_file(args)
-        from mitsuba_phong.viewer.server import Viewer, serve
+        from mitsuba_phong.viewer.server import Viewer, open_browser, serve
         from mitsuba_phong.viewer.session import Session
 
-        with RUN.deferred(), plugin_errors():  # the session loads and checks the scene
+        with plugin_errors():  # the session loads and checks the scene
             session = Session(scene, args.display, args.output)
+        interrupts.check()
         outputs.make_folder(args.output)
         RUN.outputs = outputs.Saves(session)
+
+        opened = []  # the file the browser opened (it carries the token): removed at the end
 
         def ready(url):
             print(url, flush=True)
             if not args.no_browser:
-                webbrowser.open(url)
+                opened.append(open_browser(url))
 
         try:
             asyncio.run(serve(Viewer(session, args.host), args.port, ready))
         except OSError as error:
             raise CLIError(f"cannot listen on {args.host}:{args.port}: {error.strerror or error}") from None
+        finally:
+            for path in opened:
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+                    os.rmdir(os.path.dirname(path))
 
 
 #: The commands by name, in the order --help lists them.

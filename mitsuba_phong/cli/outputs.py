@@ -5,7 +5,6 @@ command (:data:`RUN`)."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 import threading
@@ -14,36 +13,22 @@ from .errors import CLIError
 
 
 class Run:
-    """The running command: the signals that came, in order (one that lands
-    while drjit runs a kernel or a module initializes may come back as another
-    error, or none, and must still end the command with the outputs
-    unwritten), whether a signal may raise now (not while :meth:`deferred`),
-    and its outputs once known (what :meth:`summary` reports)."""
+    """The running command: whether one runs (signals are then this
+    package's to handle: :mod:`mitsuba_phong.interrupts` records them), its
+    outputs once known (what :meth:`summary` reports), and the one closing
+    line (:meth:`end`)."""
 
     def __init__(self):
         self.reset()
 
     def reset(self) -> None:
         """A new command: no signal yet, no outputs known."""
-        self.signals: list[int] = []
-        self.outputs = None
-        self.deferring = 0
-        self.active = False  # a command runs (signals are this module's to handle)
-        self._ended = threading.Lock()
+        from mitsuba_phong import interrupts
 
-    @contextlib.contextmanager
-    def deferred(self):
-        """A region where a signal is recorded but not raised (C++ that calls
-        back into Python: importing mitsuba, setting the variant, loading a
-        scene's Python plugins, where an exception thrown through it aborts
-        the process); one that came is raised when the region ends."""
-        self.deferring += 1
-        try:
-            yield
-        finally:
-            self.deferring -= 1
-        if self.signals and not self.deferring:
-            raise KeyboardInterrupt
+        interrupts.clear()
+        self.outputs = None
+        self.active = False
+        self._ended = threading.Lock()
 
     def end(self) -> bool:
         """Claim the one closing line (the main thread, or a face that ends
@@ -164,46 +149,35 @@ class Saves:
                 f"({', '.join(saved)}, each with its .exr and .png)")
 
 
-def nonfinite_path(output: str) -> str:
-    """Where :func:`write_finite` puts a render with NaN or infinite pixels."""
-    return os.path.splitext(output)[0] + ".nonfinite.exr"
-
-
 def outputs_of(output: str) -> list[str]:
     """Every file a render to ``output`` may write: the EXR and its preview,
-    or the pair for inspection of a non-finite render."""
+    or the pair for inspection of a render with bad pixels."""
     from mitsuba_phong import io
 
-    return [path for exr in (output, nonfinite_path(output)) for path in (exr, io.preview_path(exr))]
+    return [path for exr in (output, io.inspection_path(output)) for path in (exr, io.preview_path(exr))]
 
 
-def write_finite(image, output: str, aovs=(), pixel_format: str = "rgb", *, display) -> None:
-    """Write the EXR/PNG pair of a render at ``output``, the PNG by the display
-    transform ``display`` — unless a pixel is NaN or infinite: then the pair
-    goes to ``STEM.nonfinite.exr`` for inspection, ``output`` is left as it
-    was, and a CLIError says how many pixels are bad and where the first one
-    is."""
-    import numpy as np
-
+def write_render(image, output: str, aovs=(), pixel_format: str = "rgb", *, display) -> None:
+    """Write the EXR/PNG pair of a render at ``output`` (the PNG by the
+    display transform ``display``), unless a pixel is bad (NaN, infinite, a
+    negative colour): then the pair for inspection, and a CLIError saying
+    what and where (:func:`mitsuba_phong.io.write_checked`)."""
     from mitsuba_phong import io
 
-    bad = ~np.all(np.isfinite(np.asarray(image)), axis=-1)
-    if not bad.any():
-        write(io.write_images, image, output, aovs, pixel_format, display)
-        return
-    inspect = nonfinite_path(output)
-    write(io.write_images, image, inspect, aovs, pixel_format, display)
-    y, x = np.argwhere(bad)[0]
-    raise CLIError(f"{int(bad.sum())} of {bad.size} pixels are not finite (NaN or infinite), the "
-                   f"first at x={x}, y={y}; written to {inspect} for inspection, {output} left as it was")
+    try:
+        write(io.write_checked, image, output, aovs, pixel_format, display)
+    except io.BadPixels as error:
+        for path in error.written:
+            print(path)
+        raise CLIError(str(error)) from None
 
 
 def write(writer, *args) -> None:
-    """``writer(*args)`` (``args[1]``: the path), unless a signal came (drjit
-    may have swallowed its KeyboardInterrupt); prints the paths written;
-    OSErrors as one line."""
-    if RUN.signals:
-        raise KeyboardInterrupt
+    """``writer(*args)`` (``args[1]``: the path), unless a signal came (a
+    safe point); prints the paths written; OSErrors as one line."""
+    from mitsuba_phong import interrupts
+
+    interrupts.check()
     try:
         paths = writer(*args)
     except OSError as error:

@@ -24,20 +24,11 @@ group ``mitsuba_phong.models``. Check a model with
 :func:`mitsuba_phong.testing.check_model`.
 """
 
-from .base import (
-           MODELS,
-           RGB,
-           Float,
-           Parameter,
-           ShadingModel,
-           ShadingPoint,
-           import_models,
-           load_entry_points,
-           register_model,
-)
+from .base import MODELS, ShadingModel, ShadingPoint, import_models, load_entry_points, register_model
 from .cool_warm import CoolWarm
 from .course_phong import CoursePhong
 from .oren_nayar import OrenNayar
+from .parameters import RGB, Float, Parameter
 from .toon import Toon
 from .ward import Ward
 

@@ -3,151 +3,19 @@ and the registry that ``{"type": "shading_model", "model": NAME}`` reads."""
 
 from __future__ import annotations
 
-import copy
-import functools
-import math
 import re
 
 import drjit as dr
 import mitsuba as mi
 
+from .parameters import RESERVED, parameters_of
+
 #: name -> ShadingModel subclass
 MODELS: dict[str, type] = {}
-#: Property names of the ``shading_model`` plugin that models cannot declare.
-RESERVED = ("model", "diffuse_reflectance", "specular_reflectance")
 #: Entry-point group of third-party models (``name = "module:Class"``).
 ENTRY_POINT_GROUP = "mitsuba_phong.models"
 #: Share of uniform-hemisphere directions in the default sampler.
 UNIFORM_SHARE = 0.1
-
-
-# ---------------------------------------------------------------- parameters
-
-class Parameter:
-    """A model's declared parameter, one value per lane at the shading point:
-    its ``default``, the ``bounds`` every value (or texel) must lie in, and,
-    for a slider, the ``soft`` range a user would move it in (default: the
-    bounds, cut to [0, max(1, 4·default)] where they are open) on a ``log``
-    scale or not. A property of the ``shading_model`` plugin taking a value
-    or a texture; traversed under its name (differentiable, swept without
-    re-tracing). The kinds are :class:`Float` and :class:`RGB`; a model may
-    declare a bare default instead (a number: Float, a triple: RGB)."""
-
-    #: Bounds where none are declared.
-    unbounded = (-math.inf, math.inf)
-    #: How the validation gate names a value of this kind.
-    what = "a finite number"
-
-    def __init__(self, default, bounds=None, soft=None, log: bool = False):
-        self.default = default
-        self.bounds = tuple(float(b) for b in (self.unbounded if bounds is None else bounds))
-        self.soft, self.log = soft, log
-
-    @staticmethod
-    def declared(value) -> Parameter:
-        """The parameter a model declares as ``value``: a Parameter, a number
-        (Float) or an RGB triple (RGB); TypeError for anything else."""
-        if isinstance(value, Parameter):
-            return value
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return Float(float(value))
-        if isinstance(value, (tuple, list)) and len(value) == 3 and \
-                all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
-            return RGB(tuple(float(x) for x in value))
-        raise TypeError(f"a float, an RGB triple, Float(...) or RGB(...), got {value!r}")
-
-    def gate(self):
-        """The validation gate's bounds of a value or texture of it."""
-        from .. import validate
-
-        return validate.Bounds(*self.bounds, what=self.what)
-
-    def slider(self, value: float) -> dict:
-        """The range of a slider that starts at ``value``: minimum, maximum, log."""
-        low, high = self.soft or (max(self.bounds[0], 0.0), min(self.bounds[1], max(1.0, 4.0 * value)))
-        return {"minimum": low, "maximum": max(high, low, value), "log": self.log}
-
-    def shown_bounds(self) -> str:
-        low, high = self.bounds
-        if not (math.isfinite(low) or math.isfinite(high)):
-            return "any finite value"
-        return f"[{low:g}, {high:g}]"
-
-
-class Float(Parameter):
-    """A float parameter: a value (stored opaque, so that a new value does not
-    compile a new kernel) or a float texture (read through ``eval_1``)."""
-
-    def read(self, plugin: str, props: mi.Properties, key: str):
-        from .. import validate
-
-        if key not in props:
-            return dr.opaque(mi.Float, float(self.default))
-        if props.type(key) == mi.Properties.Type.Float:
-            return dr.opaque(mi.Float, validate.number(plugin, props, key, self.default, self.gate()))
-        return validate.texture(plugin, props, key, self.default)
-
-    def at(self, stored, si, active):
-        return stored if isinstance(stored, mi.Float) else stored.eval_1(si, active)
-
-    def shown_default(self) -> str:
-        return f"{self.default:g}"
-
-    def property(self, value: float):
-        """A plugin property of the value ``value`` (the harness's)."""
-        return float(value)
-
-
-class RGB(Parameter):
-    """An RGB parameter: a colour or a texture; each channel within the bounds
-    (by default [0, 1e6]: light adds, as the validation gate has it)."""
-
-    unbounded = (0.0, 1e6)
-    what = "a colour with finite channels"
-
-    def read(self, plugin: str, props: mi.Properties, key: str):
-        from .. import validate
-
-        if key not in props:
-            return mi.load_dict({"type": "rgb", "value": list(self.default)})
-        return validate.texture(plugin, props, key, 0.0)
-
-    def at(self, stored, si, active):
-        return stored.eval(si, active)
-
-    def shown_default(self) -> str:
-        return "(" + ", ".join(f"{x:g}" for x in self.default) + ")"
-
-    def shown_bounds(self) -> str:
-        return f"each channel {super().shown_bounds()}"
-
-    def property(self, value: float):
-        """A grey of any magnitude (Mitsuba's rgb texture refuses channels above 1)."""
-        return {"type": "uniform", "value": float(value)}
-
-
-@functools.cache
-def parameters_of(model: type) -> dict[str, Parameter]:
-    """The parameters ``model`` declares, as :class:`Parameter` objects: its
-    ``parameters`` (Parameters or bare defaults) with the ``bounds`` a model
-    may declare beside bare defaults. TypeError names what is wrong."""
-    declared = {}
-    for key, value in model.parameters.items():
-        if key in RESERVED or not isinstance(key, str) or not key.isidentifier():
-            raise TypeError(f"cannot declare a parameter '{key}'")
-        try:
-            declared[key] = Parameter.declared(value)
-        except TypeError as error:
-            raise TypeError(f"the parameter '{key}' must be {error}") from None
-    for key, bound in model.bounds.items():
-        if key not in declared or not isinstance(bound, (tuple, list)) or len(bound) != 2 or \
-                not bound[0] <= bound[1]:
-            raise TypeError(f"bounds of '{key}' must be (minimum, maximum) of a declared parameter, "
-                            f"got {bound!r}")
-        parameter = copy.copy(declared[key])
-        parameter.bounds = (float(bound[0]), float(bound[1]))
-        declared[key] = parameter
-    return declared
 
 
 # ---------------------------------------------------------------- the model

@@ -14,8 +14,9 @@ import drjit as dr
 import mitsuba as mi
 
 from .. import validate
-from .base import Float, ShadingModel, mixture_pdf, mixture_sample
+from .base import ShadingModel, mixture_pdf, mixture_sample
 from .lobes import LOBES, power
+from .parameters import Float
 
 
 class Plastic:

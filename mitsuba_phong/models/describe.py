@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import itertools
 
-from .base import ENTRY_POINT_GROUP, MODELS, is_shipped, parameters_of
+from .base import ENTRY_POINT_GROUP, MODELS, is_shipped
+from .parameters import parameters_of
 
 #: The claims listed for each model, and how they are named.
 CLAIMS = {"energy_conserving": "energy conserving", "reciprocal": "reciprocal",

@@ -7,6 +7,7 @@ import mitsuba as mi
 
 from .. import validate
 from ..models import base
+from ..models.parameters import parameters_of
 from ._plugin import is_black, require_variant
 
 require_variant(__name__)
@@ -85,7 +86,7 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_specular_reflectance = validate.texture(plugin, props, "specular_reflectance", 1.0)
         gate = {"diffuse_reflectance": validate.REFLECTANCE,
                 "specular_reflectance": validate.REFLECTANCE}
-        self.m_declared = base.parameters_of(model_class)
+        self.m_declared = parameters_of(model_class)
         self.m_parameters = {}  # name -> opaque Float, or a texture
         for key, parameter in self.m_declared.items():
             self.m_parameters[key] = parameter.read(plugin, props, key)

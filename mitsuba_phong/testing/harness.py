@@ -37,7 +37,7 @@ def _property(value):
 
 def _rgb(value):
     """A grey colour of any magnitude (a reflectance)."""
-    from ..models.base import RGB
+    from ..models.parameters import RGB
 
     return RGB((value,) * 3).property(value)
 
@@ -80,7 +80,7 @@ def check_model(model: str | type, /, **parameters) -> list[str]:
 
 
 def _check_model(name, cls, label, properties):
-    from ..models.base import parameters_of
+    from ..models.parameters import parameters_of
 
     def failing(check, run):
         try:

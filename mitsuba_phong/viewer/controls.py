@@ -14,7 +14,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..models.base import Float
+from ..models.parameters import Float
 
 #: XML element for each traversed value type (the leaf of a key).
 TAGS = {mi.Float: "float", mi.Color3f: "rgb", mi.Point3f: "point", mi.Vector3f: "vector"}

@@ -27,14 +27,17 @@ import asyncio
 import concurrent.futures
 import contextlib
 import json
+import logging
+import os
 import pathlib
 import secrets
 import socket
-import struct
 
 from aiohttp import WSMsgType, web
 
+from .. import interrupts
 from ..validate import one_line
+from .tabs import Tab
 
 STATIC = pathlib.Path(__file__).parent / "static"
 #: The files the server serves, and nothing else.
@@ -48,6 +51,30 @@ STILL = 0.25
 FIELDS = ("set", "switch", "view", "split", "save")
 
 
+def host_port(name: str, port: int | None) -> str:
+    """``name:port`` as a Host header and a URL write it (``[::1]:8000``)."""
+    shown = f"[{name}]" if ":" in name else name
+    return shown if port is None else f"{shown}:{port}"
+
+
+def open_browser(url: str) -> str:
+    """Open ``url`` in the browser without putting it on a command line,
+    which every user of the machine can read (``ps``): the browser opens a
+    file that only this user can read, which sends it on. Returns the file,
+    for the caller to remove when the viewer ends."""
+    import html
+    import tempfile
+    import webbrowser
+
+    folder = tempfile.mkdtemp(prefix="mitsuba-phong-view-")  # 0700
+    path = os.path.join(folder, "open.html")
+    with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as file:
+        file.write(f'<!doctype html><meta http-equiv="refresh" content="0;url={html.escape(url)}">'
+                   f'<a href="{html.escape(url)}">the viewer</a>\n')
+    webbrowser.open(pathlib.Path(path).as_uri())
+    return path
+
+
 class Viewer:
     """The server's state: the session (used from one worker thread), the
     connected tabs, the updates waiting for the next frame."""
@@ -57,7 +84,7 @@ class Viewer:
         self.token = token or secrets.token_urlsafe(16)
         self.port = None  # once bound
         self.hosts: set[str] = set()  # the Hosts it answers to, once bound (allowed_hosts)
-        self.tabs: dict[web.WebSocketResponse, int] = {}  # tab -> last seq its frames include
+        self.tabs: dict[web.WebSocketResponse, Tab] = {}  # each tab's socket -> its outbox
         self.pending: dict = {}  # merged updates, by field
         self.senders: dict[web.WebSocketResponse, int] = {}  # seq of each tab's pending messages
         self.saves: list[web.WebSocketResponse] = []
@@ -70,16 +97,21 @@ class Viewer:
     # ---------------------------------------------------------------- HTTP
 
     def allowed_hosts(self) -> set[str]:
-        """``name:port`` of every name this server answers to: its address, the
-        loopback names, and where it listens on every address (0.0.0.0, ::)
-        this machine's own name and addresses — never whatever a client says."""
-        names = {self.host, "localhost", "127.0.0.1"}
+        """The Host headers this server answers to (its Origins are these
+        after ``http://``): its address, the loopback names, and where it
+        listens on every address (0.0.0.0, ::) this machine's own name and
+        addresses — never whatever a client says. An IPv6 address is written
+        in brackets, and at port 80 a browser leaves the port out."""
+        names = {self.host, "localhost", "127.0.0.1", "::1"}
         if self.host in ("0.0.0.0", "::"):
             hostname = socket.gethostname()
             names |= {hostname, socket.getfqdn()}
             with contextlib.suppress(OSError):
                 names |= {info[4][0] for info in socket.getaddrinfo(hostname, None)}
-        return {f"{name}:{self.port}" for name in names}
+        hosts = {host_port(name, self.port) for name in names}
+        if self.port == 80:
+            hosts |= {host_port(name, None) for name in names}
+        return hosts
 
     @web.middleware
     async def check_host(self, request, handler):
@@ -90,7 +122,9 @@ class Viewer:
         return await handler(request)
 
     def url(self) -> str:
-        return f"http://{self.host}:{self.port}/?token={self.token}"
+        """The page's address, with the session's token."""
+        host = "127.0.0.1" if self.host == "0.0.0.0" else "::1" if self.host == "::" else self.host
+        return f"http://{host_port(host, None if self.port == 80 else self.port)}/?token={self.token}"
 
     async def index(self, request):
         if request.query.get("token") != self.token:
@@ -122,21 +156,22 @@ class Viewer:
             raise web.HTTPForbidden(text=f"WebSocket from origin {origin} refused\n")
         ws = web.WebSocketResponse(max_msg_size=MAX_MESSAGE, heartbeat=30)
         await ws.prepare(request)
-        self.tabs[ws] = 0
+        tab = self.tabs[ws] = Tab(ws, request.transport)
         try:
-            await ws.send_json({"type": "state", **await self.run(self.session.state)})
-            await self.send_frame(self.last, only=ws)  # what the others see
+            tab.post({"type": "state", **await self.run(self.session.state)})
+            self.send_frame(self.last, only=ws)  # what the others see
             self.wake.set()
             async for message in ws:
                 if message.type == WSMsgType.TEXT:
                     error = self.receive(ws, message.data)
                     if error:
-                        await ws.send_json({"type": "error", "message": error})
+                        tab.post({"type": "error", "message": error})
                 elif message.type == WSMsgType.BINARY:
-                    await ws.send_json({"type": "error", "message": "messages must be JSON text"})
+                    tab.post({"type": "error", "message": "messages must be JSON text"})
         finally:
             self.tabs.pop(ws, None)
             self.senders.pop(ws, None)
+            await tab.close()
         return ws
 
     def receive(self, ws, text: str) -> str | None:
@@ -145,6 +180,8 @@ class Viewer:
             message = json.loads(text)
         except ValueError as error:
             return f"malformed message (not JSON: {error})"
+        except RecursionError:
+            return "malformed message (nested too deeply)"
         if not isinstance(message, dict) or not set(message) - {"seq"} or \
                 not set(message) - {"seq"} <= set(FIELDS):
             return f"a message is an object with 'seq' and one or more of {', '.join(FIELDS)}"
@@ -208,21 +245,19 @@ class Viewer:
 
     def open_tabs(self, only=None) -> list:
         """The tab ``only``, or every tab, that is still open."""
-        return [ws for ws in ([only] if only is not None else list(self.tabs)) if not ws.closed]
+        return [self.tabs[ws] for ws in ([only] if only is not None else list(self.tabs))
+                if ws in self.tabs and not ws.closed]
 
-    async def broadcast(self, message, only=None) -> None:
-        for ws in self.open_tabs(only):
-            with contextlib.suppress(ConnectionError, RuntimeError):  # it closed meanwhile
-                await ws.send_json(message)
+    def broadcast(self, message, only=None) -> None:
+        """``message`` to every tab (or ``only``), through their outboxes."""
+        for tab in self.open_tabs(only):
+            tab.post(message)
 
-    async def send_frame(self, last, only=None) -> None:
+    def send_frame(self, last, only=None) -> None:
         """The frame ``last`` (spp, JPEG bytes) to every tab (or ``only``)."""
-        if last is None:
-            return
-        spp, frame = last
-        for ws in self.open_tabs(only):
-            with contextlib.suppress(ConnectionError, RuntimeError):
-                await ws.send_bytes(struct.pack("<II", self.tabs.get(ws, 0), spp) + frame)
+        if last is not None:
+            for tab in self.open_tabs(only):
+                tab.post_frame(*last)
 
     async def render_loop(self) -> None:
         """Wait for updates; apply all that came (coalesced), render the next
@@ -237,47 +272,71 @@ class Viewer:
             saves, self.saves = self.saves, []
             rebuild = bool({"switch", "view", "split"} & set(pending))
             if rebuild:
-                await self.broadcast({"type": "busy", "on": True})
+                self.broadcast({"type": "busy", "on": True})
             if pending:
                 try:
                     errors = await self.run(self.apply, pending)
                 except Exception as error:  # a message no check foresaw: the server keeps serving
                     errors = [(None, f"update refused: {error}")]
                 for ws, error in errors:
-                    await self.broadcast({"type": "error", "message": one_line(error)}, only=ws)
+                    self.broadcast({"type": "error", "message": one_line(error)}, only=ws)
             for ws, seq in senders.items():
                 if ws in self.tabs:
-                    self.tabs[ws] = seq
+                    self.tabs[ws].seq = seq
             for ws in saves:
                 try:
                     files = await self.run(self.session.save)
-                    await self.broadcast({"type": "saved", "files": files}, only=ws)
+                    self.broadcast({"type": "saved", "files": files}, only=ws)
                 except Exception as error:  # the server keeps serving, whatever failed
-                    await self.broadcast({"type": "error", "message": f"save failed: {one_line(str(error))}"},
+                    self.broadcast({"type": "error", "message": f"save failed: {one_line(str(error))}"},
                                          only=ws)
             try:
                 frame = await self.run(self.session.advance)
             except Exception as error:
                 frame = None
                 cause = error.__cause__ or error  # mi.render reports a plugin's error as the cause
-                await self.broadcast({"type": "error", "message": f"render failed: {one_line(str(cause))}"})
+                self.broadcast({"type": "error", "message": f"render failed: {one_line(str(cause))}"})
             if frame is not None:
                 self.last = (self.session.samples, frame)
-                await self.send_frame(self.last)
+                self.send_frame(self.last)
             elif senders:  # messages that changed nothing: their seq still gets a frame
-                await self.send_frame(self.last)
+                self.send_frame(self.last)
             if pending:  # after the frame: it is what the latency waits for
-                await self.broadcast({"type": "state", **await self.run(self.session.state)})
+                self.broadcast({"type": "state", **await self.run(self.session.state)})
             if rebuild:
-                await self.broadcast({"type": "busy", "on": False})
+                self.broadcast({"type": "busy", "on": False})
             if frame is not None and not self.pending:  # accumulate once still
                 if self.still is not None:
                     self.still.cancel()
                 self.still = loop.call_at(max(loop.time(), self.moved + STILL), self.wake.set)
 
 
+class OneLine(logging.Formatter):
+    """aiohttp's own log (a malformed request, a client gone) as one line on
+    the terminal, without the traceback it comes with."""
+
+    def format(self, record) -> str:
+        text = f"mitsuba-phong view: {record.getMessage()}"
+        if record.exc_info and record.exc_info[1] is not None:
+            error = record.exc_info[1]
+            detail = " ".join(str(error).split())[:160]
+            text += f" ({type(error).__name__}{': ' + detail if detail else ''})"
+        return text
+
+
+def quiet_aiohttp() -> None:
+    """Send aiohttp's log through :class:`OneLine` (once a process)."""
+    log = logging.getLogger("aiohttp")
+    if not any(isinstance(h.formatter, OneLine) for h in log.handlers):
+        handler = logging.StreamHandler()
+        handler.setFormatter(OneLine())
+        log.addHandler(handler)
+        log.propagate = False
+
+
 async def serve(viewer: Viewer, port: int, ready) -> None:
     """Serve until cancelled; ``ready(url)`` once the socket listens."""
+    quiet_aiohttp()
     runner = web.AppRunner(viewer.app(), access_log=None)
     await runner.setup()
     site = web.TCPSite(runner, viewer.host, port)
@@ -286,6 +345,8 @@ async def serve(viewer: Viewer, port: int, ready) -> None:
     viewer.hosts = viewer.allowed_hosts()  # once: it may look up this machine's names
     ready(viewer.url())
     try:
-        await asyncio.Event().wait()
+        while interrupts.requested() is None:  # a safe point, ten times a second
+            await asyncio.sleep(0.1)
+        raise KeyboardInterrupt
     finally:
         await runner.cleanup()

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import io, rendering, validate
 from ..models import base
+from ..models.parameters import parameters_of
 from .controls import KINDS, Control, child, replace_child
 
 #: Encoded frames: JPEG is faster to encode than PNG at 512² (quality 90).
@@ -184,27 +185,39 @@ class Session:
         prefix, option = name.rsplit(".", 1)
         element = root.find("integrator") if prefix == "integrator" else self.element(f"{prefix}.x", root)[0]
         if option == "model":  # only what the new model takes stays
-            keep = {"diffuse_reflectance", "specular_reflectance", *base.parameters_of(base.MODELS[choice])}
+            keep = {"diffuse_reflectance", "specular_reflectance", *parameters_of(base.MODELS[choice])}
             for c in list(element):
                 if c.get("name") and c.get("name") not in keep:
                     element.remove(c)
         _set_string(element, option, choice)
         return root
 
+    def load_checked(self, root):
+        """The scene of a tree, with the checks of the command line and what
+        its integrator refuses (vertex shading without meshes): a switch's
+        and the split view's alike."""
+        scene = self.file.load(root)
+        check = getattr(scene.integrator(), "check", None)
+        if check is not None:
+            check(scene)
+        return scene
+
     def switch(self, name: str, choice: str) -> None:
-        """Set a switch: the scene is loaded again (the split view's too)."""
-        root = self.switched(name, choice)
+        """Set a switch: the scene is loaded again, and the split view's with
+        it; a refusal of either leaves everything as it was."""
+        kept = (self.root, self.scene, self._controls, self.term_integrators, self.split, self.split_root,
+                self.split_scene)
+        root = self.switched(name, choice)  # its refusals name the switch already
         try:
-            scene = self.file.load(root)
-            check = getattr(scene.integrator(), "check", None)  # what the integrator refuses
-            if check is not None:
-                check(scene)
+            self.root, self.scene = root, self.load_checked(root)
+            self._controls = None  # derived again when asked
+            self.term_integrators = {}  # the integrator's options may have changed
+            self.set_split(self.split)
         except (RuntimeError, ValueError) as error:
+            (self.root, self.scene, self._controls, self.term_integrators, self.split, self.split_root,
+             self.split_scene) = kept
+            self.restart()
             raise ValueError(f"switch '{name}' = '{choice}': {error}") from None
-        self.root, self.scene = root, scene
-        self._controls = None  # derived again when asked
-        self.term_integrators = {}  # the integrator's options may have changed
-        self.set_split(self.split)
 
     def set_view(self, view: str) -> None:
         if view not in self.views():
@@ -219,8 +232,8 @@ class Session:
             if not (isinstance(split, dict) and set(split) == {"switch", "choice"}
                     and all(isinstance(v, str) for v in split.values())):
                 raise ValueError('split must be null or {"switch": NAME, "choice": CHOICE}')
-            self.split_root = self.switched(split["switch"], split["choice"])
-            self.split_scene = self.file.load(self.split_root)
+            root = self.switched(split["switch"], split["choice"])
+            self.split_root, self.split_scene = root, self.load_checked(root)
         else:
             self.split_root = self.split_scene = None
         self.term_integrators = {k: v for k, v in self.term_integrators.items() if k[0]}  # the split's go
@@ -314,9 +327,10 @@ class Session:
         text = self.file.xml(root)
         scene = self.file.load(root)  # the scene the file describes
         image = rendering.render(scene, seed=0)
-        io.write_bytes(path + ".xml", text.encode())
         film = scene.sensors()[0].film()
-        written = [path + ".xml", *io.write_images(image, path + ".exr", scene.integrator().aov_names(),
-                                                   io.pixel_format(film), self.display)]
+        # the checks of `mitsuba-phong render`: bad pixels are written for inspection only
+        pair = io.write_checked(image, path + ".exr", scene.integrator().aov_names(), io.pixel_format(film),
+                                self.display)
+        io.write_bytes(path + ".xml", text.encode())
         self.saved.append(path + ".xml")
-        return written
+        return [path + ".xml", *pair]
