@@ -87,6 +87,8 @@ def check_mesh_file(path: str) -> None:
                                  f"'ply … end_header' header")
             count = re.search(rb"^element[ \t]+face[ \t]+(\d+)", header, re.M)
             faces = count is not None and int(count[1]) > 0
+            if faces:
+                check_ply_faces(path, data, len(header) + len(b"end_header"))
         else:  # binary STL: 80-byte header, triangle count, 50 bytes a triangle
             count = struct.unpack("<I", data[80:84])[0] if size >= 84 else -1
             if 84 + 50 * count == size:
@@ -98,6 +100,113 @@ def check_mesh_file(path: str) -> None:
                                  f"('solid …') nor binary of its triangle count")
     if not faces:
         raise ValueError(f"mesh file '{path}' has no faces")
+
+
+#: PLY property types: their struct letters.
+PLY_TYPES = {"char": "b", "int8": "b", "uchar": "B", "uint8": "B", "short": "h", "int16": "h",
+             "ushort": "H", "uint16": "H", "int": "i", "int32": "i", "uint": "I", "uint32": "I",
+             "float": "f", "float32": "f", "double": "d", "float64": "d"}
+
+
+def _ply_elements(header: str):
+    """The header's format and its elements: (name, count, [(property, type or
+    (count type, item type))])."""
+    lines = [line.split() for line in header.splitlines()]
+    fmt = next((line[1] for line in lines if line[:1] == ["format"] and len(line) > 1), None)
+    elements = []
+    for line in lines:
+        if line[:1] == ["element"] and len(line) == 3 and line[2].isdigit():
+            elements.append((line[1], int(line[2]), []))
+        elif line[:1] == ["property"] and elements:
+            if line[1:2] == ["list"] and len(line) == 5:
+                elements[-1][2].append((line[4], (line[2], line[3])))
+            elif len(line) == 3:
+                elements[-1][2].append((line[2], line[1]))
+    return fmt, elements
+
+
+def check_ply_faces(path: str, data, start: int) -> None:
+    """Refuse a PLY file whose faces are not triangles of existing vertices,
+    before Mitsuba's loader reads them: an index past the vertices, even far
+    past, makes it read beyond its buffer (a SIGSEGV), a negative one makes a
+    triangle of garbage. ``data``: the file's bytes, ``start``: where
+    ``end_header`` begins."""
+    import struct
+
+    fmt, elements = _ply_elements(bytes(data[:start]).decode("ascii"))
+    body = data.find(b"\n", start) + 1
+    vertices = next((count for name, count, _ in elements if name == "vertex"), 0)
+
+    def refuse(what):
+        raise ValueError(f"mesh file '{path}': {what}")
+
+    if fmt == "ascii":
+        words = iter(bytes(data[body:]).split())
+        for name, count, properties in elements:
+            for k in range(count):
+                for prop, kind in properties:
+                    if isinstance(kind, tuple):
+                        n = int(next(words, b"0"))
+                        items = [next(words, b"0") for _ in range(n)]
+                        if name == "face" and prop in ("vertex_indices", "vertex_index"):
+                            _check_face(refuse, k, [int(float(i)) for i in items], vertices)
+                    else:
+                        next(words, None)
+        return
+    order = "<" if fmt == "binary_little_endian" else ">"
+    offset = body
+    try:
+        for name, count, properties in elements:
+            fixed = all(not isinstance(kind, tuple) for _, kind in properties)
+            if fixed:  # a block of records of one size
+                offset += count * struct.calcsize(order + "".join(PLY_TYPES[k] for _, k in properties))
+                continue
+            if name == "face" and len(properties) == 1 and _triangles(data, offset, count, properties[0][1],
+                                                                      order, vertices, refuse):
+                return  # all triangles, read at once
+            for k in range(count):
+                for prop, kind in properties:
+                    if isinstance(kind, tuple):
+                        size_letter, item_letter = PLY_TYPES[kind[0]], PLY_TYPES[kind[1]]
+                        (n,) = struct.unpack_from(order + size_letter, data, offset)
+                        offset += struct.calcsize(size_letter)
+                        items = struct.unpack_from(order + item_letter * n, data, offset)
+                        offset += n * struct.calcsize(item_letter)
+                        if name == "face" and prop in ("vertex_indices", "vertex_index"):
+                            _check_face(refuse, k, items, vertices)
+                    else:
+                        offset += struct.calcsize(PLY_TYPES[kind])
+    except (KeyError, struct.error):  # an unknown type, or the data ends early: Mitsuba's own message
+        return
+
+
+def _triangles(data, offset: int, count: int, kind, order: str, vertices: int, refuse) -> bool:
+    """The face block read at once where every face is a triangle (the usual
+    case: a million faces in milliseconds); False where one is not (then
+    the faces are read one by one, to name the first that is wrong)."""
+    size, item = (np.dtype(order + PLY_TYPES[k]) for k in kind)
+    record = np.dtype([("n", size), ("i", item, 3)])
+    if len(data) - offset < count * record.itemsize:
+        return False
+    faces = np.frombuffer(bytes(data[offset:offset + count * record.itemsize]), record, count)  # a copy: the
+    # file's mapping closes after this
+    if not np.all(faces["n"] == 3):
+        return False
+    bad = np.flatnonzero(np.any((faces["i"] < 0) | (faces["i"] >= vertices), axis=1))
+    if bad.size:
+        index = next(int(i) for i in faces["i"][bad[0]] if not 0 <= i < vertices)
+        refuse(f"face {int(bad[0])} has a vertex index {index}, but only {vertices} vertices "
+               f"(indices 0 to {vertices - 1})")
+    return True
+
+
+def _check_face(refuse, k: int, indices, vertices: int) -> None:
+    if len(indices) != 3:
+        refuse(f"face {k} has {len(indices)} vertices; a PLY mesh's faces must be triangles")
+    for index in indices:
+        if not 0 <= index < vertices:
+            refuse(f"face {k} has a vertex index {index}, but only {vertices} vertices "
+                   f"(indices 0 to {vertices - 1})")
 
 
 def check_faces(faces, vertex_count: int, name: str) -> None:

@@ -53,17 +53,16 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     values = list(values)
     originals = {k: type(params[k])(params[k]) for k in keys}
     kind = type(params[keys[0]])
-    objects = validate.checked_objects(scene, [params.properties[k][2] for k in keys])
     bsdfs = shading_bsdfs(scene)
     structures = set()
     try:  # every value through the validation gate before the first frame
+        checks = validate.KeyChecks(scene, keys)  # refuses a key nothing checks
         validate.check_scene(scene)  # all of it once (sample counts, film), then what changes
         for value in values:
             for k in keys:
                 params[k] = kind(value)
             params.update()
-            if objects:
-                validate.check_scene(scene, only=objects)
+            checks.check()
             structures.add(structure(bsdfs))
     except ValueError as error:
         raise ValueError(f"sweep: {error}") from None

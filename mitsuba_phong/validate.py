@@ -41,6 +41,12 @@ MAX_RADIANCE = 1e9
 MAX_SHININESS = 1e6
 #: Largest coordinate of a light's position.
 MAX_COORDINATE = 1e15
+#: Largest value of a BSDF (× cos θo) per unit reflectance: the sharpest lobe
+#: the bounds allow peaks at (s + 2)/2π ≤ 1.6e5, and with a reflectance, a
+#: light and the inverse square at their largest a value of 1e6 still stays
+#: inside float32 (1e6 · 1e9 · 1e6 · 1.1e12 = 1.1e33). What
+#: :func:`mitsuba_phong.testing.check_stability` holds a model to.
+MAX_EVAL = 1e6
 
 
 def _shown(values: np.ndarray):
@@ -101,7 +107,24 @@ FOV = Bounds(0.0, 180.0, exclusive=True, what="a field of view in degrees")
 FINITE = Bounds()
 UP = Direction()
 COUNT = Bounds(1, what="a whole number")
-TRANSFORM = Bounds(what="a transform with finite entries")
+class Transform(Bounds):
+    """A transform with finite entries whose linear part is invertible (a
+    singular camera or shape matrix renders black, without a word)."""
+
+    def __init__(self):
+        super().__init__(what="a transform with finite entries")
+
+    def check(self, plugin: str, key: str, value) -> None:
+        super().check(plugin, key, value)
+        matrix = np.asarray(value, dtype=np.float64).reshape(4, 4)
+        linear = matrix[:3, :3]
+        scale = max(float(np.abs(linear).max()), 2.0 ** -126)
+        if not np.allclose(matrix[3], [0.0, 0.0, 0.0, 1.0]) or abs(np.linalg.det(linear / scale)) < 1e-12:
+            raise ValueError(f"{plugin}: '{key}' must be an invertible affine transform (last row 0 0 0 1, "
+                             f"its 3×3 part not singular)")
+
+
+TRANSFORM = Transform()
 CLIP = Bounds(0.0, exclusive=True, what="a distance")
 
 
@@ -308,3 +331,69 @@ def checked_objects(scene: mi.Scene, owners) -> list:
                 any(params.properties[k][2] is owner for k in params.keys() for owner in owners):
             objects.append(node)
     return objects
+
+
+#: Keys of Mitsuba's own plugins that :func:`check_scene` checks, by the
+#: plugin's kind (its leaf; a point light's intensity is its texture's).
+SCENE_KEYS = {mi.Emitter: ("position", "intensity"), mi.Shape: ("to_world",),
+              mi.Sensor: ("to_world", "x_fov", "near_clip", "far_clip", "principal_point_offset_x",
+                          "principal_point_offset_y")}
+
+
+class KeyChecks:
+    """The checks of values given to the traverse ``keys`` of ``scene`` (a
+    sweep's, a viewer control's), or a ValueError naming a key that nothing
+    checks. A lab plugin's keys (and its textures') are its :class:`Gate`'s,
+    run by ``params.update()``; those of point lights, sensors and shapes
+    that :func:`check_scene` reads are its (:data:`SCENE_KEYS`); a number or
+    colour of Mitsuba's own BSDFs and textures must be finite (a colour's
+    channels also >= 0); nothing else is reachable (a film's size, a
+    sampler's count: load another scene)."""
+
+    def __init__(self, scene: mi.Scene, keys):
+        self.scene, self.keys = scene, list(keys)
+        params = mi.traverse(scene)
+        self.params = params
+        owners, self.generic = [], []
+        for key in self.keys:
+            owner = params.properties[key][2]
+            parent = self._parent(params, key, owner)
+            leaf = key.split(".")[-1]
+            named = key.split(".")[-2] if leaf in ("value", "data") and key.count(".") >= 1 else leaf
+            if hasattr(owner, "m_gate") or hasattr(parent, "m_gate"):
+                continue
+            kind = next((k for k in SCENE_KEYS if isinstance(parent, k)), None)
+            if kind is not None and named in SCENE_KEYS[kind]:
+                owners.append(owner)
+            elif isinstance(parent, (mi.BSDF, mi.Texture)) and leaf not in ("to_uv",):
+                self.generic.append((key, f"Mitsuba's {parent.class_name()}"))
+            else:
+                raise ValueError(f"'{key}' is not a parameter the lab checks: it takes its own plugins' "
+                                 f"values, point lights' position and intensity, shapes' and sensors' "
+                                 f"to_world, sensors' fov, clip distances and principal point, and numbers "
+                                 f"and colours of Mitsuba's BSDFs (a film's size, a sampler's count: in "
+                                 f"the scene file)")
+        self.objects = checked_objects(scene, owners)
+
+    @staticmethod
+    def _parent(params, key: str, owner):
+        """The plugin a texture's value belongs to (its key's prefix's owner),
+        or the owner itself."""
+        if not isinstance(owner, mi.Texture) or key.count(".") < 2:
+            return owner
+        prefix = key.rsplit(".", 2)[0] + "."
+        for other in params.keys():
+            candidate = params.properties[other][2]
+            if other.startswith(prefix) and not isinstance(candidate, mi.Texture):
+                return candidate
+        return owner
+
+    def check(self) -> None:
+        """Check the keys' current values (after ``params.update()``)."""
+        if _skipped():
+            return
+        for key, plugin in self.generic:
+            bounds = REFLECTANCE if isinstance(self.params[key], mi.Color3f) else FINITE
+            bounds.check(plugin, key, np.array(self.params[key]))
+        if self.objects:
+            check_scene(self.scene, only=self.objects)

@@ -168,7 +168,7 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
                               "nofaces.ply' has no faces"),
         # Mitsuba reads past its buffer and renders
         "ply index out of range": (["render", mesh_scene("range.ply"), "-o", out],
-                                   "mesh 'range.ply' has a face index 9, but only 3 vertices"),
+                                   "range.ply': face 0 has a vertex index 9, but only 3 vertices"),
         "truncated ply": (["render", mesh_scene("truncated.ply"), "-o", out],
                           'truncated.ply": read 0 out of 36 bytes'),
     }[case]

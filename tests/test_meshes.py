@@ -1,6 +1,7 @@
 """Meshes: the file's normals arrive, missing ones are computed, refinement converges."""
 
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -195,3 +196,32 @@ def test04_broken_mesh_files_are_refused_by_name(mi, tmp_path, name, fragment):
         load_mesh(str(path))
     assert name in str(error.value) and fragment in str(error.value)
     assert "\n" not in str(error.value)
+
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian", "binary_big_endian"])
+@pytest.mark.parametrize("index, message", [
+    (3, "face 1 has a vertex index 3, but only 3 vertices (indices 0 to 2)"),
+    (2 ** 31 - 1, "face 1 has a vertex index 2147483647, but only 3 vertices"),  # Mitsuba's loader: SIGSEGV
+    (-1, "face 1 has a vertex index -1, but only 3 vertices"),  # Mitsuba: a triangle of garbage, exit 0
+])
+def test08_ply_faces_are_checked_before_mitsuba_reads_them(mi, tmp_path, fmt, index, message):
+    """Every face of a PLY file, ASCII or binary, is a triangle of existing
+    vertices, checked before Mitsuba's loader runs: an index far past the
+    vertices no longer crashes the process, a negative one no longer renders."""
+    import struct
+
+    from mitsuba_phong.meshes import check_mesh_file
+
+    path = tmp_path / "m.ply"
+    header = (f"ply\nformat {fmt} 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+              f"element face 2\nproperty list uchar int vertex_indices\nend_header\n")
+    vertices, faces = [0, 0, 0, 1, 0, 0, 0, 1, 0], [[0, 1, 2], [0, 1, index]]
+    if fmt == "ascii":
+        body = " ".join(map(str, vertices)) + "\n" + "\n".join("3 " + " ".join(map(str, f)) for f in faces) + "\n"
+        path.write_text(header + body)
+    else:
+        order = "<" if fmt == "binary_little_endian" else ">"
+        body = struct.pack(order + "9f", *vertices) + b"".join(struct.pack(order + "B3i", 3, *f) for f in faces)
+        path.write_bytes(header.encode() + body)
+    with pytest.raises(ValueError, match=f"m.ply': {re.escape(message)}"):
+        check_mesh_file(str(path))

@@ -214,7 +214,17 @@ def broken_models():
         def diffuse(self, wi, wo, p):  # k scales eval, but AD does not see it
             return super().diffuse(wi, wo, p) * (0.5 + 0.5 * dr.detach(p.k))
 
+    class SubtractsLight(Lambert, ShadingModel):
+        def specular(self, wi, wo, p):  # a "highlight" below 0: renders reached -1.62 with exit 0
+            return -0.3 * p.specular_reflectance * wo.z
+
+    class Enormous(Lambert, ShadingModel):
+        def diffuse(self, wi, wo, p):  # finite, and overflows float32 once a light multiplies it
+            return 1e30 * super().diffuse(wi, wo, p)
+
     return [(WrongPdf, "sampling: sampling does not match pdf at 0° incidence"),
+            (SubtractsLight, "stability: eval is negative"),
+            (Enormous, "stability: eval reaches 3.\\d+e\\+29, above 1e\\+06, the largest a BSDF may be"),
             (NanAtGrazing, "stability: eval is not finite"),
             (NanAtABound, "stability: eval is not finite .* at k = 1$"),
             (Brightener, "energy: albedo .* > 1 for a model that claims to conserve energy"),

@@ -2,6 +2,7 @@
 (XML, dict, -D, sweep, params.update), and no bad value reaches an image."""
 
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -259,3 +260,27 @@ def test10_found_by_trying_to_break_it(mi, tmp_path):
     colour = [k for k in mi.traverse(tinted).keys() if k.endswith(".value")][0].split(".")[-2]
     assert parameter_keys(tinted, colour) == [k for k in mi.traverse(tinted).keys()
                                               if k.endswith(f".{colour}.value")]
+
+
+def test12_every_key_a_sweep_takes_is_checked_or_refused_by_name(mi):
+    """A film's size (Mitsuba rendered 2×2 for 2.7 and labelled it 2.7) and a
+    light's sampling weight are refused by name; a singular camera or shape matrix
+    (a black image, exit 0) and a NaN in Mitsuba's own diffuse BSDF are
+    refused as values, before any frame."""
+    from mitsuba_phong.sweep import sweep
+
+    scene = sphere_scene(mi)
+    singular = mi.ScalarTransform4f(np.diag([1.0, 1.0, 1.0, 0.0]))  # Mitsuba's camera takes it: black
+    for name, values, message in [
+            ("camera.film.size", [[8, 8]], "'camera.film.size' is not a parameter the lab checks"),
+            ("light.sampling_weight", [2.0], "'light.sampling_weight' is not a parameter the lab checks"),
+            ("camera.to_world", [singular], "sensor 'camera': 'to_world' must be an invertible affine transform"),
+            ("sphere.to_world", [mi.ScalarTransform4f().scale([1.0, 0.0, 1.0])],
+             "shape 'sphere': 'to_world' must be an invertible affine transform")]:
+        with pytest.raises(ValueError, match=re.escape(f"sweep: {message}")):
+            sweep(scene, name, values)
+    diffuse = mi.load_dict(h.scene(mi, [{"type": "sphere", "bsdf": {"type": "diffuse", "reflectance": h.rgb([0.5] * 3)}}],
+                                   width=8, height=8))
+    with pytest.raises(ValueError, match=re.escape("'shape0.bsdf.reflectance.value' must be a colour with finite")):
+        sweep(diffuse, "shape0.bsdf.reflectance.value", [[NAN, 0.5, 0.5]])
+    assert len(list(sweep(diffuse, "shape0.bsdf.reflectance.value", [[0.2, 0.5, 0.5]], spp=1))) == 1

@@ -138,10 +138,16 @@ def check_energy(bsdf: mi.BSDF, claims_conservation: bool,
     return sampled
 
 
-def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0) -> None:
+def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0, largest: float | None = None) -> None:
     """eval, pdf and sample give finite values for random directions mixed
     with the hard ones: the normal, grazing (z = 0 and z = 1e-5), below the
-    horizon, and wo = wi and its mirror."""
+    horizon, and wo = wi and its mirror; eval, pdf and the sample weight are
+    never negative (light adds: a renderer's clamps and sums assume it), and
+    eval is at most ``largest`` (default: the gate's float32 budget,
+    ``validate.MAX_EVAL``, for reflectances up to 1)."""
+    from ..validate import MAX_EVAL
+
+    largest = MAX_EVAL if largest is None else largest
     rng = np.random.default_rng(seed)
 
     def directions():
@@ -162,11 +168,17 @@ def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0) -
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, sample_count)
     bs, weight = bsdf.sample(ctx, si, sampler.next_1d(), sampler.next_2d())
-    for name, value in [("eval", bsdf.eval(ctx, si, wo_jit)), ("pdf", bsdf.pdf(ctx, si, wo_jit)),
-                        ("sample weight", weight), ("sampled direction", bs.wo)]:
-        if not np.all(np.isfinite(np.array(value))):
+    values = {"eval": np.array(bsdf.eval(ctx, si, wo_jit)), "pdf": np.array(bsdf.pdf(ctx, si, wo_jit)),
+              "sample weight": np.array(weight), "sampled direction": np.array(bs.wo)}
+    for name, value in values.items():
+        if not np.all(np.isfinite(value)):
             raise AssertionError(f"{name} is not finite for some directions (grazing, normal, "
                                  f"below the horizon or mirrored)")
+        if name != "sampled direction" and np.any(value < 0):
+            raise AssertionError(f"{name} is negative ({value.min():.3g}) for some directions: light only adds")
+    if np.any(values["eval"] > largest):
+        raise AssertionError(f"eval reaches {values['eval'].max():.3g}, above {largest:g}, the largest a BSDF "
+                             f"may be per unit reflectance (products with a light overflow float32 beyond it)")
 
 
 def check_terminator(bsdf: mi.BSDF, claims_past: bool, sample_count: int = 1 << 14, seed: int = 1) -> None:

@@ -56,10 +56,12 @@ def check_model(model: str | type, /, **parameters) -> list[str]:
       0.5 + specular 0.5, and each component alone at 1, where both exist;
     - ``reciprocity``: where the model claims ``reciprocal`` (nothing where it
       does not): :func:`check_reciprocity`;
-    - ``stability``: finite eval, pdf and sample at grazing, near-grazing,
-      normal, mirrored and below-horizon directions, at the given values,
-      with black reflectances, and with each float or RGB parameter at its
-      lower and upper bound (and 0 where allowed);
+    - ``stability``: finite, non-negative eval, pdf and sample weights, eval
+      within the gate's float32 budget (``validate.MAX_EVAL``), at grazing,
+      near-grazing, normal, mirrored and below-horizon directions, at the
+      given values, with black reflectances, each term alone, and with each
+      float or RGB parameter at its lower and upper bound (and 0 where
+      allowed);
     - ``terminator``: :func:`check_terminator`, held to the model's
       ``shades_past_terminator`` claim;
     - ``gradient``: AD against central differences (:func:`check_gradients`)
@@ -125,7 +127,10 @@ def _check_model(name, cls, label, properties):
 
     def stability():
         cases = [("the given values", {}),
-                 ("black reflectances", {"diffuse_reflectance": _rgb(0.0), "specular_reflectance": _rgb(0.0)})]
+                 ("black reflectances", {"diffuse_reflectance": _rgb(0.0), "specular_reflectance": _rgb(0.0)}),
+                 # each term alone: one below 0 can hide under the other in the sum
+                 ("the diffuse term alone", {"diffuse_reflectance": _rgb(1.0), "specular_reflectance": _rgb(0.0)}),
+                 ("the specular term alone", {"diffuse_reflectance": _rgb(0.0), "specular_reflectance": _rgb(1.0)})]
         for key, parameter in parameters_of(cls).items():
             lo, hi = parameter.bounds
             for v in [v for v in (lo, hi) if np.isfinite(v)] + ([0.0] if lo < 0.0 < hi else []):

@@ -146,10 +146,8 @@ class Session:
             try:
                 params[key] = controls[key].convert(value, params)
                 params.update()
-                # Mitsuba's own lights and sensor: only those the key belongs to
-                objects = validate.checked_objects(self.scene, [params.properties[key][2]])
-                if objects:
-                    validate.check_scene(self.scene, only=objects)
+                validate.KeyChecks(self.scene, [key]).check()  # the gate's, or Mitsuba's own plugins'
+
                 # opaque: a literal would be baked into the frozen render's recording
                 dr.make_opaque(params[key])
             except ValueError as error:
