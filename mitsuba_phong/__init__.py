@@ -51,6 +51,8 @@ def init(variant: str | None = None) -> types.ModuleType:
     if variant not in mi.variants():
         raise ValueError(f"mitsuba_phong: unknown variant '{variant}'; available: "
                          f"{', '.join(mi.variants())}")
+    _check_supported(variant)  # before switching: a refusal leaves the variant as it was
+    previous = mi.variant()
     try:
         mi.set_variant(variant)
     except ImportError as error:  # e.g. a CUDA variant on a machine without a GPU
@@ -60,13 +62,24 @@ def init(variant: str | None = None) -> types.ModuleType:
             raise llvm.LLVMError(f"mitsuba_phong: variant '{variant}' needs a libLLVM, and drjit "
                                  f"could not use one ({where}); {llvm.install_hint()}") from None
         raise RuntimeError(f"mitsuba_phong: cannot use variant '{variant}': {error}") from None
-    if variant.startswith("llvm_") and os.environ.get("MITSUBA_PHONG_LLVM_TARGET"):
-        llvm.set_target(os.environ["MITSUBA_PHONG_LLVM_TARGET"])
-    register()
-    from . import models
+    try:
+        if variant.startswith("llvm_") and os.environ.get("MITSUBA_PHONG_LLVM_TARGET"):
+            llvm.set_target(os.environ["MITSUBA_PHONG_LLVM_TARGET"])
+        register()
+        from . import models
 
-    models.load_entry_points()  # third-party models, installed with pip
+        models.load_entry_points()  # third-party models, installed with pip
+    except BaseException:
+        if previous is not None and previous != variant:  # the process as it was found
+            mi.set_variant(previous)
+        raise
     return mi
+
+
+def _check_supported(variant: str) -> None:
+    if variant.startswith("scalar_") or not variant.endswith("_rgb"):
+        raise ValueError(f"mitsuba_phong: variant '{variant}' is not supported; use a "
+                         f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb)")
 
 
 def load(source: str, model: str | None = None, **defines):
@@ -94,9 +107,7 @@ def register() -> None:
     if variant is None:
         raise RuntimeError("mitsuba_phong.register(): no Mitsuba variant is set; call "
                            "mitsuba_phong.init() or mi.set_variant(...) first")
-    if variant.startswith("scalar_") or not variant.endswith("_rgb"):
-        raise ValueError(f"mitsuba_phong: variant '{variant}' is not supported; use a "
-                         f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb)")
+    _check_supported(variant)
     if variant.startswith("llvm_"):
         llvm.check_loaded()
     if variant in _registered_variants:

@@ -111,7 +111,7 @@ def gallery(out_dir: str, res: int = 256, spp: int = 16, progress: bool = True,
             interrupts.check()  # a safe point: between figures
             image = rendering.render(make(), spp=spp)
             written += io.write_images(image, os.path.join(out_dir, f"{stem}.exr"), display=display)
-            images.append(np.array(image)[..., :3])
+            images.append(io.for_sheet(image))
             titles.append(title)
     sheet = os.path.join(out_dir, "gallery.png")
     io.contact_sheet(images, sheet, titles, columns=COLUMNS, display=display)

@@ -153,6 +153,34 @@ def figure_png(fig, dpi: int = 80) -> bytes:
     return png.getvalue()
 
 
+#: Most pixels along the longer side of an image on a contact sheet (its cell
+#: is 2.6 inches at 100 dpi).
+SHEET_PIXELS = 256
+#: Most images on one contact sheet: a sweep of more shows an evenly spaced choice.
+SHEET_IMAGES = 64
+
+
+def sheet_choice(count: int) -> list[int]:
+    """Which of ``count`` images a contact sheet shows: all, or SHEET_IMAGES
+    evenly spaced (the first and the last among them)."""
+    if count <= SHEET_IMAGES:
+        return list(range(count))
+    return sorted({round(k * (count - 1) / (SHEET_IMAGES - 1)) for k in range(SHEET_IMAGES)})
+
+
+def for_sheet(image) -> np.ndarray:
+    """``image``'s colour as a contact sheet shows it: averaged down (in
+    linear values) to at most SHEET_PIXELS along its longer side, so that a
+    long sweep keeps little of each frame."""
+    pixels = np.asarray(image, dtype=np.float32)[..., :3]
+    factor = -(-max(pixels.shape[:2]) // SHEET_PIXELS)
+    if factor <= 1:
+        return np.array(pixels)
+    height, width = (pixels.shape[0] // factor) * factor, (pixels.shape[1] // factor) * factor
+    blocks = pixels[:height, :width].reshape(height // factor, factor, width // factor, factor, 3)
+    return blocks.mean(axis=(1, 3))
+
+
 def contact_sheet(images: Sequence[mi.TensorXf | np.ndarray], path: str, labels: Sequence[str],
                   columns: int | None = None, display: Display = SRGB) -> None:
     """Labelled 8-bit previews of ``images`` by ``display`` in rows of

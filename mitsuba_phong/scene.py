@@ -24,8 +24,11 @@ tree that Mitsuba then loads as it is (``mi.load_string``):
 - before Mitsuba's loaders run, what they misreport or crash on is refused:
   film sizes and sample counts below 1, broken OBJ and PLY files;
 - after loading, the values the gate checks in Mitsuba's own plugins
-  (:func:`mitsuba_phong.validate.check_scene`) and every mesh's face indices;
-  broken vertex normals are repaired (:attr:`SceneFile.repaired`).
+  (:func:`mitsuba_phong.validate.check_scene`), every mesh's face indices,
+  and what no integrator can render (the hemisphere under ``ptracer``);
+  broken vertex normals are repaired (:attr:`SceneFile.repaired`), and what
+  is allowed but likely not meant is noted (:attr:`SceneFile.notes`: a
+  scene without an emitter renders black).
 
 Every refusal is a ValueError of one line."""
 
@@ -113,6 +116,7 @@ class SceneFile:
                 raise ValueError(f"-D {name}=…: the value is not valid UTF-8 text")
         self.inputs: list[str] = []  # the files read, in order: set by _parse
         self.repaired: dict[str, int] = {}  # by load(): mesh -> vertex normals replaced
+        self.notes: list[str] = []  # by load(): what is allowed, but likely not meant
         self.root = self._expand(self.path, dict(self.defines), set(), 0)
         self.parameters = sorted(self.parameters)
         unused = {k: v for k, v in self.defines.items() if k not in self._used}
@@ -302,6 +306,12 @@ class SceneFile:
         from .meshes import check_faces, repair_normals
 
         validate.check_scene(scene)
+        hemispheres = [e for e in scene.emitters() if callable(getattr(e, "ambient", None))]
+        if hemispheres and scene.integrator().class_name() == "ParticleTracerIntegrator":
+            raise ValueError("hemisphere: light tracing (ptracer) is not supported: Mitsuba gives a Python "
+                             "emitter no scene bounds to start rays from; render with path or direct")
+        self.notes = [] if scene.emitters() else [
+            f"scene '{self.name}' has no emitter (no point light, no environment): its image is black"]
         for shape in scene.shapes():
             params = mi.traverse(shape) if shape.is_mesh() else {}
             if "faces" in params:  # not a rectangle's: it has no face buffer

@@ -334,10 +334,11 @@ def checked_objects(scene: mi.Scene, owners) -> list:
 
 
 #: Keys of Mitsuba's own plugins that :func:`check_scene` checks, by the
-#: plugin's kind (its leaf; a point light's intensity is its texture's).
-SCENE_KEYS = {mi.Emitter: ("position", "intensity"), mi.Shape: ("to_world",),
-              mi.Sensor: ("to_world", "x_fov", "near_clip", "far_clip", "principal_point_offset_x",
-                          "principal_point_offset_y")}
+#: plugin's kind (a name in ``mitsuba``: its classes are the variant's) and
+#: the key's leaf (a point light's intensity is its texture's).
+SCENE_KEYS = {"Emitter": ("position", "intensity"), "Shape": ("to_world",),
+              "Sensor": ("to_world", "x_fov", "near_clip", "far_clip", "principal_point_offset_x",
+                         "principal_point_offset_y")}
 
 
 class KeyChecks:
@@ -362,7 +363,7 @@ class KeyChecks:
             named = key.split(".")[-2] if leaf in ("value", "data") and key.count(".") >= 1 else leaf
             if hasattr(owner, "m_gate") or hasattr(parent, "m_gate"):
                 continue
-            kind = next((k for k in SCENE_KEYS if isinstance(parent, k)), None)
+            kind = next((k for k in SCENE_KEYS if isinstance(parent, getattr(mi, k))), None)
             if kind is not None and named in SCENE_KEYS[kind]:
                 owners.append(owner)
             elif isinstance(parent, (mi.BSDF, mi.Texture)) and leaf not in ("to_uv",):

@@ -76,3 +76,24 @@ def test06_plugins_used_without_registration_are_named():
     result = python("import mitsuba_phong; mi = mitsuba_phong.init(); mi.set_variant('scalar_rgb'); "
                     "mi.load_dict({'type': 'hemisphere'})")
     assert result.returncode != 0 and 'Plugin "hemisphere" not found' in result.stderr
+
+
+def test07_a_failed_init_leaves_the_process_as_it_found_it():
+    """An unsupported variant is refused before Mitsuba switches to it: the
+    variant set before stays, and its plugins still load (before: the
+    refused variant stayed set, and the next caller's scenes failed)."""
+    code = """
+import mitsuba as mi, mitsuba_phong
+mitsuba_phong.init()
+try:
+    mitsuba_phong.init("scalar_rgb")
+except ValueError as error:
+    print(error)
+print(mi.variant())
+mitsuba_phong.load("sphere", res=8, spp=1)
+print("loaded")
+"""
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.stdout.splitlines() == [
+        "mitsuba_phong: variant 'scalar_rgb' is not supported; use a JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb)",
+        "llvm_ad_rgb", "loaded"], result.stderr

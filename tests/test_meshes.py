@@ -182,7 +182,7 @@ def test03_a_refined_mesh_sphere_converges_to_the_analytic_one(mi):
     ("binary.stl", "is not an STL file"),
     ("nofaces.obj", "has no faces"), ("nofaces.ply", "has no faces"), ("nofaces.stl", "has no faces"),
     ("range.obj", "has a face index past its vertices"),
-    ("range.ply", "has a face index 9, but only 3 vertices (indices 0 to 2)"),
+    ("range.ply", "face 0 has a vertex index 9, but only 3 vertices (indices 0 to 2)"),
     ("truncated.ply", "cannot be read: PLY is unexpected length"),
 ])
 def test04_broken_mesh_files_are_refused_by_name(mi, tmp_path, name, fragment):

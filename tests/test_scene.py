@@ -281,3 +281,21 @@ def test14_models_scripts_and_modules(tmp_path):
         result = run("models", "--models", name, cwd=tmp_path)
         lines = result.stderr.strip().splitlines()
         assert result.returncode == 1 and len(lines) == 1 and message in lines[0], (name, result.stderr)
+
+
+def test15_what_no_integrator_renders_and_what_renders_black(mi, tmp_path):
+    """The hemisphere under ptracer is refused by name (Mitsuba: a trampoline
+    error); a scene without an emitter renders, with a note that it is black."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "p.xml"
+    path.write_text(MINIMAL.replace('<integrator type="course"/>', '<integrator type="ptracer"/>').format(
+        body='<emitter type="hemisphere"/><shape type="sphere"/>'))
+    with pytest.raises(ValueError, match=r"hemisphere: light tracing \(ptracer\) is not supported"):
+        SceneFile(str(path)).load()
+    dark = tmp_path / "dark.xml"
+    dark.write_text(MINIMAL.replace('<emitter type="point"><point name="position" x="2" y="3" z="4"/></emitter>',
+                                    "").format(body='<shape type="sphere"/>'))
+    result = run("render", dark, "-o", tmp_path / "dark.exr")
+    assert result.returncode == 0 and result.stderr == ""
+    assert f"note: scene '{dark}' has no emitter (no point light, no environment): its image is black" in result.stdout

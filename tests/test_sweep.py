@@ -335,3 +335,25 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     params[key] = mi.Color3f(0.7)
     params.update()
     h.assert_same_pixels(scene, 2, image(scene), image(load(0.7)), frozen(scene, 2, 3))
+
+
+def test13_long_sweeps_keep_little_and_refuse_what_cannot_fit(mi, tmp_path, monkeypatch, capsys):
+    """A sweep keeps a small preview of at most 64 frames for its sheet
+    (before: every full frame, until a sweep of 10,000 values died of a
+    MemoryError after minutes), and refuses before the first frame what the
+    disk cannot hold."""
+    import shutil
+
+    from mitsuba_phong import cli, io
+
+    assert io.sheet_choice(10) == list(range(10))
+    chosen = io.sheet_choice(10_000)
+    assert len(chosen) == 64 and chosen[0] == 0 and chosen[-1] == 9_999
+    assert io.for_sheet(np.ones((1024, 512, 4), np.float32)).shape == (256, 128, 3)
+    real = shutil.disk_usage
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: real(path)._replace(free=10_000_000))
+    values = ",".join(str(v) for v in range(1, 2001))
+    assert cli.main(["sweep", str(SCENES / "sphere.xml"), "-D", "res=64", "--param", "shininess", "--values",
+                     values, "-o", str(tmp_path / "frames")]) == 1
+    assert "2,000 frames of 64×64 need up to 0.1 GiB; the disk of" in capsys.readouterr().err
+    assert not (tmp_path / "frames").exists()

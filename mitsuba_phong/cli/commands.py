@@ -155,6 +155,8 @@ def load(args):
     interrupts.check()
     for mesh, count in scene.repaired.items():
         print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
+    for note in scene.notes:  # on stdout, with what the command says it does: stderr is for errors
+        print(f"note: {note}")
     return scene, loaded
 
 
@@ -243,20 +245,23 @@ class Sweep(Command):
         with plugin_errors():
             pixel_format = io.pixel_format(loaded.sensors()[0].film())
             frames = sweep(loaded, args.param, values, spp=args.spp, seed=args.seed, progress=True)
+        outputs.check_room(args.output, exrs, loaded.sensors()[0].film())
         outputs.make_folder(args.output)  # once every value has passed the gate
         RUN.outputs = outputs.Outputs(exrs, "frames", sheet)
-        images = []
+        shown = set(io.sheet_choice(len(exrs)))  # a long sweep keeps a few small previews
+        previews = []
         with plugin_errors():
             # closing: on an error or a signal, the scene's values come back and
             # the progress bar ends its line before the message
             with contextlib.closing(frames):
                 # frames first: zip then asks the sweep for one more, which ends
                 # it there (its progress at n/n, the scene's values back)
-                for (_, image), exr in zip(frames, exrs):
+                for k, ((_, image), exr) in enumerate(zip(frames, exrs)):
                     outputs.write_render(image, exr, (), pixel_format, display=args.display)
-                    images.append(image)
-        outputs.write(lambda *a: io.contact_sheet(*a, display=args.display), images, sheet,
-                      [f"{args.param} = {name}" for name in names])
+                    if k in shown:
+                        previews.append((io.for_sheet(image), f"{args.param} = {names[k]}"))
+        outputs.write(lambda *a: io.contact_sheet(*a, display=args.display), [p for p, _ in previews], sheet,
+                      [label for _, label in previews])
         print(sheet)
 
 

@@ -92,6 +92,24 @@ def default_output(scene: str) -> str:
     return output
 
 
+def check_room(folder: str, exrs, film) -> None:
+    """Refuse, before the first frame, a sweep whose files cannot fit on the
+    output folder's disk: each frame's EXR (4 bytes a channel, before its
+    compression) and PNG (3 bytes a pixel) at most."""
+    import shutil
+
+    existing = os.path.abspath(folder)
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    width, height = (int(v) for v in film.crop_size())
+    needed = len(exrs) * width * height * (4 * max(film.base_channels_count(), 3) + 3)
+    free = shutil.disk_usage(existing).free
+    if needed > free:
+        raise CLIError(f"{len(exrs):,} frames of {width}×{height} need up to {needed / 2 ** 30:.1f} GiB; "
+                       f"the disk of '{folder}' has {free / 2 ** 30:.1f} GiB free: sweep fewer values, or "
+                       f"render smaller frames")
+
+
 def check_not_inputs(outputs, inputs) -> None:
     """Refuse, before rendering, an output that is (the same file as) an input."""
     for output in outputs:
