@@ -83,11 +83,18 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     a kill or a second writer leaves the earlier pair (or no file) or one
     writer's new pair. OSErrors (a full disk, a folder in the way) name the
     file they concern."""
+    if not str(exr_path).endswith(".exr"):  # the command line's refusals, for every caller
+        raise ValueError(f"output '{exr_path}' must end in .exr (a PNG preview is written beside it)")
+    if os.path.isdir(exr_path):
+        raise ValueError(f"output '{exr_path}' is a folder; give a file name ending in .exr")
+    if pixel_format not in PIXEL_FORMATS:
+        raise ValueError(f"pixel_format must be one of {', '.join(PIXEL_FORMATS)}, got {pixel_format!r}")
     pixels = np.array(image, dtype=np.float32)
     base = list(pixel_format.upper())
     names = [*base, *aov_names]
-    if pixels.shape[-1] < len(names):
-        raise ValueError(f"the image has {pixels.shape[-1]} channels, {len(names)} names given")
+    if pixels.ndim != 3 or pixels.shape[-1] < len(names):
+        raise ValueError(f"the image must be (height, width, channels) with at least {len(names)} channels "
+                         f"({', '.join(names)}), got the shape {pixels.shape}")
     png_path = preview_path(exr_path)
     preview = mi.MemoryStream()  # encoded here, written by Python: see write_exr
     display.encode(mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),

@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -691,3 +692,21 @@ def test22_an_output_folder_that_refuses_files_is_found_before_rendering(mi, tmp
     with pytest.raises(OSError) as error:
         io.write_images(np.zeros((2, 2, 3), np.float32), "/proc/x.exr")
     assert error.value.filename == "/proc/x.exr"
+
+
+def test24_the_python_writers_refuse_what_the_command_line_refuses(mi, tmp_path):
+    """io.write_images refuses a name not ending in .exr (before: "x.png"
+    became an EXR written over by its own preview), a folder, a pixel format
+    Mitsuba does not name, an image that is not (height, width, channels)."""
+    from mitsuba_phong import io
+
+    (tmp_path / "dir.exr").mkdir()
+    image = np.ones((2, 2, 3), np.float32)
+    for args, message in [((str(tmp_path / "x.png"),), "must end in .exr (a PNG preview is written beside it)"),
+                          ((str(tmp_path / "dir.exr"),), "is a folder; give a file name ending in .exr"),
+                          ((str(tmp_path / "x.exr"), (), "rgbx"), "pixel_format must be one of rgb, rgba")]:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            io.write_images(image, *args)
+    with pytest.raises(ValueError, match=re.escape("must be (height, width, channels)")):
+        io.write_images(np.ones((2, 2)), str(tmp_path / "x.exr"))
+    assert sorted(os.listdir(tmp_path)) == ["dir.exr"]
