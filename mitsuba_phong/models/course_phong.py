@@ -15,7 +15,7 @@ import mitsuba as mi
 
 from .. import validate
 from .base import ShadingModel, mixture_pdf, mixture_sample
-from .lobes import LOBES, power
+from .lobes import LOBES, POWERS
 from .parameters import Float
 
 
@@ -71,18 +71,21 @@ MIN_COSINE_SHARE = 0.01
 
 class CoursePhong(ShadingModel):
     """The course model; options ``specular_mode`` (plastic, metal), ``lobe``
-    (phong, blinn_phong), ``normalization`` (course, energy) and ``sampling``
+    (phong, blinn_phong), ``normalization`` (course, energy), ``sampling``
     (mixture: cosine-weighted directions or the highlight's lobe, picked by
-    what each term reflects; cosine: cosine-weighted only)."""
+    what each term reflects; cosine: cosine-weighted only) and ``highlight``
+    (exact: x^s by exp and log; fast: by two polynomials, half the
+    operations, within :meth:`FastPower.bound`: see ``lobes.POWERS``)."""
 
     parameters = {"shininess": Float(16.0, bounds=(0.0, validate.MAX_SHININESS), soft=(1.0, 4096.0), log=True)}
     options = {"specular_mode": tuple(SPECULAR_MODES), "lobe": tuple(LOBES),
-               "normalization": tuple(NORMALIZATIONS), "sampling": ("mixture", "cosine")}
+               "normalization": tuple(NORMALIZATIONS), "sampling": ("mixture", "cosine"),
+               "highlight": tuple(POWERS)}
 
     def __init__(self, specular_mode="plastic", lobe="phong", normalization="course",
-                 sampling="mixture"):
+                 sampling="mixture", highlight="exact"):
         super().__init__()
-        self.mode, self.lobe = SPECULAR_MODES[specular_mode], LOBES[lobe]
+        self.mode, self.lobe, self.power = SPECULAR_MODES[specular_mode], LOBES[lobe], POWERS[highlight]
         self.normalization = NORMALIZATIONS[normalization]
         self.lobe_sampling = sampling == "mixture"
         # the energy normalization is symmetric in wi and wo, and reflects at
@@ -98,7 +101,7 @@ class CoursePhong(ShadingModel):
     def specular(self, wi, wo, p):
         """tint · k · max(1 − versine, 0)^s."""
         s = p.shininess
-        highlight = power(self.lobe.versine(wi, wo), s) * self.normalization.factor(self.lobe, s, wo.z)
+        highlight = self.power(self.lobe.versine(wi, wo), s) * self.normalization.factor(self.lobe, s, wo.z)
         return self.mode.tint(p) * highlight
 
     # ---------------------------------------------------------------- sampling

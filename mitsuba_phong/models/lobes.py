@@ -39,6 +39,86 @@ def power(versine, s):
     return dr.select(positive, dr.exp(s * log_x), dr.select(s == 0.0, 1.0, 0.0))
 
 
+class ExactPower:
+    """x^s by :func:`power`: drjit's ``exp`` and ``log`` (about 73 of the
+    highlight's 80 operations), within a few float32 ulps of x^s."""
+
+    name = "exact"
+
+    def __call__(self, versine, s):
+        return power(versine, s)
+
+
+class FastPower:
+    """x^s = 2^(s·log2 x) by two polynomials, about half the operations of
+    :class:`ExactPower`, within :meth:`bound` of x^s for every s in [0, 1e6].
+
+    log2 x: where x = 1 − v >= √½, log2(1 + r) = r·P(r) at r = −v itself (no
+    rounding of 1 − v: the sharp lobes' angles survive); below, x = m·2^e
+    with m in [√½, √2) from its bits, log2 x = e + r·P(r) at r = m − 1
+    (exact). P: degree 7 in r on [√½ − 1, √2 − 1], fitted to log2(1 + r)/r
+    near minimax (relative least squares on Chebyshev nodes, reweighted by
+    Lawson's iteration), float32 coefficients.
+    2^y, y <= 0: y = n + f with n = floor(y), 2^f = 1 + f·Q(f) with Q of
+    degree 4 fitted so to (2^f − 1)/f on [0, 1) (exact at f = 0: the
+    mirror direction gives 1), times 2^n put into the exponent bits
+    (0 below 2^-126, where drjit flushes anyway).
+    The limits are :func:`power`'s: x^0 = 1, 0^s = 0 for s > 0."""
+
+    name = "fast"
+    #: log2(1 + r)/r on [√½ − 1, √2 − 1], lowest degree first.
+    LOG2 = (1.442694902420044, -0.7213528156280518, 0.48092323541641235, -0.3602396249771118,
+            0.28709882497787476, -0.2488771378993988, 0.23404155671596527, -0.14580978453159332)
+    #: (2^f − 1)/f on [0, 1), lowest degree first.
+    EXP2 = (0.6931475400924683, 0.24020883440971375, 0.05564865842461586, 0.009213076904416084,
+            0.0017814316088333726)
+    #: Largest relative errors of the float32 evaluation of log2 x and of 2^f
+    #: (measured densely against float64 over their whole intervals, including
+    #: Horner's roundings: tests/test_lobes.py measures them again).
+    LOG2_ERROR = 6.0e-7
+    EXP2_ERROR = 4.0e-7
+
+    def __call__(self, versine, s):
+        positive = versine < 1.0
+        x = 1.0 - versine
+        near = versine <= 1.0 - 0.7071067811865476  # x >= √½: r = −v exactly
+        bits = dr.reinterpret_array(mi.UInt32, x)
+        e = mi.Int32(bits >> 23) - 127
+        m = dr.reinterpret_array(mi.Float, (bits & 0x007FFFFF) | 0x3F800000)  # in [1, 2)
+        high = m > 1.4142135623730951
+        m = dr.select(high, 0.5 * m, m)
+        e = dr.select(high, e + 1, e)
+        r = dr.select(near, -versine, m - 1.0)
+        log2_x = dr.select(near, 0.0, mi.Float(e)) + r * _horner(r, self.LOG2)
+        y = dr.maximum(s * log2_x, -127.0)
+        n = dr.floor(y)
+        f = y - n
+        two_f = 1.0 + f * _horner(f, self.EXP2)
+        two_n = dr.reinterpret_array(mi.Float, mi.UInt32(dr.maximum(mi.Int32(n) + 127, 0)) << 23)
+        return dr.select(s == 0.0, 1.0, dr.select(positive, two_f * two_n, 0.0))
+
+    def bound(self, value) -> float:
+        """The relative error bound of a result ``value`` (float64 arrays
+        welcome): the polynomials' errors, the error of log2 x amplified s
+        times in y = s·log2 x (|y| = −log2 value), and the rounding of y."""
+        import numpy as np
+
+        magnitude = -np.log2(np.maximum(np.asarray(value, dtype=np.float64), 2.0 ** -149))
+        u = 2.0 ** -24
+        return self.EXP2_ERROR + np.log(2.0) * magnitude * (self.LOG2_ERROR + u) + u
+
+
+def _horner(x, coefficients):
+    result = mi.Float(coefficients[-1])
+    for c in reversed(coefficients[:-1]):
+        result = dr.fma(result, x, c)
+    return result
+
+
+#: The highlight's powers by their property value (course_phong's ``highlight``).
+POWERS = {p.name: p for p in (ExactPower(), FastPower())}
+
+
 # ---------------------------------------------------------------- cos^s about an axis
 
 def cosine_power_versine(u, s):

@@ -50,6 +50,13 @@ class CoursePhong(ShadingModelBSDF):
          picked by what each term reflects; ``"cosine"``: cosine-weighted only
          (for comparisons: noisy for sharp highlights). (Default: ``"mixture"``)
 
+     * - highlight
+       - |string|
+       - How x^s is computed: ``"exact"``: exp(s·log1p(−(1 − x))), a few float32
+         ulps; ``"fast"``: 2^(s·log2 x) by two polynomials, half the operations,
+         within about 4e-7 + 4.6e-7·|log2 x^s| relative for every s up to 1e6
+         (``mitsuba_phong.models.lobes.FastPower``). (Default: ``"exact"``)
+
      * - normalization
        - |string|
        - ``"course"``: π·eval is the course formula, highlight spec·specPct with
