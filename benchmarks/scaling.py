@@ -18,7 +18,7 @@ import drjit as dr
 from throughput import scene_dict
 
 import mitsuba_phong
-from mitsuba_phong.rendering import FrozenRenderer
+from mitsuba_phong.frozen import FrozenRenderer
 
 
 def main():

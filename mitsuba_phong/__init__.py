@@ -82,11 +82,12 @@ def _check_supported(variant: str) -> None:
                          f"JIT RGB variant (llvm_ad_rgb, cuda_ad_rgb)")
 
 
-def load(source: str, model: str | None = None, **defines):
+def load(source: str, model: str | None = None, sampler: str | None = None, **defines):
     """The Mitsuba scene of ``source`` (a path, or a bundled scene's name) as
     the lab loads it (:class:`mitsuba_phong.scene.SceneFile`: parsed once,
     checked, repaired): ``defines`` substitute each ``$name`` of the
-    file (``spp=4, res=256``), ``model`` puts a shading model on every BSDF. Sets
+    file (``spp=4, res=256``), ``model`` puts a shading model on every BSDF,
+    ``sampler`` a sampler (``"multijitter"``) in every sensor. Sets
     the default variant and registers the plugins where no variant is set yet."""
     import mitsuba as mi
 
@@ -96,7 +97,7 @@ def load(source: str, model: str | None = None, **defines):
         init()
     else:
         register()
-    return SceneFile(source, defines, model).load()
+    return SceneFile(source, defines, model, sampler).load()
 
 
 def register() -> None:

@@ -6,32 +6,41 @@ the memory a render needs checked before it starts. Writing the results:
 from __future__ import annotations
 
 import hashlib
-import os
+import math
 import threading
 import time
+import warnings
+from dataclasses import dataclass
 
 import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
-from . import interrupts, validate
+from . import error, interrupts, memory, samplers, validate
+
+
+def pixel_center_rays(sensor: mi.Sensor):
+    """(rays, weights) of ``sensor`` through the centres of its crop window's
+    pixels, row by row: what an OpenGL rasterizer samples."""
+    width, height = (int(v) for v in sensor.film().crop_size())
+    index = dr.arange(mi.UInt32, width * height)
+    pixel = mi.Point2f(mi.Float(index % width), mi.Float(index // width)) + 0.5
+    # the sensor maps [0, 1]² onto the crop window, as in Mitsuba's own render loop
+    return sensor.sample_ray(0.0, 0.5, pixel / mi.Point2f(width, height), mi.Point2f(0.5))
 
 
 def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrator | None = None):
     """The scene's image with exactly one sample at each pixel centre, as an
     OpenGL rasterizer shades one fragment per pixel centre: camera rays
-    through the centres, radiance from the scene's integrator (its own random
-    numbers, e.g. ambient-occlusion rays, from an independent sampler), no
-    reconstruction filter. Returns an RGB tensor (height, width, 3) of the
-    film's crop window (no alpha channel, no AOVs)."""
+    through the centres (:func:`pixel_center_rays`), radiance from the
+    scene's integrator (its own random numbers, e.g. ambient-occlusion rays,
+    from an independent sampler), no reconstruction filter. Returns an RGB
+    tensor (height, width, 3) of the film's crop window (no alpha channel,
+    no AOVs)."""
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
-    check_memory(width, height, block_channels=0, image_channels=3, images=1, lanes=width * height)
-    index = dr.arange(mi.UInt32, width * height)
-    pixel = mi.Point2f(mi.Float(index % width), mi.Float(index // width)) + 0.5
-    # the sensor maps [0, 1]² onto the crop window, as in Mitsuba's own render loop
-    position = pixel / mi.Point2f(width, height)
-    ray, weight = sensor.sample_ray(0.0, 0.5, position, mi.Point2f(0.5))
+    memory.check_memory(width, height, block_channels=0, image_channels=3, images=1, lanes=width * height)
+    ray, weight = pixel_center_rays(sensor)
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, width * height)
     radiance, _, _ = (integrator or scene.integrator()).sample(scene, sampler, ray)
@@ -58,9 +67,10 @@ def power_of_two_parts(n: int) -> list[int]:
     return [1 << bit for bit in reversed(range(n.bit_length())) if n >> bit & 1]
 
 
-def pass_seed(seed: int, k: int) -> int:
-    """Seed of pass k: the caller's for the first pass, then a hash of (seed,
-    k), so that passes of different seeds do not share random numbers."""
+def pass_seed(seed: int, k: int | str) -> int:
+    """Seed of pass k: the caller's for the first pass (k = 0), then a hash
+    of (seed, k), so that passes of different seeds do not share random
+    numbers."""
     if k == 0:
         return seed
     digest = hashlib.blake2b(f"{seed}/{k}".encode(), digest_size=4).digest()
@@ -76,63 +86,10 @@ MAX_LANES = 1 << 23
 #: control back only between passes.
 PASS_SECONDS = 0.5
 #: Largest first pass of a render split by time: it measures the speed
-#: (2^20 lanes: ~0.1 s of path tracing on 2 cores).
+#: (2^20 lanes: ~0.1 s of path tracing on 2 cores); no pass is split by
+#: time below it (a busy machine's slow pass would otherwise split the
+#: next ones, and its image would differ from a quiet machine's).
 FIRST_PASS_LANES = 1 << 20
-#: Memory a lane of the wavefront takes while a pass renders (same measurement).
-BYTES_PER_LANE = 10
-#: drjit's array sizes are 32-bit: no array may hold more elements.
-MAX_ELEMENTS = 2 ** 32 - 1
-
-
-def available_memory() -> int:
-    """Bytes of memory the machine can still give a process (MemAvailable)."""
-    try:
-        with open("/proc/meminfo") as meminfo:
-            for line in meminfo:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-
-
-def check_memory(width: int, height: int, block_channels: int, image_channels: int, images: int,
-                 lanes: int) -> None:
-    """Refuse a render before it allocates anything when one of its arrays
-    would overflow drjit's 32-bit sizes (a segfault or "Tensor(): invalid
-    size specified" otherwise) or when it needs more memory than the machine
-    has available (it would fail after eating it all): the film's image block
-    (``block_channels`` floats a pixel), ``images`` developed images of
-    ``image_channels`` and the largest pass's wavefront of ``lanes``."""
-    pixels = width * height
-    size = f"{width}×{height} film with {image_channels} channels"
-    largest = pixels * max(block_channels, image_channels)
-    if largest > MAX_ELEMENTS:
-        raise ValueError(f"a {size} needs arrays of {largest:,} values "
-                         f"({max(block_channels, image_channels)} a pixel), more than drjit's "
-                         f"32-bit sizes allow ({MAX_ELEMENTS:,}); render a smaller film, a crop "
-                         f"window (crop_width, crop_height) or fewer AOVs")
-    # Mitsuba itself splits wavefronts above 2^32 lanes into passes
-    needed = 4 * pixels * (block_channels + images * image_channels) \
-        + BYTES_PER_LANE * min(lanes, MAX_ELEMENTS)
-    available = available_memory()
-    if needed > available:
-        raise ValueError(f"rendering a {size} needs about {needed / 2 ** 30:.1f} GiB of memory; "
-                         f"this machine has {available / 2 ** 30:.1f} GiB available: render a "
-                         f"smaller film, a crop window (crop_width, crop_height), fewer AOVs "
-                         f"or fewer samples per pixel")
-
-
-def check_render(sensor: mi.Sensor, integrator: mi.Integrator, lanes: int, images: int) -> None:
-    """check_memory for mi.render with this sensor and integrator, whose
-    largest pass has ``lanes`` pixel samples and whose caller keeps
-    ``images`` images of it alive at once."""
-    film = sensor.film()
-    width, height = (int(v) for v in film.crop_size())
-    aovs = len(integrator.aov_names())
-    # the image block holds colour (3 or more channels), alpha and the filter weight
-    check_memory(width, height, block_channels=max(film.base_channels_count(), 3) + 2 + aovs,
-                 image_channels=film.base_channels_count() + aovs, images=images, lanes=lanes)
 
 
 #: Lanes in each block of work drjit's CPU backend hands to a thread (drjit 1.5).
@@ -158,142 +115,278 @@ def reproducible(scene: mi.Scene, spp: int | None = None) -> bool:
             and count & (count - 1) == 0 and count <= BLOCK_LANES)
 
 
+class RoundedCount(UserWarning):
+    """A sample count the scene's sampler cannot take, rounded up to one it
+    can (:meth:`mitsuba_phong.samplers.Sampler.note`)."""
+
+
+def sample_count(sensor: mi.Sensor, spp: int | None = None) -> int:
+    """The count a render of ``sensor`` takes: ``spp`` (default: its
+    sampler's), rounded up as its sampler rounds it, with a
+    :class:`RoundedCount` warning where it is."""
+    if spp is None:
+        validate.check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
+        return sensor.sampler().sample_count()
+    validate.check_sample_count(spp)
+    kind = samplers.of(sensor.sampler())
+    note = kind.note(spp)
+    if note:
+        warnings.warn(note, RoundedCount, stacklevel=3)
+    return kind.rounded(spp)
+
+
+class _Pass:
+    """``spp`` samples of the crop window's rows ``row`` to ``row + rows``."""
+
+    def __init__(self, row: int, rows: int, spp: int):
+        self.row, self.rows, self.spp = row, rows, spp
+
+    def halves(self, stratified: bool) -> tuple[_Pass, _Pass]:
+        """This pass as two, by rows where the sampler stratifies a pixel's
+        samples within a pass, else by samples."""
+        if stratified:
+            top = self.rows // 2
+            return _Pass(self.row, top, self.spp), _Pass(self.row + top, self.rows - top, self.spp)
+        return _Pass(self.row, self.rows, self.spp // 2), _Pass(self.row, self.rows, self.spp // 2)
+
+    def divisible(self, stratified: bool) -> bool:
+        return (self.rows if stratified else self.spp) > 1
+
+
+def _plan(kind: samplers.Sampler, total: int, width: int, height: int, max_lanes: int) -> list[_Pass]:
+    """The passes of a render by size: power-of-two counts of at most
+    BLOCK_LANES and max_lanes // pixels each; a stratified sampler's count
+    in bands of rows of at most max_lanes pixel samples."""
+    if kind.stratified:
+        rows = max(1, min(height, max_lanes // max(width * total, 1)))
+        return [_Pass(row, min(rows, height - row), total) for row in range(0, height, rows)]
+    cap = min(1 << max(0, (max_lanes // (width * height)).bit_length() - 1), BLOCK_LANES)
+    return [_Pass(0, height, min(part, cap)) for part in power_of_two_parts(total)
+            for _ in range(max(1, part // cap))]
+
+
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
            progress: bool = False, max_lanes: int = MAX_LANES,
            integrator: mi.Integrator | None = None,
-           pass_seconds: float | None = PASS_SECONDS) -> mi.TensorXf:
-    """Render the scene's first sensor (``spp`` overrides its sampler's count;
-    ``pixel_centers`` takes one sample at each pixel centre instead).
+           pass_seconds: float | None = PASS_SECONDS, target_error: float | None = None) -> mi.TensorXf:
+    """Render the scene's first sensor (``spp`` overrides its sampler's count,
+    rounded up as the sampler rounds it: :func:`sample_count`;
+    ``pixel_centers`` takes one sample at each pixel centre instead;
+    ``target_error`` renders until the image's estimated RMS error is at most
+    that, with as many samples as that takes:
+    :func:`render_to_error`, which also says what it did).
 
-    Reproducible: with a box filter and the ``independent`` sampler the result
-    is bitwise the same on every run and from any thread (on the CPU): each
-    pass is a power-of-two count of at most BLOCK_LANES, which
-    :func:`reproducible` explains (10 = 8 + 2), and the passes are combined in
-    a fixed order. Samplers that round the count (stratified, orthogonal,
-    ldsampler) render in one pass: reproducible when that count is a power of
-    two. Wider filters spread samples over neighbouring pixels and stay ~1
-    ulp apart between runs.
+    Passes keep what the sampler gives: the ``independent`` sampler's
+    samples are split into passes of fewer samples (10 = 8 + 2), those of a
+    sampler that stratifies a pixel's samples within one pass (stratified,
+    multijitter, orthogonal, ldsampler) into bands of rows, each with all
+    the samples (:attr:`mitsuba_phong.samplers.Sampler.stratified`). Each pass
+    has its own seed (:func:`pass_seed`; the first, ``seed`` itself, so a
+    render of one pass is ``mi.render``'s), and the passes are combined in a
+    fixed order.
+
+    Reproducible: with a box filter the result is bitwise the same on every
+    run and from any thread (on the CPU) where each pass's count is a power
+    of two of at most BLOCK_LANES, which :func:`reproducible` explains: always
+    for the independent sampler. Wider filters spread samples over
+    neighbouring pixels and stay ~1 ulp apart between runs.
 
     Large renders are split into passes of at most ``max_lanes`` pixel
-    samples (down to one sample per pixel), so memory stays bounded.
+    samples (down to one sample per pixel or one row), so memory stays bounded.
 
     Long renders are also split by time, so that Ctrl-C is honoured within
-    about ``pass_seconds``: when a power-of-two part exceeds
-    ``FIRST_PASS_LANES`` pixel samples, the first pass is cut down to that
-    size to measure the speed, and every later pass that would take longer
-    than ``pass_seconds`` at the speed of the pass before it is halved (its
-    other half follows it: passes stay powers of two, combined in a fixed
-    order). Such a split depends on the machine's speed, so the bitwise
-    guarantee above then holds between runs that split alike (same sizes in
-    the same order); runs split differently give two samples of the same
-    image, equal up to noise. Renders whose parts are at most
-    ``FIRST_PASS_LANES`` pixel samples and take under ``pass_seconds`` each
-    are split by size only, as are all renders with ``pass_seconds=None``
-    (bitwise reproducible at any size; Ctrl-C then waits for the pass).
+    about ``pass_seconds``: when a pass exceeds ``FIRST_PASS_LANES`` pixel
+    samples, the first is cut down to that size to measure the speed, and
+    every later pass over ``FIRST_PASS_LANES`` that would take longer than
+    ``pass_seconds`` at the speed of the pass before it is halved (its
+    other half follows it: counts stay powers of two). Such a split depends
+    on the machine's speed, so the bitwise guarantee above then holds
+    between runs that split alike (same passes in the same order); runs
+    split differently give two samples of the same image, equal up to
+    noise. Renders whose passes are at most ``FIRST_PASS_LANES`` pixel
+    samples are split by size only, on any machine and under any load, as
+    are all renders with ``pass_seconds=None`` (bitwise reproducible at any
+    size; Ctrl-C then waits for the pass).
 
-    ``progress`` shows a progress bar over the samples. ``integrator``
+    ``progress`` shows a progress bar over the pixel samples. ``integrator``
     replaces the scene's."""
     if not scene.sensors():
         raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
     sensor = scene.sensors()[0]
     validate.check_film(sensor.film())
-    if spp is None:
-        validate.check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
-    else:
-        validate.check_sample_count(spp)
+    if target_error is not None:
+        if spp is not None or pixel_centers:
+            raise ValueError("target_error chooses the samples itself: give it without spp and pixel_centers")
+        return render_to_error(scene, target_error, seed, progress, integrator).image
     if pixel_centers:
+        sample_count(sensor, spp)  # checked all the same
         return render_pixel_centers(scene, seed, integrator)
     with _scene_lock(scene):
-        sampler = sensor.sampler()
+        total = sample_count(sensor, spp)  # in the lock: a render of the scene sets its sampler's count
+        sampler, film = sensor.sampler(), sensor.film()
+        kind = samplers.of(sampler)
         scene_spp = sampler.sample_count()
-        total = spp or scene_spp
-        splits = sampler.class_name() == "IndependentSampler"
-        parts = power_of_two_parts(total) if splits else [total]
-        pixels = max(int(dr.prod(sensor.film().crop_size())), 1)
-        if splits:
-            cap = min(1 << max(0, (max_lanes // pixels).bit_length() - 1), BLOCK_LANES)
-            parts = [min(part, cap) for part in parts for _ in range(max(1, part // cap))]
-        # several passes: the sum so far, the pass's image and the new sum
-        check_render(sensor, integrator or scene.integrator(), pixels * max(parts),
-                     images=3 if len(parts) > 1 else 1)
-        pending = parts[::-1]  # the next pass last
+        width, height = (int(v) for v in film.crop_size())
+        pending = _plan(kind, total, width, height, max_lanes)
+        memory.check_render(sensor, integrator or scene.integrator(),
+                     max(p.rows * p.spp for p in pending) * width,
+                     images=3 if len(pending) > 1 else 1)
+        pending.reverse()  # the next pass last
+        crop = mi.traverse(sensor)
+        offset, size = mi.ScalarPoint2u(film.crop_offset()), mi.ScalarVector2u(film.crop_size())
         seconds_per_lane = None  # of the pass before, once one ran
-        image = None
-        bar = tqdm(total=total, desc="render", unit="spp", disable=not progress or len(parts) == 1)
+        image, cropped = None, False
+        bar = tqdm(total=total * width * height, desc="render", unit=" samples", unit_scale=True,
+                   disable=not progress or len(pending) == 1)
         try:
             k = 0
             while pending:
                 interrupts.check()  # a safe point: between passes
-                part = pending.pop()
-                if splits and pass_seconds is not None:
+                step = pending.pop()
+                if pass_seconds is not None:
                     lanes = (FIRST_PASS_LANES if seconds_per_lane is None
-                             else pass_seconds / max(seconds_per_lane, 1e-12))
-                    while part > 1 and part * pixels > lanes:
-                        part //= 2
-                        pending.append(part)  # the other half, right after
+                             else max(pass_seconds / max(seconds_per_lane, 1e-12), FIRST_PASS_LANES))
+                    while step.divisible(kind.stratified) and step.rows * step.spp * width > lanes:
+                        step, rest = step.halves(kind.stratified)
+                        pending.append(rest)  # the other half, right after
                 start = time.perf_counter()
-                pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=part,
+                banded = step.rows != height
+                if banded:  # the band as the film's crop window
+                    crop["film.crop_offset"] = mi.ScalarPoint2u(offset[0], offset[1] + step.row)
+                    crop["film.crop_size"] = mi.ScalarVector2u(width, step.rows)
+                    crop.update()
+                    cropped = True
+                pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=step.spp,
                                        seed=pass_seed(seed, k))
-                weighted = pass_image * (part / total) if part != total else pass_image
-                image = weighted if image is None else image + weighted
+                if banded:  # its rows of the whole image
+                    channels = pass_image.shape[2]
+                    if image is None:
+                        image = mi.TensorXf(dr.zeros(mi.Float, height * width * channels),
+                                            shape=(height, width, channels))
+                    band = dr.arange(mi.UInt32, step.rows * width * channels) + step.row * width * channels
+                    dr.scatter(image.array, pass_image.array, band)  # in place: .array is the tensor's
+                else:
+                    weighted = pass_image * (step.spp / total) if step.spp != total else pass_image
+                    image = weighted if image is None else image + weighted
                 # evaluate now: a lazy sum would keep every pass's image alive
                 # (3840×2160 in 32 passes: 6.5 GB peak instead of ~2)
                 dr.eval(image)
-                seconds_per_lane = (time.perf_counter() - start) / (part * pixels)
-                bar.update(part)
+                seconds_per_lane = (time.perf_counter() - start) / (step.rows * step.spp * width)
+                bar.update(step.rows * step.spp * width)
                 k += 1
         finally:
             bar.close()
             sampler.set_sample_count(scene_spp)
+            if cropped:
+                crop["film.crop_offset"], crop["film.crop_size"] = offset, size
+                crop.update()
     return image
 
 
-# ---------------------------------------------------------------- frozen renders
+# ---------------------------------------------------------------- renders to a target error
 
-def shading_bsdfs(scene: mi.Scene) -> list:
-    """The scene's shading-model BSDFs, also those inside another BSDF
-    (``twosided``, ``blendbsdf``), each once: the plugins that decide in
-    Python which components their kernel code has."""
-    return [node for node in mi.traverse(scene).hierarchy
-            if callable(getattr(node, "has_highlight", None))]
-
-
-def structure(bsdfs: list) -> tuple:
-    """What these shading-model BSDFs decide in Python from parameter values,
-    which a frozen render cannot see: which have a highlight (a constant
-    black specular colour leaves it out of the kernel)."""
-    return tuple(bsdf.has_highlight() for bsdf in bsdfs)
+#: Samples per half image of the first round of a render to a target error.
+FIRST_SPP = 2
+#: Most samples per pixel a render to a target error takes (both halves).
+MAX_SPP = 1 << 16
+#: Largest growth of the sample count from one round to the next; before a
+#: stratified sampler's decay is fitted (it may be as steep as n^-1, and a
+#: prediction by n^-1/2 would overshoot), the smaller one.
+MAX_GROWTH, FIRST_GROWTH = 16, 4
+#: Rounds aim this far below the target: an estimate just under it is
+#: accepted, one just over it would cost a whole further round.
+AIM = 0.9
 
 
-class FrozenRenderer:
-    """``mi.render`` frozen by ``dr.freeze``: ``renderer(scene, spp, seed=0,
-    integrator=None)`` is recorded on its first calls and replayed afterwards.
-    The scene (its parameters opaque: update them before the call, outside
-    the recording, as Mitsuba's point light and perspective sensor read
-    theirs back while updating), the seed and the integrator are inputs;
-    ``spp`` and :func:`structure` key the recordings, so a new sample count
-    or a black specular colour records once and then replays. A scene that
-    cannot be recorded renders plainly from then on (:attr:`recordable`).
-    The sampler keeps its sample count."""
+@dataclass
+class Estimate:
+    """A render to a target error: the ``image``, the ``spp`` it took (both
+    halves), its ``error`` as estimated (:func:`mitsuba_phong.error.estimated_error`), the
+    ``target``, the ``sampler``'s name, the ``rounds`` rendered and the
+    ``seconds`` they took; ``reached`` is False where MAX_SPP stopped it."""
 
-    def __init__(self):
-        self._frozen = dr.freeze(lambda scene, key, spp, seed, integrator: mi.render(
-            scene, integrator=integrator, spp=spp, seed=seed))
-        self._last = (None, [])  # the last scene and its shading_bsdfs (a loaded scene graph is fixed)
-        self.recordable = True
+    image: mi.TensorXf
+    spp: int
+    error: float
+    target: float
+    sampler: str
+    rounds: int
+    seconds: float
 
-    def __call__(self, scene: mi.Scene, spp: int, seed: int = 0,
-                 integrator: mi.Integrator | None = None) -> mi.TensorXf:
-        sampler = scene.sensors()[0].sampler()
-        count = sampler.sample_count()
-        try:
-            if self.recordable:
-                if self._last[0] is not scene:
-                    self._last = (scene, shading_bsdfs(scene))
-                try:
-                    return self._frozen(scene, structure(self._last[1]), spp, mi.UInt32(seed), integrator)
-                except RuntimeError:  # drjit cannot record this scene's render
-                    self.recordable = False
-            return mi.render(scene, integrator=integrator, spp=spp, seed=seed)
-        finally:
-            sampler.set_sample_count(count)
+    @property
+    def reached(self) -> bool:
+        return self.error <= self.target
+
+    def __str__(self):
+        outcome = "" if self.reached else f" (the target {self.target:.3g} not reached at {MAX_SPP} spp)"
+        return (f"estimated RMS error {self.error:.3g} (target {self.target:.3g}) with the {self.sampler} "
+                f"sampler, {self.spp} samples per pixel in {self.rounds} round"
+                f"{'s' if self.rounds != 1 else ''}, {self.seconds:.2f} s{outcome}")
+
+
+def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
+                    integrator: mi.Integrator | None = None) -> Estimate:
+    """The scene rendered until its estimated RMS error is at most
+    ``target_error``: rounds of two half images (:func:`mitsuba_phong.error.estimated_error`),
+    each round's count predicted from the last estimates by the error's
+    decay, n^−α (α = ½ for the independent sampler; fitted between 0.5 and 1
+    for the stratified ones once two rounds ran, growing at most
+    FIRST_GROWTH-fold before), aiming at AIM·target.
+    The independent sampler's rounds add samples to the halves; a
+    stratified sampler's render the halves anew at the new count (its
+    stratification spans one render). Stops at MAX_SPP (``reached`` is then
+    False). Passes as :func:`mitsuba_phong.rendering.render`."""
+    target = error.check_target(target_error)
+    sensor = scene.sensors()[0] if scene.sensors() else None
+    if sensor is None:
+        raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
+    kind = samplers.of(sensor.sampler())
+    film = sensor.film()
+    start = time.perf_counter()
+    half = kind.rounded(FIRST_SPP)
+    halves, counts = [None, None], [0, 0]  # the half images and their samples
+    history = []  # (samples per half, estimated error) of each round
+    bar = tqdm(desc="render to error", unit=" round", disable=not progress)
+    try:
+        while True:
+            interrupts.check()
+            for j in (0, 1):  # seeds of their own for each half and round
+                image = render(scene, spp=half, integrator=integrator,
+                               seed=pass_seed(seed, f"half{j}/round{len(history)}"))
+                if kind.stratified or halves[j] is None:
+                    halves[j], counts[j] = image, half
+                else:  # the independent sampler: more samples of the same half
+                    total = counts[j] + half
+                    halves[j] = halves[j] * (counts[j] / total) + image * (half / total)
+                    counts[j] = total
+                dr.eval(halves[j])
+            estimate = error.estimated_error(error.colour_channels(halves[0], film),
+                                              error.colour_channels(halves[1], film))
+            history.append((counts[0], estimate))
+            bar.update(1)
+            bar.set_postfix(spp=2 * counts[0], error=f"{estimate:.3g}")
+            if estimate <= target or 2 * counts[0] >= MAX_SPP:
+                break
+            needed = _needed(history, target * AIM, fitted=kind.stratified)
+            growth = FIRST_GROWTH if kind.stratified and len(history) == 1 else MAX_GROWTH
+            needed = min(needed, growth * counts[0], MAX_SPP // 2)
+            half = kind.rounded(max(needed, counts[0] + 1) if kind.stratified else max(needed - counts[0], 1))
+    finally:
+        bar.close()
+    image = (halves[0] + halves[1]) * 0.5
+    dr.eval(image)
+    return Estimate(image, 2 * counts[0], estimate, target, kind.name, len(history), time.perf_counter() - start)
+
+
+def _needed(history, aim: float, fitted: bool) -> int:
+    """Samples per half at which the error should fall to ``aim``, by
+    error ∝ n^−α through the last round: α = ½, or (``fitted``) the slope
+    between the last two rounds, kept within [0.5, 1]."""
+    n, error = history[-1]
+    alpha = 0.5
+    if fitted and len(history) > 1 and history[-2][1] > 0 and error > 0 and history[-2][0] != n:
+        slope = -math.log(error / history[-2][1]) / math.log(n / history[-2][0])
+        alpha = min(max(slope, 0.5), 1.0)
+    if error <= 0:
+        return n
+    return math.ceil(n * (error / aim) ** (1.0 / alpha))

@@ -20,7 +20,10 @@ tree that Mitsuba then loads as it is (``mi.load_string``):
   stands alone;
 - top-level shapes, emitters and sensors without an id get one
   (``shape_0``, …), so that traverse keys stay the same across reloads;
-- a ``model`` puts that shading model on every BSDF of the scene;
+- a ``model`` puts that shading model on every BSDF of the scene, a
+  ``sampler`` that sampler in every sensor (keeping its count and seed);
+- a sample count the sampler cannot take is rounded up here, as Mitsuba
+  would round it with a warning, and noted (:mod:`mitsuba_phong.samplers`);
 - before Mitsuba's loaders run, what they misreport or crash on is refused:
   film sizes and sample counts below 1, broken OBJ and PLY files;
 - after loading, the values the gate checks in Mitsuba's own plugins
@@ -39,7 +42,7 @@ import re
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping
 
-from . import bundled
+from . import bundled, samplers
 
 #: Top-level plugins that get an id where the file gives none.
 NAMED = ("shape", "emitter", "sensor")
@@ -91,11 +94,12 @@ def _file_names(element):
 class SceneFile:
     """The scene file ``source`` (a path, or a bundled scene's name) with the
     ``defines`` (``-D`` values, name -> value) and, where given, the shading
-    ``model`` on every BSDF: parsed, substituted and checked here (see the
-    module's description); :meth:`load` makes a Mitsuba scene of it."""
+    ``model`` on every BSDF and the ``sampler`` (a Mitsuba sampler's type) in
+    every sensor: parsed, substituted and checked here (see the module's
+    description); :meth:`load` makes a Mitsuba scene of it."""
 
     def __init__(self, source: str, defines: Mapping[str, object] | None = None,
-                 model: str | None = None):
+                 model: str | None = None, sampler: str | None = None):
         if os.path.isdir(source):
             raise ValueError(f"scene '{source}' is a folder, not a scene file")
         self.name = bundled.resolve(source)  # ValueError: neither a file nor a bundled scene
@@ -116,7 +120,7 @@ class SceneFile:
                 raise ValueError(f"-D {name}=…: the value is not valid UTF-8 text")
         self.inputs: list[str] = []  # the files read, in order: set by _parse
         self.repaired: dict[str, int] = {}  # by load(): mesh -> vertex normals replaced
-        self.notes: list[str] = []  # by load(): what is allowed, but likely not meant
+        self.notes: list[str] = []  # what is allowed, but likely not meant; and what was rounded
         self.root = self._expand(self.path, dict(self.defines), set(), 0)
         self.parameters = sorted(self.parameters)
         unused = {k: v for k, v in self.defines.items() if k not in self._used}
@@ -127,7 +131,10 @@ class SceneFile:
         self._name_plugins()
         if model is not None:
             self._put_model(model)
+        if sampler is not None:
+            self._put_sampler(samplers.named(sampler))
         self._check_before_loading()
+        self._round_sample_counts()
 
     # ---------------------------------------------------------------- parsing
 
@@ -275,6 +282,67 @@ class SceneFile:
                 bsdf = ElementTree.SubElement(shape, "bsdf", type="shading_model")
                 ElementTree.SubElement(bsdf, "string", name="model", value=name)
 
+    def _put_sampler(self, kind: samplers.Sampler) -> None:
+        """The sampler ``kind`` in every sensor, with the count and seed it had."""
+        for sensor in self.root.iter("sensor"):
+            sampler = sensor.find("sampler")
+            if sampler is None:
+                sampler = ElementTree.SubElement(sensor, "sampler")
+            sampler.set("type", kind.name)
+
+    def _round_sample_counts(self) -> None:
+        """Each sampler's sample_count (Mitsuba's default: 4) rounded up to one
+        its sampler takes, and noted; an unknown type is left to Mitsuba."""
+        for sampler in self.root.iter("sampler"):
+            if sampler.get("type") not in samplers.SAMPLERS:
+                continue
+            kind = samplers.named(sampler.get("type"))
+            count = sampler.find("integer[@name='sample_count']")
+            if count is None:
+                count = ElementTree.SubElement(sampler, "integer", name="sample_count", value="4")
+            if re.fullmatch(r"\d+", count.get("value", "")) and kind.note(int(count.get("value"))):
+                self.notes.append(kind.note(int(count.get("value"))))
+                count.set("value", str(kind.rounded(int(count.get("value")))))
+
+    def _model_bsdfs(self, option: str):
+        """The BSDF elements whose shading model declares ``option``: a
+        ``shading_model`` naming such a model, or a short-name plugin of one
+        (``course_phong``)."""
+        from .models import MODELS
+
+        for bsdf in self.root.iter("bsdf"):
+            name = bsdf.get("type")
+            if name == "shading_model":
+                named = bsdf.find("string[@name='model']")
+                name = None if named is None else named.get("value")
+            if name in MODELS and option in MODELS[name].options:
+                yield bsdf
+
+    def option_holders(self, option: str) -> int:
+        """How many BSDFs of the scene have the model option ``option``."""
+        return sum(1 for _ in self._model_bsdfs(option))
+
+    def set_option(self, option: str, value: str) -> None:
+        """The model option ``option`` set to ``value`` on every BSDF whose
+        model has it (the model checks the value when the scene loads)."""
+        for bsdf in self._model_bsdfs(option):
+            element = bsdf.find(f"string[@name='{option}']")
+            if element is None:
+                element = ElementTree.SubElement(bsdf, "string", name=option)
+            element.set("value", str(value))
+
+    def set_integrator_property(self, tag: str, name: str, value) -> None:
+        """The integrator's property ``name`` (an XML ``tag``: integer,
+        float, string) set to ``value``; the integrator checks it."""
+        integrator = self.root.find("integrator")
+        if integrator is None:
+            raise ValueError(f"scene '{self.name}' has no <integrator> whose '{name}' could be set")
+        element = integrator.find(f"*[@name='{name}']")
+        if element is None:
+            element = ElementTree.SubElement(integrator, tag, name=name)
+        element.tag = tag
+        element.set("value", _text(value))
+
     # ---------------------------------------------------------------- checks
 
     def _check_before_loading(self) -> None:
@@ -310,8 +378,9 @@ class SceneFile:
         if hemispheres and scene.integrator().class_name() == "ParticleTracerIntegrator":
             raise ValueError("hemisphere: light tracing (ptracer) is not supported: Mitsuba gives a Python "
                              "emitter no scene bounds to start rays from; render with path or direct")
-        self.notes = [] if scene.emitters() else [
-            f"scene '{self.name}' has no emitter (no point light, no environment): its image is black"]
+        dark = f"scene '{self.name}' has no emitter (no point light, no environment): its image is black"
+        if not scene.emitters() and dark not in self.notes:  # once, however often it loads
+            self.notes.append(dark)
         for shape in scene.shapes():
             params = mi.traverse(shape) if shape.is_mesh() else {}
             if "faces" in params:  # not a rectangle's: it has no face buffer

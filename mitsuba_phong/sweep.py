@@ -12,7 +12,9 @@ import mitsuba as mi
 from tqdm import tqdm
 
 from . import interrupts, validate
-from .rendering import FrozenRenderer, check_render, shading_bsdfs, structure
+from .frozen import FrozenRenderer, shading_bsdfs, structure
+from .memory import check_render
+from .rendering import sample_count
 
 
 def parameter_keys(scene: mi.Scene, name: str) -> list[str]:
@@ -37,9 +39,10 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
     parameter(s) ``name`` (see :func:`parameter_keys`): numbers, or anything
     the parameter's type takes (a colour, a point, a transform); a number goes
     to every channel of a colour or vector. ``spp`` defaults to the scene's
-    sampler. The scene is left with its original values. ``progress`` shows a
-    progress bar. Every kind of parameter is frozen: the update runs before
-    the frozen render (:class:`mitsuba_phong.rendering.FrozenRenderer`:
+    sampler's count (a count is rounded up as its sampler rounds it). The
+    scene is left with its original values. ``progress`` shows a progress
+    bar. Every kind of parameter is frozen: the update runs before
+    the frozen render (:class:`mitsuba_phong.frozen.FrozenRenderer`:
     Mitsuba's point light and perspective sensor read their position and
     transform back while updating, which a recording cannot), and the render
     is keyed on which BSDFs have a highlight. A specular colour that
@@ -74,12 +77,10 @@ def sweep(scene: mi.Scene, name: str, values: Iterable[float | Sequence[float]],
             params[k] = v
         params.update()
     sensor = scene.sensors()[0]
-    scene_spp = sensor.sampler().sample_count()
-    if spp is not None:  # the scene's count and film passed check_scene above
-        validate.check_sample_count(spp)
+    spp = sample_count(sensor, spp)  # the scene's count and film passed check_scene above
     # one pass of all samples; the caller may keep each frame
     pixels = int(dr.prod(sensor.film().crop_size()))
-    check_render(sensor, scene.integrator(), pixels * (spp or scene_spp), images=1)
+    check_render(sensor, scene.integrator(), pixels * spp, images=1)
 
     return _frames(scene, name, params, keys, values, originals, kind, bsdfs, structures, spp, seed, progress)
 
@@ -110,7 +111,7 @@ def _frames(scene, name, params, keys, values, originals, kind, bsdfs, structure
         for value in bar:
             interrupts.check()  # a safe point: between frames
             update(kind(value))
-            image = render(scene, spp or scene_spp, seed)
+            image = render(scene, spp, seed)
             yield value, image
     finally:
         bar.close()  # now: an error or a signal ends the bar's line before the message

@@ -7,6 +7,7 @@
     <default name="res" value="512"/>
     <default name="sky" value="0.85, 0.9, 1.0"/>
     <default name="ground" value="0.15, 0.1, 0.0"/>
+    <default name="sampler" value="multijitter"/>
 
     <integrator type="course"/>
 
@@ -15,7 +16,7 @@
         <transform name="to_world">
             <lookat origin="0, 1.0, 4.5" target="0, 0, 0" up="0, 1, 0"/>
         </transform>
-        <sampler type="independent">
+        <sampler type="$sampler">
             <integer name="sample_count" value="$spp"/>
         </sampler>
         <film type="hdrfilm">

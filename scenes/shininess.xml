@@ -5,6 +5,7 @@
     <default name="res" value="256"/>
     <!-- the width follows res where only res is given (mitsuba-phong keeps the aspect) -->
     <default name="width" value="768"/>
+    <default name="sampler" value="multijitter"/>
 
     <integrator type="course"/>
 
@@ -13,7 +14,7 @@
         <transform name="to_world">
             <lookat origin="0, 0.5, 7" target="0, 0, 0" up="0, 1, 0"/>
         </transform>
-        <sampler type="independent">
+        <sampler type="$sampler">
             <integer name="sample_count" value="$spp"/>
         </sampler>
         <film type="hdrfilm">

@@ -4,6 +4,7 @@
     <default name="spp" value="16"/>
     <default name="res" value="512"/>
     <default name="shininess" value="32"/>
+    <default name="sampler" value="multijitter"/>
 
     <integrator type="course"/>
 
@@ -12,7 +13,7 @@
         <transform name="to_world">
             <lookat origin="0, 0.6, 4.5" target="0, 0, 0" up="0, 1, 0"/>
         </transform>
-        <sampler type="independent">
+        <sampler type="$sampler">
             <integer name="sample_count" value="$spp"/>
         </sampler>
         <film type="hdrfilm">

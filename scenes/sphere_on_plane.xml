@@ -6,6 +6,7 @@
     <default name="spp" value="16"/>
     <default name="res" value="512"/>
     <default name="integrator" value="course"/>
+    <default name="sampler" value="multijitter"/>
 
     <integrator type="$integrator"/>
 
@@ -14,7 +15,7 @@
         <transform name="to_world">
             <lookat origin="3, 2.2, 4" target="0, 0.8, 0" up="0, 1, 0"/>
         </transform>
-        <sampler type="independent">
+        <sampler type="$sampler">
             <integer name="sample_count" value="$spp"/>
         </sampler>
         <film type="hdrfilm">

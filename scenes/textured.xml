@@ -11,6 +11,7 @@
     <default name="res" value="256"/>
     <!-- the width follows res where only res is given (mitsuba-phong keeps the aspect) -->
     <default name="width" value="512"/>
+    <default name="sampler" value="multijitter"/>
 
     <integrator type="course"/>
 
@@ -19,7 +20,7 @@
         <transform name="to_world">
             <lookat origin="0, -6, 0.5" target="0, 0, 0" up="0, 0, 1"/>
         </transform>
-        <sampler type="independent">
+        <sampler type="$sampler">
             <integer name="sample_count" value="$spp"/>
         </sampler>
         <film type="hdrfilm">

@@ -1,11 +1,15 @@
 """Scene dictionaries shared by the tests (pixel-centre cameras, lights)."""
 
+import pathlib
+
 import numpy as np
 
 from mitsuba_phong.testing import Z  # the lab's z bound for Monte Carlo comparisons  # noqa: F401
 
 import reference as ref
 
+#: The repository's bundled scenes.
+SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 WIDTH, HEIGHT, FOV = 64, 48, 40
 EYE = np.array([0.0, 0.5, 5.0])
 TARGET, UP = [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]

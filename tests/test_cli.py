@@ -73,6 +73,7 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
                                   "output not exr", "output is a folder", "bad spp", "bad seed",
                                   "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
                                   "unsupported emitter", "environment map", "sample_count 0",
+                                  "target error with spp", "bad target error",
                                   "sample_count negative", "film width 0", "film crop 0",
                                   "film over 32-bit sizes", "empty obj", "binary obj",
                                   "obj without faces", "obj index out of range", "empty ply",
@@ -126,6 +127,10 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
             '<string name="filename" value="sky.exr"/></emitter>').format(body='<shape type="sphere"/>')),
             "-o", out], "course: emitter 'sky' of type EnvironmentMapEmitter is not supported"),
         "bad seed": (["render", good, "-o", out, "--seed", "-3"], "--seed must be an integer from 0"),
+        "target error with spp": (["render", good, "-o", out, "--target-error", "0.01", "--spp", "4"],
+                                  "--target-error chooses the samples itself"),
+        "bad target error": (["render", good, "-o", out, "--target-error", "nan"],
+                             "--target-error must be a positive number"),
         "missing mesh": (["render", write(tmp_path / "m.xml", MINIMAL.format(
             body='<shape type="obj"><string name="filename" value="gone.obj"/></shape>')), "-o", out],
             'Error while loading OBJ file "gone.obj": file not found'),
@@ -596,9 +601,9 @@ def test18_films_are_checked_before_anything_is_allocated(mi, monkeypatch, tmp_p
     """Empty crop windows, films over drjit's 32-bit sizes and films that need
     more memory than is available are refused, by the library and the CLI,
     for both kinds of render; the message says what it needs and has."""
-    from mitsuba_phong import cli, rendering
+    from mitsuba_phong import cli, memory, rendering
 
-    assert 0 < rendering.available_memory() <= os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    assert 0 < memory.available_memory() <= os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     with pytest.raises(ValueError, match="a 8×0 crop window; width, height, crop_width and crop_height"):
         rendering.render(small_scene(mi, crop_height=0))
     for pixel_centers in (False, True):
@@ -607,7 +612,7 @@ def test18_films_are_checked_before_anything_is_allocated(mi, monkeypatch, tmp_p
             rendering.render(small_scene(mi, width=70000, height=70000), pixel_centers=pixel_centers)
     # 8000² floats: film block (5 channels) + image (3) + 64M lanes of 10 bytes: 2.5 GiB;
     # pixel centres: image + lanes, 1.3 GiB
-    monkeypatch.setattr(rendering, "available_memory", lambda: 2 ** 30)
+    monkeypatch.setattr(memory, "available_memory", lambda: 2 ** 30)
     big = small_scene(mi, width=8000, height=8000)
     for pixel_centers, gb in ((False, 2.5), (True, 1.3)):
         with pytest.raises(ValueError, match=f"8000×8000 film with 3 channels needs about {gb} GiB of "
@@ -710,3 +715,19 @@ def test24_the_python_writers_refuse_what_the_command_line_refuses(mi, tmp_path)
     with pytest.raises(ValueError, match=re.escape("must be (height, width, channels)")):
         io.write_images(np.ones((2, 2)), str(tmp_path / "x.exr"))
     assert sorted(os.listdir(tmp_path)) == ["dir.exr"]
+
+
+def test25_samplers_and_target_errors(mi, tmp_path):
+    """--sampler puts a sampler in the scene and --spp is rounded for it with
+    a note (stratified: 10 -> 16); --target-error renders until the estimate
+    is below it and says what it did."""
+    out = tmp_path / "s.exr"
+    result = run("render", "sphere", "-o", out, "-D", "res=16", "--sampler", "stratified", "--spp", "10")
+    assert result.returncode == 0, result.stderr
+    assert ("note: sampler 'stratified' takes square counts (1, 4, 9, 16, …): 10 samples per pixel "
+            "rounded up to 16") in result.stdout
+    result = run("render", "sphere", "-o", out, "-D", "res=16", "--target-error", "0.02")
+    assert result.returncode == 0, result.stderr
+    assert re.search(r"estimated RMS error \S+ \(target 0.02\) with the multijitter sampler, \d+ samples "
+                     r"per pixel in \d+ rounds?, ", result.stdout), result.stdout
+    assert np.array(mi.Bitmap(str(out))).shape == (16, 16, 3)

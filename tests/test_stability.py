@@ -447,7 +447,7 @@ def test11_same_seed_same_image_and_threads_agree(mi):
     from mitsuba_phong.rendering import render
 
     path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
-    scenes = [mi.load_file(str(path), integrator=name, res="96", spp="12") for name in ["path", "course"]]
+    scenes = [mi.load_file(str(path), integrator=name, res="96", spp="12", sampler="independent") for name in ["path", "course"]]
     jobs = [(scene, seed) for scene in scenes for seed in range(3)]
 
     def run(job):
@@ -477,7 +477,7 @@ def test12_split_render_equals_one_pass_up_to_noise(mi):
     from mitsuba_phong.rendering import render
 
     path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
-    scene = mi.load_file(str(path), integrator="path", res="64", spp="16")
+    scene = mi.load_file(str(path), integrator="path", res="64", spp="16", sampler="independent")
     single = [np.array(render(scene, seed=s), dtype=np.float64) for s in (1, 2)]
     split = np.array(render(scene, seed=3, max_lanes=64 * 64), dtype=np.float64)
     noise = np.sqrt(np.mean((single[0] - single[1]) ** 2))
@@ -488,10 +488,11 @@ def test12_split_render_equals_one_pass_up_to_noise(mi):
 
 def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
     """A render split by time is the fixed-order sum of power-of-two passes
-    with per-pass seeds: with a tiny pass_seconds every pass after the first
-    is halved down to 1 spp, which a sum of mi.render calls reproduces
-    bitwise; FIRST_PASS_LANES cuts the first pass; pass_seconds=None splits
-    by size only (12 = 8 + 4, as before)."""
+    with per-pass seeds, which a sum of mi.render calls reproduces bitwise:
+    passes of at most FIRST_PASS_LANES are never split by time (12 = 8 + 4
+    however slow the machine), FIRST_PASS_LANES cuts the first pass, and
+    with a tiny pass_seconds every later pass is halved down to that size;
+    pass_seconds=None splits by size only."""
     import pathlib
 
     import drjit as dr
@@ -499,7 +500,7 @@ def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
     from mitsuba_phong import rendering
 
     path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
-    scene = mi.load_file(str(path), integrator="course", res="32", spp="12")
+    scene = mi.load_file(str(path), integrator="course", res="32", spp="12", sampler="independent")
 
     def by_hand(parts, seed=5):
         image = None
@@ -512,10 +513,12 @@ def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
 
     assert all(rendering.reproducible(scene, part) for part in (1, 2, 4, 8))
     np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=1e-12)),
-                                  by_hand([8, 1, 1, 1, 1]))
+                                  by_hand([8, 4]))
     np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=None)),
                                   by_hand([8, 4]))
     monkeypatch.setattr(rendering, "FIRST_PASS_LANES", 2 * 32 * 32)
     np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=1e9)),
                                   by_hand([2, 2, 4, 4]))
+    np.testing.assert_array_equal(np.array(rendering.render(scene, seed=5, pass_seconds=1e-12)),
+                                  by_hand([2, 2, 2, 2, 2, 2]))
     assert scene.sensors()[0].sampler().sample_count() == 12  # render() restores it

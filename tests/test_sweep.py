@@ -302,7 +302,7 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
     set by traverse/update (after a frozen render recorded the first value),
     and through black in a sweep, every image, plain or frozen, is bitwise
     equal to a fresh load with that value."""
-    from mitsuba_phong.rendering import FrozenRenderer, shading_bsdfs
+    from mitsuba_phong.frozen import FrozenRenderer, shading_bsdfs
     from mitsuba_phong.sweep import sweep
 
 
@@ -318,23 +318,23 @@ def test12_highlights_of_nested_and_shared_bsdfs(mi, layout):
         name, start = "spec.value", 0.0
 
     def image(scene):
-        return np.array(mi.render(scene, spp=2, seed=3))
+        return np.array(mi.render(scene, spp=4, seed=3))
 
     scene = load(start)
     assert len(shading_bsdfs(scene)) == (1 if layout == "inside twosided" else 2)
     values = [0.5, 0.0, 0.3, 0.0]
-    frames = [(v, np.array(frame)) for v, frame in sweep(scene, name, values, spp=2, seed=3)]
+    frames = [(v, np.array(frame)) for v, frame in sweep(scene, name, values, spp=4, seed=3)]
     for v, frame in frames:
-        h.assert_same_pixels(scene, 2, frame, image(load(v)))
+        h.assert_same_pixels(scene, 4, frame, image(load(v)))
     assert not np.array_equal(frames[0][1], frames[1][1])
     frozen = FrozenRenderer()
     for _ in range(3):  # recorded (twice), then replayed
-        h.assert_same_pixels(scene, 2, frozen(scene, 2, 3), image(load(start)))
+        h.assert_same_pixels(scene, 4, frozen(scene, 4, 3), image(load(start)))
     params = mi.traverse(scene)
     key = next(k for k in params.keys() if k == name or k.endswith(f".{name}.value"))
     params[key] = mi.Color3f(0.7)
     params.update()
-    h.assert_same_pixels(scene, 2, image(scene), image(load(0.7)), frozen(scene, 2, 3))
+    h.assert_same_pixels(scene, 4, image(scene), image(load(0.7)), frozen(scene, 4, 3))
 
 
 def test13_long_sweeps_keep_little_and_refuse_what_cannot_fit(mi, tmp_path, monkeypatch, capsys):

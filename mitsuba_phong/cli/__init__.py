@@ -18,7 +18,8 @@ end with one line saying what was written, exit status 128 + the signal's
 number (130 for Ctrl-C).
 
 The package: this module (entry, signals, errors), :mod:`.commands` (one
-class a command, :data:`~.commands.COMMANDS`), :mod:`.outputs` (the output
+class a command, :data:`~.commands.COMMANDS`), :mod:`.options` (the option
+groups they share), :mod:`.outputs` (the output
 policy), :mod:`.errors`.
 """
 

@@ -16,64 +16,16 @@ from mitsuba_phong import interrupts
 
 from . import outputs
 from .errors import CLIError, plugin_errors
+from .options import (
+    check_sampling,
+    defines_of,
+    display_options,
+    lab_options,
+    sample_count,
+    sampling_options,
+    scene_options,
+)
 from .outputs import RUN
-
-# ---------------------------------------------------------------- shared options
-
-def lab_options() -> argparse.ArgumentParser:
-    """--variant and --models: every command that uses the plugins."""
-    options = argparse.ArgumentParser(add_help=False)
-    options.add_argument("--variant", help="Mitsuba variant (default: $MITSUBA_PHONG_VARIANT or llvm_ad_rgb)")
-    options.add_argument("--models", action="append", default=[], metavar="FILE.py|MODULE",
-                         help="a Python file or module that registers shading models "
-                              "(register_model), before the scene loads (repeatable)")
-    return options
-
-
-def scene_options() -> argparse.ArgumentParser:
-    """SCENE, -D and --model: every command that loads a scene."""
-    options = argparse.ArgumentParser(add_help=False)
-    options.add_argument("scene", help="Mitsuba XML scene file, or the name of a bundled scene "
-                                       "(see `mitsuba-phong scenes`)")
-    options.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
-                         help="substitute $NAME in the scene file (repeatable; res=N scales the "
-                              "whole image of a bundled scene)")
-    options.add_argument("--model", help="put this shading model on every BSDF of the scene "
-                                         "(see `mitsuba-phong models`)")
-    return options
-
-
-def sampling_options() -> argparse.ArgumentParser:
-    """--spp and --seed: every command that renders a scene file."""
-    options = argparse.ArgumentParser(add_help=False)
-    options.add_argument("--spp", type=int, help="samples per pixel (default: the scene's sampler)")
-    options.add_argument("--seed", type=int, default=0,
-                         help="sampler seed: the same seed gives the same image, bit for bit "
-                              "(renders split by time, passes over 0.5 s: up to noise; default: 0)")
-    return options
-
-
-def display_option(name: str):
-    """The display transform named by --display (argparse's type)."""
-    from mitsuba_phong.display import named
-
-    try:
-        return named(name)
-    except ValueError as error:  # argparse shows only this kind's message
-        raise argparse.ArgumentTypeError(str(error)) from None
-
-
-def display_options() -> argparse.ArgumentParser:
-    from mitsuba_phong.display import DISPLAYS, SRGB
-
-    options = argparse.ArgumentParser(add_help=False)
-    options.add_argument("--display", type=display_option, default=SRGB.name,
-                         metavar="{" + ",".join(DISPLAYS) + "}",
-                         help="how the PNG previews are made 8-bit: srgb, the sRGB encoding a "
-                              "viewer expects, or shader, the value itself as the lecture's GL "
-                              "shader writes it (default: srgb; the EXR stays linear)")
-    return options
-
 
 # ---------------------------------------------------------------- set-up shared by the commands
 
@@ -107,24 +59,6 @@ def init_lab(args):
                        f"{one_line(str(error))}") from None
 
 
-def check_sampling(args) -> None:
-    if args.spp is not None and args.spp < 1:
-        raise CLIError(f"--spp must be a positive integer, got {args.spp}")
-    if not 0 <= args.seed < 2 ** 32:
-        raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
-
-
-def defines_of(args) -> dict[str, str]:
-    """The -D values, name -> value."""
-    defines = {}
-    for text in args.defines:
-        name, sep, value = text.partition("=")
-        if not sep or not name.isidentifier():
-            raise CLIError(f"-D expects name=value, got '{text}'")
-        defines[name] = value
-    return defines
-
-
 def scene_path(args) -> str:
     """The file SCENE names (a path, or a bundled scene's), before anything loads."""
     from mitsuba_phong import bundled
@@ -142,7 +76,7 @@ def scene_file(args):
     defines = defines_of(args)
     init_lab(args)  # first: it refuses a libLLVM that would abort; --models before --model
     with plugin_errors():
-        scene = SceneFile(args.scene, defines, model=args.model)
+        scene = SceneFile(args.scene, defines, model=args.model, sampler=getattr(args, "sampler", None))
     interrupts.check()
     return scene
 
@@ -185,9 +119,20 @@ class Render(Command):
                                                    "file; a bundled scene's in the working folder)")
         parser.add_argument("--pixel-centers", action="store_true",
                             help="one sample at each pixel centre, box filter (rasterizer parity)")
+        parser.add_argument("--target-error", type=float, metavar="E",
+                            help="render until the image's estimated RMS error (over pixels and "
+                                 "colour channels, in its linear units) is at most E, e.g. 0.01; "
+                                 "chooses the samples itself")
 
     def run(self, args):
         check_sampling(args)
+        if args.target_error is not None:
+            if args.spp is not None or args.pixel_centers:
+                raise CLIError("--target-error chooses the samples itself: give it without --spp "
+                               "and --pixel-centers")
+            if not 0 < args.target_error < float("inf"):
+                raise CLIError(f"--target-error must be a positive number (an RMS error such as "
+                               f"0.01), got {args.target_error}")
         output = args.output or outputs.default_output(scene_path(args))
         outputs.check_output(output)
         scene, loaded = load(args)  # first: mitsuba loads only once the libLLVM is checked
@@ -202,8 +147,13 @@ class Render(Command):
                 pixel_format = io.pixel_format(loaded.sensors()[0].film())
         print(f"rendering {scene.name}", flush=True)
         with plugin_errors():
-            image = rendering.render(loaded, spp=args.spp, pixel_centers=args.pixel_centers,
-                                     seed=args.seed, progress=True)
+            if args.target_error is not None:
+                estimate = rendering.render_to_error(loaded, args.target_error, seed=args.seed, progress=True)
+                print(estimate)
+                image = estimate.image
+            else:
+                image = rendering.render(loaded, spp=sample_count(args, loaded),
+                                         pixel_centers=args.pixel_centers, seed=args.seed, progress=True)
         aovs = [] if args.pixel_centers else loaded.integrator().aov_names()
         outputs.write_render(image, output, aovs, pixel_format, display=args.display)
 
@@ -244,7 +194,8 @@ class Sweep(Command):
                                  scene.inputs)
         with plugin_errors():
             pixel_format = io.pixel_format(loaded.sensors()[0].film())
-            frames = sweep(loaded, args.param, values, spp=args.spp, seed=args.seed, progress=True)
+            frames = sweep(loaded, args.param, values, spp=sample_count(args, loaded), seed=args.seed,
+                           progress=True)
         outputs.check_room(args.output, exrs, loaded.sensors()[0].film())
         outputs.make_folder(args.output)  # once every value has passed the gate
         RUN.outputs = outputs.Outputs(exrs, "frames", sheet)
@@ -280,12 +231,12 @@ class Gallery(Command):
         if args.res < 1 or args.spp < 1:
             raise CLIError(f"--res and --spp must be positive integers, got {args.res} and {args.spp}")
         init_lab(args)
-        from mitsuba_phong import io, rendering
+        from mitsuba_phong import io, memory
         from mitsuba_phong.gallery import figures, gallery, inputs
 
         with plugin_errors():  # a size no render could take: refused before the folder is made
-            rendering.check_memory(args.res, args.res, block_channels=5, image_channels=3, images=1,
-                                   lanes=args.res * args.res * args.spp)
+            memory.check_memory(args.res, args.res, block_channels=5, image_channels=3, images=1,
+                                lanes=args.res * args.res * args.spp)
         exrs = [os.path.join(args.output, f"{stem}.exr") for _, stem, _ in figures(args.res)]
         sheet = os.path.join(args.output, "gallery.png")
         outputs.check_not_inputs([*exrs, *map(io.preview_path, exrs), sheet], inputs())
@@ -318,6 +269,47 @@ class Models(Command):
 
         init_lab(args)  # registers the installed packages' and the --models files' models too
         sys.stdout.write(listing())
+
+
+class Accuracy(Command):
+    name, help = "accuracy", "measure render time against RMS error for the knobs the scene calls for " \
+                             "(samplers × samples, pixel centres, ambient rays, the highlight's precision): " \
+                             "a chart, a markdown table and JSON"
+    parents = (scene_options, lab_options)
+
+    def arguments(self, parser):
+        parser.add_argument("-o", "--output", default=".", help="output folder (default: the working folder); "
+                                                               "writes SCENE_accuracy.png, .md and .json")
+        parser.add_argument("--max-spp", type=int, default=64,
+                            help="the most samples per pixel measured (powers of two from 1; default: 64)")
+        parser.add_argument("--seeds", type=int, default=3, help="renders an error is averaged over (default: 3)")
+        parser.add_argument("--repeats", type=int, default=3, help="timed renders a setting (default: 3)")
+        parser.add_argument("--reference-spp", type=int, default=4096,
+                            help="samples per pixel of the converged reference (default: 4096)")
+
+    def run(self, args):
+        for option in ("max_spp", "seeds", "repeats", "reference_spp"):
+            if getattr(args, option) < 1:
+                raise CLIError(f"--{option.replace('_', '-')} must be a positive integer, got "
+                               f"{getattr(args, option)}")
+        outputs.check_folder(os.path.abspath(args.output))
+        scene = scene_file(args)  # checked once here, with its errors as one line
+        from mitsuba_phong import accuracy, io
+
+        stem = f"{os.path.splitext(os.path.basename(scene.path))[0]}_accuracy"
+        paths = [os.path.join(args.output, f"{stem}.{ext}") for ext in ("png", "json", "md")]
+        outputs.check_not_inputs(paths, scene.inputs)
+        counts = [1 << k for k in range(args.max_spp.bit_length()) if 1 << k <= args.max_spp]
+        with plugin_errors():
+            study = accuracy.Study(args.scene, defines_of(args), args.model, counts=counts, seeds=args.seeds,
+                                   repeats=args.repeats, reference_spp=args.reference_spp,
+                                   progress=lambda what: print(f"measuring {what}", flush=True))
+            points = study.run()
+        markdown, data, figure = accuracy.report(study, points)
+        for line in accuracy.summary(points):
+            print(line)
+        outputs.make_folder(args.output)
+        outputs.write(lambda *_: io.write_report(args.output, stem, markdown, data, figure), None, paths[0])
 
 
 class LLVM(Command):
@@ -388,5 +380,5 @@ class View(Command):
 
 
 #: The commands by name, in the order --help lists them.
-COMMANDS = {command.name: command for command in (Render(), Sweep(), Gallery(), Scenes(), Models(), LLVM(),
-                                                  View())}
+COMMANDS = {command.name: command for command in (Render(), Sweep(), Accuracy(), Gallery(), Scenes(), Models(),
+                                                  LLVM(), View())}

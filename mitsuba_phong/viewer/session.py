@@ -21,7 +21,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .. import io, rendering, validate
+from .. import frozen, io, rendering, samplers, validate
 from ..models import base
 from ..models.parameters import parameters_of
 from .controls import KINDS, Control, child, replace_child
@@ -262,14 +262,14 @@ class Session:
 
     def render_pass(self, scene, spp: int, seed: int):
         """The one place a frame is rendered, by the scene's frozen renderer
-        (:class:`mitsuba_phong.rendering.FrozenRenderer`): the current
+        (:class:`mitsuba_phong.frozen.FrozenRenderer`): the current
         view's RGB pixels."""
         integrator = None if self.view == "colour" else self.term_integrator(scene, self.view)
         if scene not in self.renderers:
             # one per scene (a reload records anew); those of scenes no longer shown go
             self.renderers = {s: r for s, r in self.renderers.items()
                               if s is self.scene or s is self.split_scene}
-            self.renderers[scene] = rendering.FrozenRenderer()
+            self.renderers[scene] = frozen.FrozenRenderer()
         image = self.renderers[scene](scene, spp, seed, integrator)
         base_channels = scene.sensors()[0].film().base_channels_count()
         channels = image[..., :3] if integrator is None else image[..., base_channels:base_channels + 3]
@@ -277,11 +277,12 @@ class Session:
 
     def advance(self) -> bytes | None:
         """Render the next pass (1 spp after a change, then doubling up to the
-        scene's count) into the running mean; its frame as JPEG bytes, or None
+        scene's count, each a count the sampler takes) into the running mean; its frame as JPEG bytes, or None
         once the scene's count is reached."""
         if self.samples >= self.target_spp:
             return None
         spp = min(max(self.samples, 1), self.target_spp - self.samples)
+        spp = samplers.of(self.scene.sensors()[0].sampler()).rounded(spp)  # as Mitsuba would, unwarned
         seed = rendering.pass_seed(0, self.samples)
         image = self.render_pass(self.scene, spp, seed)
         columns = dr.arange(mi.UInt32, image.shape[1])

@@ -1,0 +1,50 @@
+"""The error of a render, estimated from its own samples, and renders to a
+target error.
+
+The error of an image is its **RMS error**: the root mean square, over
+every pixel and colour channel (not alpha, not AOVs), of the difference
+between the image and its expected value (the image with infinitely many
+samples), in the image's linear units. For the bundled scenes, whose colours
+lie in [0, 1], 1e-2 is about 2.5 steps of an 8-bit preview.
+
+A render's error is estimated from two independent half images A and B (each
+with half the samples, other seeds): the image is (A + B)/2 and, as A and B
+are independent with equal variance, ((A − B)/2)² has the expectation of the
+squared error of (A + B)/2 at every pixel; its mean over the pixels
+estimates the MSE without bias (:func:`estimated_error`). Renders to a
+target error: :func:`mitsuba_phong.rendering.render_to_error`."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["check_target", "colour_channels", "estimated_error", "rms_error"]
+
+
+def colour_channels(image, film) -> np.ndarray:
+    """The colour channels of an image of ``film`` (RGB, or Y of a
+    luminance film) as a float64 array: what the error is taken over."""
+    colours = 3 if film.base_channels_count() >= 3 else 1
+    return np.asarray(image, dtype=np.float64)[..., :colours]
+
+
+def rms_error(image, reference) -> float:
+    """The RMS difference of two colour arrays."""
+    return float(np.sqrt(np.mean((np.asarray(image, np.float64) - np.asarray(reference, np.float64)) ** 2)))
+
+
+def estimated_error(a, b) -> float:
+    """The RMS error of (a + b)/2 estimated from two independent renders a
+    and b of the same scene and count: RMS((a − b)/2)."""
+    return rms_error(np.asarray(a, np.float64) / 2, np.asarray(b, np.float64) / 2)
+
+
+def check_target(target_error) -> float:
+    """A target RMS error: a positive finite number; a ValueError otherwise."""
+    if isinstance(target_error, bool) or not isinstance(target_error, (int, float)) \
+            or not math.isfinite(target_error) or target_error <= 0:
+        raise ValueError(f"target_error must be a positive finite number (an RMS error in the "
+                         f"image's units, e.g. 0.01), got {target_error!r}")
+    return float(target_error)
