@@ -81,9 +81,10 @@ def intersect_rectangle(o, d, to_world):
     return t, hit, p, N, uv
 
 
-def intersect_mesh(o, d, vertices, faces, vertex_normals):
+def intersect_mesh(o, d, vertices, faces, vertex_normals, barycentrics=False):
     """Closest hit of rays against triangles (Möller-Trumbore); N is the
-    renormalized barycentric mix of the vertex normals."""
+    renormalized barycentric mix of the vertex normals. ``barycentrics``:
+    also (the face hit, its vertices' weights (…, 3)) as a sixth value."""
     shape = o.shape[:-1]
     o, d = o.reshape(-1, 3), d.reshape(-1, 3)
     v0, v1, v2 = (vertices[faces[:, k]] for k in range(3))
@@ -115,8 +116,11 @@ def intersect_mesh(o, d, vertices, faces, vertex_normals):
     N = normalize(np.where(hit[:, None], N, [0, 0, 1.0]))  # misses: any unit vector
     t = np.where(hit, best_t, 1.0)  # misses: any point off the eye (shade() divides by |e − p|)
     p = o + t[:, None] * d
-    return (t.reshape(shape), hit.reshape(shape), p.reshape(shape + (3,)),
-            N.reshape(shape + (3,)), None)
+    found = (t.reshape(shape), hit.reshape(shape), p.reshape(shape + (3,)), N.reshape(shape + (3,)), None)
+    if barycentrics:
+        weights = np.where(hit[:, None], np.hstack([1 - b1 - b2, b1, b2]), 0.0)
+        found += ((face.reshape(shape), weights.reshape(shape + (3,))),)
+    return found
 
 
 def checkerboard(uv, color0, color1, scale=1.0):
@@ -159,12 +163,14 @@ def spec_pct(N, V, L, s, lobe="phong"):
 
 
 def shade(p, N, eye, material, lights, sky=None, ground=None, up=(0, 1, 0), tex=None,
-          falloff="none"):
+          falloff="none", one_sided=False):
     """The course colour at points ``p`` with unit normals ``N`` (…, 3).
 
     ``lights``: list of (position, colour). ``tex`` overrides the material's
-    diffuse colour per point (a texture lookup). One-sided: zero where the eye
-    is behind the surface.
+    diffuse colour per point (a texture lookup). As the lecture's shader,
+    also where the eye is behind N (a covered pixel whose interpolated
+    normal turns away from the eye); ``one_sided`` makes it zero there, as
+    Mitsuba's BSDFs are.
     """
     tex = np.broadcast_to(material.tex if tex is None else tex, p.shape)
     spec = np.asarray(material.spec, float)
@@ -187,7 +193,7 @@ def shade(p, N, eye, material, lights, sky=None, ground=None, up=(0, 1, 0), tex=
         if falloff == "inverse_square":
             term = term / (np.pi * dist2)
         colour += term
-    return np.where((dot(N, V) > 0)[..., None], colour, 0.0)
+    return np.where((dot(N, V) > 0)[..., None], colour, 0.0) if one_sided else colour
 
 
 def silhouette_band(hit, width=2):

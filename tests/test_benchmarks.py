@@ -10,8 +10,8 @@ import sys
 import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
-SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "startup", "memory", "opengl",
-           "viewer_latency", "sweeps", "scaling"]
+SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "target_error", "startup", "memory",
+           "opengl", "viewer_latency", "sweeps", "scaling"]
 
 
 @pytest.mark.parametrize("name", SCRIPTS)
@@ -22,12 +22,16 @@ def test01_smoke(tmp_path, name):
     if name in ("opengl", "viewer_latency") and result.stdout.startswith("skipped"):
         pytest.skip(result.stdout.strip())  # optional: moderngl and EGL; chromium and playwright
     if name == "opengl":
-        # rasterizer parity at the interior pixel centres, per pixel (Phong) and
-        # per vertex (Gouraud): all but a few pixels (a ray slipping between
-        # triangles, a rasterization tie) within 1e-4, float32 shading of both
+        # rasterizer parity at every pixel centre both renderers cover,
+        # silhouettes included, per pixel (Phong) and per vertex (Gouraud), on
+        # the fine and the 80-triangle icosphere: all but a few pixels (a ray
+        # slipping between triangles, a rasterization tie) within 1e-4,
+        # float32 shading of both
         data = json.loads((tmp_path / "opengl.json").read_text())
-        for parity in (data, data["gouraud"]):
-            assert parity["outliers_above_1e-4"] <= 0.01 * parity["interior_pixels"], parity
+        for mesh in data["parity"].values():
+            for parity in mesh.values():
+                assert parity["outliers_above_1e-4"] <= 0.01 * parity["covered_pixels"], parity
+                assert parity["covered_by_one"] <= 0.01 * parity["covered_pixels"], parity
     assert "|---|" in result.stdout  # it printed its markdown table
     data = json.loads((tmp_path / f"{name}.json").read_text())
     assert data["smoke"] is True and data["machine"]["cores"] >= 1

@@ -410,3 +410,43 @@ def test16_vertex_shading_needs_meshes(mi, tmp_path):
     assert "shading \"vertex\" needs vertex normals; mesh 'shape0' has none" in str(error.value.__cause__)
     with pytest.raises(Exception, match="'shading' must be one of \"pixel\", \"vertex\", \"flat\", got \"gouraud\""):
         mi.load_dict({"type": "course", "shading": "gouraud"})
+
+
+@pytest.mark.parametrize("shading", ["pixel", "vertex"])
+def test17_every_covered_pixel_is_shaded_on_a_coarse_mesh(mi, tmp_path, shading):
+    """On an 80-triangle icosphere, pixels whose interpolated normal turns
+    away from the eye (N·V < 0, inside the silhouette) are shaded as the
+    lecture's fragment (or vertex) shader does, not black: every pixel
+    centre both the float32 and the float64 ray cast hit matches the
+    float64 course formula (vertex shading: at the vertices, mixed
+    barycentrically) to h.ABSOLUTE, silhouettes included."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=1)
+    vertices = sphere.vertices.astype(np.float32).astype(np.float64)
+    normals = ref.normalize(vertices)
+    mesh = trimesh.Trimesh(vertices, sphere.faces, vertex_normals=normals, process=False)
+    path = tmp_path / "coarse.ply"
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, vertex_normal=True))
+    scene = mi.load_dict(h.scene(mi, [{"type": "ply", "filename": str(path),
+                                       "bsdf": bsdf_dict(mi, "plastic", "phong", False, s=16.0)}],
+                                 integrator={"type": "course", "shading": shading}, width=128, height=96))
+    image = h.render(mi, scene)
+    from mitsuba_phong.rendering import pixel_center_rays
+
+    rays, _ = pixel_center_rays(scene.sensors()[0])
+    covered = np.array(scene.ray_intersect(rays).is_valid()).reshape(96, 128)
+    o, d = h.rays(width=128, height=96)
+    _, hit, p, N, _, (face, weights) = ref.intersect_mesh(o, d, vertices, sphere.faces, normals,
+                                                          barycentrics=True)
+    if shading == "pixel":
+        expected = ref.shade(p, N, h.EYE, MATERIAL, [h.LIGHT], h.SKY, h.GROUND)
+    else:
+        at_vertices = ref.shade(vertices, normals, h.EYE, MATERIAL, [h.LIGHT], h.SKY, h.GROUND)
+        expected = np.einsum("...k,...kc->...c", weights, at_vertices[sphere.faces[face]])
+    turned_away = hit & (np.sum(N * (h.EYE - p), -1) < 0)
+    assert turned_away.sum() >= 20  # the case is there
+    both = covered & hit
+    assert (covered != hit).sum() <= 2  # edge ties of the two ray casts
+    assert (image[both].min(-1) > 0).all()
+    assert np.abs(image - expected)[both].max() <= h.ABSOLUTE

@@ -493,3 +493,32 @@ def test20_the_plugin_is_the_registered_course_model(mi, options):
     h.assert_same_pixels(scene, None, *images)
     assert keys[0] == keys[1] == ["shape0.bsdf.diffuse_reflectance.value", "shape0.bsdf.shininess",
                                   "shape0.bsdf.specular_reflectance.value"]
+
+
+@pytest.mark.parametrize("lobe", ["phong", "blinn_phong"])
+def test21_the_lecture_view_shades_an_eye_below_the_horizon(mi, lobe):
+    """With the eye below the horizon (wi.z < 0, a mesh's silhouette), eval is
+    0 in Mitsuba's default context (one-sided, as Mitsuba's integrators see
+    it) and the course formula in the course integrator's lecture view (only
+    max(N·L, 0) cuts it), finite also where V = −L (no half vector)."""
+    from mitsuba_phong.plugins._plugin import lecture_view
+
+    bsdf = make_bsdf(mi, lobe=lobe, shininess=8.0)
+    wi = directions(np.radians([100.0, 120.0, 170.0, 135.0]), [0.0, 2.0, 4.0, np.pi])
+    wo = np.vstack([directions(np.radians([30.0, 60.0, 10.0]), [np.pi, 1.0, 2.0]), -wi[3:]])
+    si = interaction(mi, wi)
+    wo_mi = mi.Vector3f(wo.T.astype(np.float32))
+    one_sided = np.array(bsdf.eval(mi.BSDFContext(), si, wo_mi)).T
+    lecture = np.array(bsdf.eval(lecture_view(mi.BSDFContext()), si, wo_mi)).T * np.pi
+    assert np.all(one_sided == 0)
+    assert np.isfinite(lecture).all()
+    tex, spec = np.array(TEX), np.array(SPEC)
+    if lobe == "phong":
+        x = np.sum(wi * wo * [-1, -1, 1], -1)
+    else:
+        half = wi + wo
+        length = np.linalg.norm(half, axis=-1, keepdims=True)
+        x = np.where(length[..., 0] > 0, (half / np.maximum(length, 1e-30))[..., 2], 0.0)
+    expected = tex * wo[:, 2:3] + spec * (np.maximum(x, 0) ** 8)[:, None]
+    # float32: a few ulps a term, x's rounding amplified s = 8 times in x^s (8·2^-23 = 1e-6)
+    np.testing.assert_allclose(lecture, expected, rtol=1e-5, atol=1e-6)

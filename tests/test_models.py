@@ -87,8 +87,9 @@ def test03_a_user_model_in_a_few_lines(lab):
 
 
 def test04_the_harness_rejects_broken_models(lab):
-    """A wrong pdf, NaN at grazing, and an energy gain in a model that claims
-    conservation are each caught."""
+    """A wrong pdf, NaN at grazing, an energy gain in a model that claims
+    conservation, and NaN for an eye below the horizon in a model that claims
+    to shade there (the lecture's silhouettes) are each caught."""
     from mitsuba_phong import testing
     from mitsuba_phong.models import ShadingModel, register_model
 
@@ -110,7 +111,14 @@ def test04_the_harness_rejects_broken_models(lab):
         def diffuse(self, wi, wo, p):
             return 1.5 * p.diffuse_reflectance * dr.inv_pi * wo.z
 
-    for name, cls in [("wrong_pdf", WrongPdf), ("nan_at_grazing", NanAtGrazing), ("brightener", Brightener)]:
+    class NanTurnedAway(ShadingModel):
+        shades_turned_away = True
+
+        def diffuse(self, wi, wo, p):  # NaN wherever the eye is below the horizon
+            return p.diffuse_reflectance * dr.inv_pi * wo.z * dr.sqrt(wi.z) / dr.sqrt(dr.abs(wi.z))
+
+    for name, cls in [("wrong_pdf", WrongPdf), ("nan_at_grazing", NanAtGrazing), ("brightener", Brightener),
+                      ("nan_turned_away", NanTurnedAway)]:
         register_model(name, cls)
     with pytest.raises(AssertionError, match="sampling does not match pdf"):
         testing.check_sampling({"type": "shading_model", "model": "wrong_pdf"}, incidence_degrees=(30,))
@@ -119,6 +127,10 @@ def test04_the_harness_rejects_broken_models(lab):
     bright = lab.load_dict(white("brightener"))
     with pytest.raises(AssertionError, match="claims to conserve energy"):
         testing.check_energy(bright, bright.m_model.energy_conserving)
+    turned = lab.load_dict(white("nan_turned_away"))
+    testing.check_stability(turned)  # Mitsuba's view: no eye below the horizon is shaded
+    with pytest.raises(AssertionError, match="not finite and non-negative for some eyes below the horizon"):
+        testing.check_turned_away(turned, True)
 
 
 def test05_unknown_model_and_parameters_are_named(lab):
@@ -156,7 +168,7 @@ def test07_check_model_passes_every_shipped_model(lab, model, options):
     checks = testing.check_model(model, **options)
     claims = lab.load_dict({"type": "shading_model", "model": model, **options}).m_model
     assert checks == ["sampling", "energy"] + (["reciprocity"] if claims.reciprocal else []) + \
-        ["stability", "terminator", "gradient"]
+        ["stability", "terminator", "turned away", "gradient"]
 
 
 def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
@@ -165,7 +177,7 @@ def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
     Wrap = wrap_model()
     before = dict(MODELS)
     assert testing.check_model(Wrap, wrap=0.0, tint=(1.0, 0.5, 0.25)) == \
-        ["sampling", "energy", "stability", "terminator", "gradient"]
+        ["sampling", "energy", "stability", "terminator", "turned away", "gradient"]
     assert MODELS == before
 
 

@@ -63,6 +63,13 @@ class ShadingModel:
       the whole sphere. Mitsuba's integrators trace shadow rays, which a
       closed surface blocks there; the ``course`` integrator (no shadows by
       default) lets such light reach it.
+    - ``shades_turned_away``: the model's maths holds where the eye is below
+      the (interpolated) normal's horizon, wi.z <= 0, and stays finite there:
+      the ``course`` integrator then shades the pixels a front-facing mesh
+      covers where its interpolated normal turns away from the eye (at
+      silhouettes) as the lecture's fragment shader does, with only
+      max(N·L, 0) cutting the model. Mitsuba's integrators never ask: for
+      them the model stays zero where the eye is below the horizon.
     - ``anisotropic``: the model depends on the tangent (+x of the local
       frame, the surface's dp/du): the plugin flags it, and the ``course``
       integrator then computes the UV tangent frame at its hits.
@@ -78,6 +85,7 @@ class ShadingModel:
     energy_conserving = False
     reciprocal = False
     shades_past_terminator = False
+    shades_turned_away = False
     anisotropic = False
     nondifferentiable: tuple = ()
 
@@ -88,22 +96,24 @@ class ShadingModel:
 
     # ---------------------------------------------------------------- the BSDF
 
-    def shaded(self, wi, wo):
-        """Where the model may be non-zero: the eye above the horizon, and the
-        light too unless the model shades past the terminator."""
-        return (wi.z > 0.0) if self.shades_past_terminator else (wi.z > 0.0) & (wo.z > 0.0)
+    def shaded(self, wi, wo, turned_away: bool = False):
+        """Where the model may be non-zero: the eye above the horizon (or,
+        ``turned_away`` and the model :attr:`shades_turned_away`, anywhere),
+        and the light too unless the model shades past the terminator."""
+        eye = True if turned_away and self.shades_turned_away else (wi.z > 0.0)
+        return eye if self.shades_past_terminator else eye & (wo.z > 0.0)
 
-    def value(self, wi, wo, p, diffuse: bool = True, specular: bool = True):
+    def value(self, wi, wo, p, diffuse: bool = True, specular: bool = True, turned_away: bool = False):
         """BSDF × cos θo of the components asked for (Python bools, decided when
         the kernel is traced: a component left out has no code in it), zero
-        outside :meth:`shaded`."""
+        outside :meth:`shaded` (``turned_away``: the lecture's view)."""
         value = self.diffuse(wi, wo, p) if diffuse and "diffuse" in self.components() else None
         if specular and "specular" in self.components():
             term = self.specular(wi, wo, p)
             value = term if value is None else value + term
         if value is None:
             return dr.zeros(mi.Spectrum, dr.width(wo))
-        return dr.select(self.shaded(wi, wo), value, 0.0)
+        return dr.select(self.shaded(wi, wo, turned_away), value, 0.0)
 
     def density(self, wi, wo, p, diffuse: bool = True, specular: bool = True):
         """The density of :meth:`sample`, zero outside :meth:`shaded` (and
@@ -162,7 +172,7 @@ def mixture_sample(sample1, sample2, q, lobe_sample=None):
 
 
 #: The claims a model declares, each a bool.
-CLAIMS = ("energy_conserving", "reciprocal", "shades_past_terminator", "anisotropic")
+CLAIMS = ("energy_conserving", "reciprocal", "shades_past_terminator", "shades_turned_away", "anisotropic")
 
 
 def is_shipped(model: type) -> bool:

@@ -30,6 +30,7 @@ class CoolWarm(ShadingModel):
     parameters = {"warmth": 0.4}
     bounds = {"warmth": (0.0, 1.0)}
     shades_past_terminator = True  # t = (1 + N·L)/2 is defined on the whole sphere
+    shades_turned_away = True  # and does not depend on the eye
     #: Gooch et al.'s α and β: the share of tex in the cool and warm tones.
     cool_share, warm_share = 0.2, 0.6
 

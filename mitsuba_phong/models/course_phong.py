@@ -81,6 +81,7 @@ class CoursePhong(ShadingModel):
     options = {"specular_mode": tuple(SPECULAR_MODES), "lobe": tuple(LOBES),
                "normalization": tuple(NORMALIZATIONS), "sampling": ("mixture", "cosine"),
                "highlight": tuple(POWERS)}
+    shades_turned_away = True  # V·R and N·H hold for any eye, as in the lecture's shader
 
     def __init__(self, specular_mode="plastic", lobe="phong", normalization="course",
                  sampling="mixture", highlight="exact"):

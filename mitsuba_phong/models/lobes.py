@@ -184,10 +184,16 @@ class BlinnPhongLobe:
     name = "blinn_phong"
 
     def versine(self, wi, wo):
-        """1 − N·H, formed as (H.x² + H.y²)/(1 + H.z) for the reason of
-        :meth:`PhongLobe.versine` (NaN where V + L = 0, in lanes the callers mask)."""
-        H = dr.normalize(wi + wo)
-        return (dr.square(H.x) + dr.square(H.y)) / (1.0 + H.z)
+        """1 − N·H, formed as (H.x² + H.y²)/(1 + H.z) where N·H > 0 for the
+        reason of :meth:`PhongLobe.versine`, and 1 − H.z (>= 1: no
+        highlight) elsewhere; 1 where V + L = 0 (an eye below the horizon,
+        opposite the light: no half vector)."""
+        h = wi + wo
+        length2 = dr.squared_norm(h)
+        H = h * dr.rsqrt(dr.select(length2 > 0.0, length2, 1.0))
+        up = H.z > 0.0
+        versine = dr.select(up, (dr.square(H.x) + dr.square(H.y)) / (1.0 + dr.maximum(H.z, 0.0)), 1.0 - H.z)
+        return dr.select(length2 > 0.0, versine, 1.0)
 
     def energy_normalization(self, s, cos_theta_o):
         """(s+2)(s+4) / (8π(2^(−s/2) + s))·cos θo, the factor that makes the

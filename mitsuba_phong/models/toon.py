@@ -14,6 +14,7 @@ class Toon(ShadingModel):
 
     parameters = {"bands": 3.0, "threshold": 0.95}
     bounds = {"bands": (1.0, 1024.0), "threshold": (-1.0, 1.0)}
+    shades_turned_away = True  # N·L and V·R hold for any eye
     #: ceil(N·L·bands) and [V·R > threshold] are steps: no gradient to compare
     nondifferentiable = ("bands", "threshold")
 

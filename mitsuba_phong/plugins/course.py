@@ -6,7 +6,7 @@ import drjit as dr
 import mitsuba as mi
 
 from .. import validate
-from ._plugin import require_variant
+from ._plugin import lecture_view, require_variant
 
 require_variant(__name__)
 
@@ -134,6 +134,17 @@ class CourseIntegrator(mi.SamplingIntegrator):
          occlusion with N cosine-distributed rays per sample, which sees what
          hides the environment. (Default: 0)
 
+    Every pixel that a front-facing surface covers (its face towards the
+    eye) is shaded as the lecture's fragment shader does, also where a
+    mesh's interpolated normal turns away from the eye (at silhouettes,
+    most of all of coarse meshes): the ambient term there, and the BSDFs
+    evaluated in the lecture's view (``_plugin.LECTURE_VIEW``), in which a
+    shading model that ``shades_turned_away`` (``course_phong``, ``toon``,
+    ``cool_warm``) is cut by max(N·L, 0) only; Mitsuba's own BSDFs stay
+    one-sided (no direct light there). Mitsuba's integrators (``path``,
+    ``direct``) see every BSDF one-sided: black where the eye is below the
+    interpolated normal's horizon, as Mitsuba's own BSDFs are.
+
     Reads the scene: the ambient term comes from its ``hemisphere`` emitters
     (tex·mix(ground, sky, 0.5·(N·up + 1)) with tex the BSDF's diffuse
     reflectance; none: no ambient), the lights are its ``point`` emitters (they
@@ -212,9 +223,13 @@ class CourseIntegrator(mi.SamplingIntegrator):
         split = bool(set(self.aovs) & {"diffuse", "specular"})
 
         # ------------------- the model at the shading points (one, or a triangle's three)
+        # Every pixel a front-facing surface covers is shaded, as the lecture's
+        # fragment shader does, also where the interpolated normal turns away
+        # from the eye (a mesh's silhouette): front is the face's side, not
+        # the shading normal's, and the BSDFs see the lecture's view
+        front = hit & (dr.dot(si.n, -ray.d) > 0.0)
         terms = {}
         for weight, point in self.shading.points(si, ray, hit):
-            front = hit & (point.wi.z > 0.0)  # one-sided, as Mitsuba's BSDFs
             tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
             shaded = {"ambient": self.ambient(scene, sampler, point, front, tex, hemispheres),
                       **self.direct(scene, point, bsdf, front, points, split)}
@@ -278,11 +293,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
         """The point lights: π·eval·c (``falloff="none"``, the course) or
         eval·c/d² (Mitsuba's radiometry) summed over lights, as {"lights": …}
         or, ``split``, {"diffuse": …, "specular": …} by the BSDF's components."""
-        contexts = {"lights": mi.BSDFContext()}
+        contexts = {"lights": lecture_view(mi.BSDFContext())}
         if split:
             contexts = {"diffuse": mi.BSDFContext(), "specular": mi.BSDFContext()}
             contexts["diffuse"].type_mask = +mi.BSDFFlags.Diffuse
             contexts["specular"].type_mask = +mi.BSDFFlags.Glossy
+            contexts = {name: lecture_view(ctx) for name, ctx in contexts.items()}
         terms = {name: dr.zeros(mi.Spectrum) for name in contexts}
         for emitter in points:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²

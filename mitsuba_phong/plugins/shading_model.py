@@ -8,7 +8,7 @@ import mitsuba as mi
 from .. import validate
 from ..models import base
 from ..models.parameters import parameters_of
-from ._plugin import is_black, require_variant
+from ._plugin import in_lecture_view, is_black, require_variant
 
 require_variant(__name__)
 
@@ -62,8 +62,10 @@ class ShadingModelBSDF(mi.BSDF):
     DiffuseReflection and GlossyReflection, in that order): a
     ``BSDFContext`` selects them, and the ``course`` integrator's diffuse and
     specular AOVs follow them. Both are zero where the eye is below the
-    horizon, and where the light is unless the model shades past the
-    terminator (``shades_past_terminator``: wrap lighting, Gooch). A constant
+    horizon (but in the ``course`` integrator's lecture view, for a model
+    that ``shades_turned_away``: the silhouettes of meshes), and where the
+    light is unless the model shades past the terminator
+    (``shades_past_terminator``: wrap lighting, Gooch). A constant
     black ``specular_reflectance`` leaves the specular component out of the
     kernel (unless :meth:`keep_highlight`). Sampling and pdf come from the
     model.
@@ -207,7 +209,8 @@ class ShadingModelBSDF(mi.BSDF):
 
     def eval(self, ctx, si, wo, active=True):
         with self.model_code():
-            value = self.m_model.value(si.wi, wo, self.point(si, active), *self.enabled(ctx))
+            value = self.m_model.value(si.wi, wo, self.point(si, active), *self.enabled(ctx),
+                                       turned_away=in_lecture_view(ctx))
         return dr.select(active, value, 0.0)
 
     def pdf(self, ctx, si, wo, active=True):
@@ -218,7 +221,8 @@ class ShadingModelBSDF(mi.BSDF):
     def eval_pdf(self, ctx, si, wo, active=True):
         p, enabled = self.point(si, active), self.enabled(ctx)
         with self.model_code():
-            value, pdf = self.m_model.value(si.wi, wo, p, *enabled), self.m_model.density(si.wi, wo, p, *enabled)
+            value = self.m_model.value(si.wi, wo, p, *enabled, turned_away=in_lecture_view(ctx))
+            pdf = self.m_model.density(si.wi, wo, p, *enabled)
         return dr.select(active, value, 0.0), dr.select(active, pdf, 0.0)
 
     # ---------------------------------------------------------------- sample

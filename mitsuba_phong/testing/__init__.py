@@ -13,6 +13,7 @@ from .checks import (
     check_sampling,
     check_stability,
     check_terminator,
+    check_turned_away,
     directional_albedo,
     radiance_samples,
 )
@@ -21,7 +22,8 @@ from .harness import check_model
 
 __all__ = ["GRADIENT_ATOL", "GRADIENT_RTOL", "GRADIENT_STEP", "PAIR_COUNT", "RECIPROCITY_RTOL", "Z",
            "check_closed_form", "check_energy", "check_gradients", "check_model", "check_reciprocity",
-           "check_sampling", "check_stability", "check_terminator", "directional_albedo", "radiance_samples"]
+           "check_sampling", "check_stability", "check_terminator", "check_turned_away", "directional_albedo",
+           "radiance_samples"]
 
 try:  # a pytest fixture for users' tests: `pytest_plugins = ["mitsuba_phong.testing"]`
     import pytest

@@ -204,6 +204,34 @@ def check_terminator(bsdf: mi.BSDF, claims_past: bool, sample_count: int = 1 << 
                              f"below the horizon, for a model that does not shade past the terminator")
 
 
+def check_turned_away(bsdf: mi.BSDF, claims_turned_away: bool, sample_count: int = 1 << 14, seed: int = 2) -> None:
+    """The eye below the horizon (N·V < 0: an interpolated normal turned away
+    at a silhouette), the light above, in the lecture's view (the course
+    integrator's context, ``plugins._plugin.lecture_view``): eval must be
+    finite and non-negative everywhere; not 0 for all of them where the model
+    claims ``shades_turned_away``, 0 for all of them where it does not."""
+    from ..plugins._plugin import lecture_view
+
+    rng = np.random.default_rng(seed)
+
+    def hemisphere(sign):
+        v = rng.normal(size=(sample_count, 3))
+        v[:, 2] = sign * np.maximum(np.abs(v[:, 2]), 1e-3)
+        v[::7, 2] = sign * 1e-9  # grazing, as at the silhouette itself
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+    value = _eval(bsdf, hemisphere(-1.0), hemisphere(1.0), lecture_view(mi.BSDFContext()))
+    if not np.all(np.isfinite(value)) or np.any(value < 0):
+        raise AssertionError("eval is not finite and non-negative for some eyes below the horizon "
+                             "(the lecture's view of a silhouette)")
+    if claims_turned_away and not np.any(value != 0.0):
+        raise AssertionError("the model claims to shade where the normal turns away from the eye, but eval is "
+                             f"0 for every one of {sample_count} such eyes")
+    if not claims_turned_away and np.any(value != 0.0):
+        raise AssertionError(f"eval is not 0 for {int(np.sum(np.any(value != 0.0, axis=1)))} eyes below the "
+                             f"horizon, for a model that does not claim shades_turned_away")
+
+
 def check_closed_form(bsdf_dict: dict, expected: Callable[..., np.ndarray], res: int = 32,
                       tolerance: float = 5e-5) -> None:
     """Render a unit sphere with ``bsdf_dict`` through the ``course``
@@ -270,9 +298,9 @@ def _pairs(count: int, seed: int):
     return directions(), directions()
 
 
-def _eval(bsdf, wi, wo):
+def _eval(bsdf, wi, wo, ctx=None):
     """eval(wi, wo) (BSDF × cos θo) as float64, shape (n, 3)."""
-    value = bsdf.eval(mi.BSDFContext(), _interaction(wi), mi.Vector3f(wo.T.astype(np.float32)))
+    value = bsdf.eval(ctx or mi.BSDFContext(), _interaction(wi), mi.Vector3f(wo.T.astype(np.float32)))
     return np.array(value, dtype=np.float64).T.reshape(len(wi), 3)
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import mitsuba as mi
 import numpy as np
 
-from .checks import check_energy, check_reciprocity, check_sampling, check_stability, check_terminator
+from .checks import (check_energy, check_reciprocity, check_sampling, check_stability, check_terminator,
+                     check_turned_away)
 from .gradients import _float32_within, check_gradients
 
 
@@ -64,12 +65,14 @@ def check_model(model: str | type, /, **parameters) -> list[str]:
       allowed);
     - ``terminator``: :func:`check_terminator`, held to the model's
       ``shades_past_terminator`` claim;
+    - ``turned away``: :func:`check_turned_away`, held to the model's
+      ``shades_turned_away`` claim (the lecture's view of silhouettes);
     - ``gradient``: AD against central differences (:func:`check_gradients`)
       for both reflectances and every declared parameter not in the model's
       ``nondifferentiable`` (those traversed as one value, not textures).
 
     Returns the names of the checks run, e.g. ``["sampling", "energy",
-    "stability", "terminator", "gradient"]``."""
+    "stability", "terminator", "turned away", "gradient"]``."""
     name, cls, registered_here = _model_of(model)
     label = f"check_model({model!r})" if isinstance(model, str) else f"check_model({cls.__name__})"
     try:
@@ -147,6 +150,9 @@ def _check_model(name, cls, label, properties):
 
     failing("terminator", lambda: check_terminator(bsdf, bool(claims.shades_past_terminator)))
     run.append("terminator")
+
+    failing("turned away", lambda: check_turned_away(bsdf, bool(claims.shades_turned_away)))
+    run.append("turned away")
 
     def gradients():
         params = mi.traverse(bsdf)
