@@ -51,6 +51,8 @@ lowest: setup
 docs: setup
 	$(BIN)/mitsuba-phong gallery out/docs/gallery > /dev/null
 	cp out/docs/gallery/gallery.png docs/gallery.png
+	$(BIN)/mitsuba-phong accuracy sphere -D res=128 -o out/docs > /dev/null
+	cp out/docs/sphere_accuracy.png docs/accuracy.png
 	$(BIN)/python examples/inverse_rendering.py --out docs > /dev/null
 	$(BIN)/python docs/energy.py > /dev/null
 	$(BIN)/python docs/ambient_occlusion.py > /dev/null

@@ -1,103 +1,99 @@
-"""What accuracy costs in time: RMSE against wall time, on one log-log chart.
-
-(a) Antialiasing: the course integrator at 1…256 spp around a sphere's
-    silhouette, against a 4096-spp reference.
-(b) Ambient: the analytic two-tone ambient (no rays) against Monte Carlo
-    ambient occlusion (ambient_samples = 1…1024 rays) on a sphere resting on a
-    plane, both against a converged path-traced reference at the pixel
-    centres (path, max_depth 2: the occluded environment light itself).
-(c) Precision: the float32 render against the float64 closed form
-    (tests/reference.py) at the pixel centres.
+"""What accuracy costs in time, on the bundled scenes: `mitsuba-phong
+accuracy`'s study (mitsuba_phong.accuracy) of each, and the headline figure:
+on the sphere's silhouette (the pixels within one pixel of its edge) at
+512², the time to an RMS error of 1e-2 with the default sampler
+(multijitter) against the independent sampler (the default before it), each
+interpolated log-log between the sample counts around it.
 
     .venv/bin/python benchmarks/accuracy.py [--smoke]
 """
 
+import math
+import sys
 
 import common
-import drjit as dr
 import numpy as np
 
 import mitsuba_phong
 
 import reference as ref
 
-SCENES = common.HERE.parent / "scenes"
+SCENES = ["sphere", "shininess", "metal_vs_plastic", "plane", "textured", "ambient", "sphere_on_plane"]
+TARGET = 1e-2
 
 
-def timed_render(fn, repeats):
-    image = fn()  # compile, and the image
-    t = common.timed(lambda: (dr.eval(fn()), dr.sync_thread()), repeats, warmup=0)
-    return np.array(image, dtype=np.float64), t["median"]
+def time_to(points, target):
+    """Seconds to reach RMS error ``target`` along one sampler's points
+    (sorted by samples), interpolated log-log; None if none reaches it."""
+    for before, after in zip([None] + points, points):
+        if after.error <= target:
+            if before is None or before.error <= after.error:
+                return after.seconds
+            t = math.log(before.error / target) / math.log(before.error / after.error)
+            return math.exp((1 - t) * math.log(before.seconds) + t * math.log(after.seconds))
+    return None
 
 
-def rmse(a, b, mask=None):
-    d = (a - b) ** 2
-    return float(np.sqrt(np.mean(d[mask] if mask is not None else d)))
+def silhouette(res):
+    """The sphere scene's silhouette band at res², from the float64 closed form."""
+    o, d = ref.pixel_centre_rays([0, 0.6, 4.5], [0, 0, 0], [0, 1, 0], 35, res, res)
+    _, hit, *_ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
+    return ref.silhouette_band(hit, 1) & ~ref.silhouette_band(np.ones_like(hit), 1)  # not the image's edge
 
 
 def main():
     args = common.arguments(__doc__)
-    mi = mitsuba_phong.init()
-    from mitsuba_phong.rendering import render
+    mitsuba_phong.init()
+    from mitsuba_phong import accuracy
 
-    res = 32 if args.smoke else 128
-    series = {}
+    res, edge_res = (16, 32) if args.smoke else (128, 512)
+    sizes = {"counts": (1, 2, 4), "seeds": 1, "repeats": 1, "reference_spp": 64} if args.smoke else \
+        {"counts": (1, 2, 4, 8, 16, 32, 64), "seeds": 3, "repeats": args.repeats, "reference_spp": 4096}
+    scenes, rows = {}, []
+    for name in SCENES[:2] if args.smoke else SCENES:
+        study = accuracy.Study(name, {"res": str(res)}, progress=lambda what: print(f"{name}: {what}", file=sys.stderr),
+                               **sizes)
+        points = study.run()
+        markdown, data, _ = accuracy.report(study, points)
+        scenes[name] = {**data, "summary": accuracy.summary(points)}
+        rows += [[name, line] for line in accuracy.summary(points)]
 
-    # (a) antialiasing around the silhouette
-    scene = mi.load_file(str(SCENES / "sphere.xml"), res=str(res))
-    reference_aa = np.array(render(scene, spp=256 if args.smoke else 4096, seed=7), dtype=np.float64)
-    o, d = ref.pixel_centre_rays([0, 0.6, 4.5], [0, 0, 0], [0, 1, 0], 35, res, res)
-    _, hit, *_ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
-    edge = ref.silhouette_band(hit, 1) & ~ref.silhouette_band(np.ones_like(hit), 1)
-    series["antialiasing"] = []
-    for spp in [1, 4, 16] if args.smoke else [1, 2, 4, 8, 16, 32, 64, 128, 256]:
-        image, seconds = timed_render(lambda: render(scene, spp=spp, seed=1), args.repeats)
-        series["antialiasing"].append({"spp": spp, "seconds": seconds,
-                                       "rmse": rmse(image, reference_aa, edge)})
-
-    # (b) analytic ambient against Monte Carlo ambient occlusion, at pixel centres
-    scene = mi.load_file(str(SCENES / "sphere_on_plane.xml"), res=str(res))
-    path = mi.load_dict({"type": "path", "max_depth": 2})
-    runs = 16 if args.smoke else 4096  # its noise: ~7e-2/sqrt(runs), 1.1e-3 at 4096
-    reference_ao = sum(np.array(render(scene, pixel_centers=True, seed=1000 + k, integrator=path),
-                                dtype=np.float64) for k in range(runs)) / runs
-    series["ambient occlusion"] = []
-    for n in [0] + ([1, 16] if args.smoke else [1, 4, 16, 64, 256, 1024]):
-        integrator = mi.load_dict({"type": "course", "ambient_samples": n})
-        image, seconds = timed_render(
-            lambda: render(scene, pixel_centers=True, seed=3, integrator=integrator), args.repeats)
-        series["ambient occlusion"].append({"rays": n, "seconds": seconds,
-                                            "rmse": rmse(image, reference_ao)})
-
-    # (c) float32 against the float64 closed form at pixel centres
-    scene = mi.load_file(str(SCENES / "sphere.xml"), res=str(res))
-    image, seconds = timed_render(lambda: render(scene, pixel_centers=True), args.repeats)
-    _, hit, p, N, _ = ref.intersect_sphere(o, d, [0, 0, 0], 1.0)
-    material = ref.Material(tex=np.array([0.75, 0.22, 0.12]), spec=np.full(3, 0.6), shininess=32)
-    exact = ref.shade(p, N, np.array([0, 0.6, 4.5]), material, [([3, 4, 5], [1, 1, 1])],
-                      sky=[0.30, 0.36, 0.48], ground=[0.12, 0.09, 0.06])
-    interior = hit & ~ref.silhouette_band(hit)
-    series["float32 vs float64"] = [{"seconds": seconds, "rmse": rmse(image, exact, interior)}]
-
-    rows = [["antialiasing", f"{r['spp']} spp", f"{r['seconds'] * 1e3:.1f}", f"{r['rmse']:.2e}"]
-            for r in series["antialiasing"]]
-    rows += [["ambient", "analytic" if r["rays"] == 0 else f"{r['rays']} AO rays",
-              f"{r['seconds'] * 1e3:.1f}", f"{r['rmse']:.2e}"] for r in series["ambient occlusion"]]
-    rows += [["precision", "float32 render", f"{r['seconds'] * 1e3:.1f}", f"{r['rmse']:.2e}"]
-             for r in series["float32 vs float64"]]
-    table = (f"RMSE against a converged reference and median wall time, {res}² "
-             f"(antialiasing: silhouette pixels only; precision: interior pixels)\n\n"
-             + common.markdown_table(["what", "setting", "ms", "RMSE"], rows))
+    # ---------------------------------------------------------------- the silhouette at 512²
+    study = accuracy.Study("sphere", {"res": str(edge_res)}, mask=silhouette(edge_res), knobs=["samples"],
+                           progress=lambda what: print(f"silhouette: {what}", file=sys.stderr),
+                           **{**sizes, "reference_spp": 64 if args.smoke else 2048})
+    edge = study.run()
+    by_sampler = {}
+    for p in edge:
+        by_sampler.setdefault(p.setting["sampler"], []).append(p)
+    times = {name: time_to(sorted(mine, key=lambda p: p.setting["spp"]), TARGET)
+             for name, mine in by_sampler.items()}
+    old, new = times.get("independent"), times.get("multijitter")
+    ratio = old / new if old and new else None
+    headline = (f"silhouette of the sphere at {edge_res}², RMS error {TARGET:g}: multijitter "
+                + (f"{new * 1e3:.0f} ms, independent {old * 1e3:.0f} ms: {ratio:.2f}× less time"
+                   if ratio else "or independent did not reach it"))
+    table = (f"The cheapest settings for each RMS error on each bundled scene at {res}² "
+             f"(`mitsuba-phong accuracy SCENE`; every point in results/accuracy.json)\n\n"
+             + common.markdown_table(["scene", "cheapest"], rows)
+             + f"\n\nTime to RMS error {TARGET:g} on the {headline.split(',')[0]} (log-log interpolated):\n\n"
+             + common.markdown_table(["sampler", "ms"], [[n, "—" if t is None else f"{t * 1e3:.1f}"]
+                                                        for n, t in times.items()])
+             + f"\n\n{headline}")
     plt = common.pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4))
-    for name, marker in [("antialiasing", "o-"), ("ambient occlusion", "s-"), ("float32 vs float64", "^")]:
-        ax.plot([r["seconds"] * 1e3 for r in series[name]], [r["rmse"] for r in series[name]], marker,
-                label=name)
-    analytic = series["ambient occlusion"][0]
-    ax.annotate("analytic ambient (no rays)", (analytic["seconds"] * 1e3, analytic["rmse"]), fontsize=8)
-    common.log_axes(ax, "wall time per frame (ms)", "RMSE")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    sphere = scenes["sphere"]["points"]
+    points = [accuracy.Point(**{k: v for k, v in p.items() if k != "pareto"}) for p in sphere]
+    accuracy.plot(axes[0], points, {id(p) for p, q in zip(points, sphere) if q["pareto"]})
+    axes[0].set_title(f"sphere, {res}², every knob", fontsize=9)
+    accuracy.plot(axes[1], edge, {id(p) for p in accuracy.pareto(edge)})
+    axes[1].axhline(TARGET, color="grey", lw=0.5)
+    axes[1].set_title(f"sphere's silhouette, {edge_res}²: samplers × samples", fontsize=9)
     fig.tight_layout()
-    common.write_results(args, "accuracy", {"resolution": res, "series": series}, table, fig)
+    common.write_results(args, "accuracy", {"resolution": res, "scenes": scenes,
+                                            "silhouette": {"resolution": edge_res, "target": TARGET,
+                                                           "seconds_to_target": times, "ratio": ratio}},
+                         table, fig)
 
 
 if __name__ == "__main__":

@@ -1,17 +1,20 @@
 """Where the render kernel's operations go: the course integrator's kernel on
-the course scene (sphere, point light, hemisphere) against the floor, the
-``aov`` integrator with depth only (camera ray, intersection, film), with
+the course scene (sphere, point light, hemisphere) against the colour
+floor, Mitsuba's C++ ``aov`` integrator writing the shading normal (camera
+ray, intersection, a colour to the film: the least any colour costs), with
 the stages switched on one after another by scene variations, so each
 stage's operations show as the difference to the row above; then stages
 switched on or off one at a time from the full scene. Operation counts
 from drjit's kernel history (the largest kernel of a render); times as
-ratios to the floor, measured in one run. Last, two lower bounds
+ratios to the floor, measured in one run. Last, lower bounds
 (``lower_bound.py``): what a Python integrator pays before any shading, so
 the target can be set against what is possible.
 
     .venv/bin/python benchmarks/kernel_budget.py [--smoke]
 
-Target from issue 12: course / floor <= 1.15 on the full scene.
+Target (issue 20): course / colour floor <= 1.15 on the course scene. (The
+depth-only floor writes 2 values a sample where any colour
+writes 4: it is shown among the bounds, below what a colour can cost.)
 """
 
 import statistics
@@ -25,10 +28,12 @@ LIGHT = {"type": "point", "position": [3, 4, 5]}
 ENV = {"type": "hemisphere", "sky": [0.3, 0.36, 0.48], "ground": [0.12, 0.09, 0.06]}
 
 
-def scene_dict(mi, res, integrator, light=True, env=True, specular=True, bsdf_type="course_phong"):
+def scene_dict(mi, res, integrator, light=True, env=True, specular=True, bsdf_type="course_phong",
+               highlight="exact"):
     bsdf = {"type": bsdf_type}
     if bsdf_type == "course_phong":
         bsdf["shininess"] = 32.0
+        bsdf["highlight"] = highlight
         if not specular:
             bsdf["specular_reflectance"] = {"type": "rgb", "value": [0, 0, 0]}
     d = {"type": "scene", "integrator": integrator, "sensor": common.sensor(mi, res),
@@ -40,11 +45,12 @@ def scene_dict(mi, res, integrator, light=True, env=True, specular=True, bsdf_ty
     return d
 
 
-FLOOR = {"type": "aov", "aovs": "dd.y:depth"}
+FLOOR = {"type": "aov", "aovs": "nn:sh_normal"}
+DEPTH = {"type": "aov", "aovs": "dd.y:depth"}
 COURSE = {"type": "course"}
 #: (stage, scene arguments): each row adds one stage to the row above
 CUMULATIVE = [
-    ("floor: aov depth only", dict(integrator=FLOOR, light=False, env=False)),
+    ("colour floor: aov sh_normal", dict(integrator=FLOOR, light=False, env=False)),
     ("course: two-tone ambient and background", dict(integrator=COURSE, light=False)),
     ("+ point light, diffuse (black specular)", dict(integrator=COURSE, specular=False)),
     ("+ highlight x^s (the course scene)", dict(integrator=COURSE)),
@@ -57,9 +63,11 @@ ALONE = [
     ("course scene, point light only, diffuse", dict(integrator=COURSE, env=False, specular=False)),
     ("course scene, falloff inverse_square", dict(integrator=dict(COURSE, falloff="inverse_square"))),
     ("course scene, Mitsuba's diffuse BSDF", dict(integrator=COURSE, bsdf_type="diffuse")),
+    ("course scene, highlight fast", dict(integrator=COURSE, highlight="fast")),
 ]
 #: what any Python integrator pays on the course scene, no shading at all
 BOUNDS = [
+    ("aov depth only: 2 values a sample, not a colour's 4", dict(integrator=DEPTH, light=False, env=False)),
     ("Python integrator, a constant colour on hits",
      dict(integrator={"type": "lower_bound", "stage": "hit"})),
     ("+ the BSDF's inputs (shading frame, V, L)",

@@ -5,8 +5,14 @@ from __future__ import annotations
 import mitsuba as mi
 import numpy as np
 
-from .checks import (check_energy, check_reciprocity, check_sampling, check_stability, check_terminator,
-                     check_turned_away)
+from .checks import (
+    check_energy,
+    check_reciprocity,
+    check_sampling,
+    check_stability,
+    check_terminator,
+    check_turned_away,
+)
 from .gradients import _float32_within, check_gradients
 
 
