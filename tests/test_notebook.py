@@ -83,7 +83,7 @@ def test03_figures_inline(executed):
 
 def test04_the_user_model_passes_the_harness(executed):
     cells, _ = executed
-    assert re.search(r"check_model\('wrap'\) passed: sampling, energy, stability, terminator, gradient",
+    assert re.search(r"check_model\('wrap'\) passed: sampling, energy, stability, terminator, turned away, gradient",
                      text_of(cells["harness"]))
     # the false claim of energy conservation is caught by the furnace
     assert "check_model(Boastful): energy: albedo" in text_of(cells["harness-claim"])

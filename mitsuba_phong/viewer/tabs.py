@@ -15,10 +15,16 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import socket
 import struct
 
 #: Messages that may wait for a tab before it is dropped.
 MAX_QUEUED = 256
+#: Bytes the kernel may hold for one tab's connection: frames a tab has not
+#: read wait here, so a small buffer keeps what a slow tab gets recent and
+#: lets a stalled one be found after a few frames, whatever the load (the
+#: kernel's own tuning grew it to some 2.5 MB: 60 frames of 512²).
+SEND_BUFFER = 256 * 1024
 #: Seconds one send may take before its tab counts as stalled and is dropped
 #: (a frame of 512² is some 40 kB: on this machine's loopback, well under a
 #: millisecond).
@@ -31,6 +37,9 @@ class Tab:
 
     def __init__(self, ws, transport):
         self.ws, self.transport = ws, transport
+        sock = transport.get_extra_info("socket") if transport is not None else None
+        if sock is not None:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER)
         self.seq = 0
         self.messages: collections.deque = collections.deque()
         self.frame: bytes | None = None
