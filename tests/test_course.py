@@ -408,6 +408,16 @@ def test16_vertex_shading_needs_meshes(mi, tmp_path):
     with pytest.raises(RuntimeError) as error:
         mi.render(scene)
     assert "shading \"vertex\" needs vertex normals; mesh 'shape0' has none" in str(error.value.__cause__)
+    # the bare mesh alive, another scene's vertex shading works (before: a
+    # virtual call traced for every live mesh gathered from its empty normals)
+    lit = mi.Mesh("lit", 3, 1, has_vertex_normals=True)
+    params = mi.traverse(lit)
+    params["vertex_positions"] = mi.Float(TRIANGLE.ravel())
+    params["vertex_normals"] = mi.Float(np.tile([0.0, 0.0, 1.0], 3))
+    params["faces"] = mi.UInt32([0, 1, 2])
+    params.update()
+    image = h.render(mi, h.scene(mi, [lit], integrator={"type": "course", "shading": "vertex"}))
+    assert np.isfinite(image).all() and image.max() > 0
     with pytest.raises(Exception, match="'shading' must be one of \"pixel\", \"vertex\", \"flat\", got \"gouraud\""):
         mi.load_dict({"type": "course", "shading": "gouraud"})
 

@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -221,7 +222,10 @@ def test08_progress_ends_at_n_of_n(tmp_path):
                              "--param", "shininess", "--values", "1,2,3", "-D", "res=8", "-o",
                              str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    assert "3/3" in result.stderr and "2/3" not in result.stderr.split("\r")[-1]
+    # the bar's last state (tqdm redraws with \r on a terminal, a line each
+    # elsewhere; how many states it shows before depends on the machine's speed)
+    last = [part for part in re.split(r"[\r\n]", result.stderr) if part.strip()][-1]
+    assert "3/3" in last, result.stderr
 
 
 @pytest.mark.parametrize("command", [

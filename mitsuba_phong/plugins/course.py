@@ -25,7 +25,7 @@ class PixelShading:
 
     name = "pixel"
 
-    def points(self, si, ray, hit):
+    def points(self, scene, si, ray, hit):
         """(weight, shading point) pairs whose weighted sum is the pixel's
         light; a weight of None is 1."""
         return [(None, si)]
@@ -39,7 +39,7 @@ class FlatShading(PixelShading):
 
     name = "flat"
 
-    def points(self, si, ray, hit):
+    def points(self, scene, si, ray, hit):
         flat = mi.SurfaceInteraction3f(si)
         flat.sh_frame = mi.Frame3f(si.n)
         flat.wi = flat.to_local(-ray.d)
@@ -55,10 +55,18 @@ class VertexShading(PixelShading):
 
     name = "vertex"
 
-    def points(self, si, ray, hit):
-        mesh = mi.MeshPtr(si.shape)
-        face = mesh.face_indices(si.prim_index, hit)
-        P = [mesh.vertex_position(face[k], hit) for k in range(3)]
+    def points(self, scene, si, ray, hit):
+        # The hit triangle's vertices, from each of the scene's meshes in
+        # turn: not by a virtual call through si.shape, which drjit traces
+        # for every live mesh of the process, one without vertex normals (of
+        # another scene) included, whose empty normals it cannot gather
+        P, N = [dr.zeros(mi.Point3f) for _ in range(3)], [dr.zeros(mi.Vector3f) for _ in range(3)]
+        for mesh in scene.shapes():
+            mine = hit & (si.shape == mi.ShapePtr(mesh))
+            face = mesh.face_indices(si.prim_index, mine)
+            for k in range(3):
+                P[k] = dr.select(mine, mesh.vertex_position(face[k], mine), P[k])
+                N[k] = dr.select(mine, mesh.vertex_normal(face[k], mine), N[k])
         # barycentric coordinates of the hit in its triangle
         e1, e2, d = P[1] - P[0], P[2] - P[0], si.p - P[0]
         d11, d12, d22 = dr.dot(e1, e1), dr.dot(e1, e2), dr.dot(e2, e2)
@@ -71,7 +79,7 @@ class VertexShading(PixelShading):
         for k in range(3):
             vertex = mi.SurfaceInteraction3f(si)  # textures are still read at the pixel's uv
             vertex.p = P[k]
-            vertex.sh_frame = mi.Frame3f(dr.normalize(mesh.vertex_normal(face[k], hit)))
+            vertex.sh_frame = mi.Frame3f(dr.normalize(N[k]))
             vertex.wi = vertex.to_local(dr.normalize(ray.o - P[k]))  # the eye, seen from the vertex
             points.append((weights[k], vertex))
         return points
@@ -229,7 +237,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # the shading normal's, and the BSDFs see the lecture's view
         front = hit & (dr.dot(si.n, -ray.d) > 0.0)
         terms = {}
-        for weight, point in self.shading.points(si, ray, hit):
+        for weight, point in self.shading.points(scene, si, ray, hit):
             tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
             shaded = {"ambient": self.ambient(scene, sampler, point, front, tex, hemispheres),
                       **self.direct(scene, point, bsdf, front, points, split)}
