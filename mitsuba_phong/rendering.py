@@ -301,12 +301,14 @@ AIM = 0.9
 @dataclass
 class Estimate:
     """A render to a target error: the ``image``, the ``spp`` it took (both
-    halves), its ``error`` as estimated (:func:`mitsuba_phong.error.estimated_error`), the
-    ``target``, the ``sampler``'s name, the ``rounds`` rendered and the
+    halves; per pixel on average where :mod:`mitsuba_phong.adaptive` chose
+    them), its ``error`` as estimated
+    (:func:`mitsuba_phong.error.estimated_error`), the ``target``, the
+    ``sampler``'s name, the ``rounds`` rendered and the
     ``seconds`` they took; ``reached`` is False where MAX_SPP stopped it."""
 
     image: mi.TensorXf
-    spp: int
+    spp: float
     error: float
     target: float
     sampler: str
@@ -320,7 +322,7 @@ class Estimate:
     def __str__(self):
         outcome = "" if self.reached else f" (the target {self.target:.3g} not reached at {MAX_SPP} spp)"
         return (f"estimated RMS error {self.error:.3g} (target {self.target:.3g}) with the {self.sampler} "
-                f"sampler, {self.spp} samples per pixel in {self.rounds} round"
+                f"sampler, {self.spp:.4g} samples per pixel in {self.rounds} round"
                 f"{'s' if self.rounds != 1 else ''}, {self.seconds:.2f} s{outcome}")
 
 

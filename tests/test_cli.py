@@ -73,7 +73,8 @@ def test02_pixel_centers_match_the_library(mi, tmp_path):
                                   "output not exr", "output is a folder", "bad spp", "bad seed",
                                   "unknown variant", "no sensor", "missing mesh", "unreadable mesh",
                                   "unsupported emitter", "environment map", "sample_count 0",
-                                  "target error with spp", "bad target error",
+                                  "target error with spp", "bad target error", "adaptive alone",
+                                  "adaptive gaussian",
                                   "sample_count negative", "film width 0", "film crop 0",
                                   "film over 32-bit sizes", "empty obj", "binary obj",
                                   "obj without faces", "obj index out of range", "empty ply",
@@ -131,6 +132,10 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
                                   "--target-error chooses the samples itself"),
         "bad target error": (["render", good, "-o", out, "--target-error", "nan"],
                              "--target-error must be a positive number"),
+        "adaptive alone": (["render", good, "-o", out, "--adaptive"], "give --target-error E with it"),
+        "adaptive gaussian": (["render", write(tmp_path / "g.xml", MINIMAL.replace('<rfilter type="box"/>', "")),
+                               "-o", out, "--target-error", "0.05", "--adaptive"],
+                              "adaptive sampling needs a box filter"),
         "missing mesh": (["render", write(tmp_path / "m.xml", MINIMAL.format(
             body='<shape type="obj"><string name="filename" value="gone.obj"/></shape>')), "-o", out],
             'Error while loading OBJ file "gone.obj": file not found'),
@@ -730,4 +735,8 @@ def test25_samplers_and_target_errors(mi, tmp_path):
     assert result.returncode == 0, result.stderr
     assert re.search(r"estimated RMS error \S+ \(target 0.02\) with the multijitter sampler, \d+ samples "
                      r"per pixel in \d+ rounds?, ", result.stdout), result.stdout
+    result = run("render", "sphere", "-o", out, "-D", "res=16", "--target-error", "0.02", "--adaptive")
+    assert result.returncode == 0, result.stderr
+    assert re.search(r"\(target 0.02\) with the adaptive multijitter sampler, [\d.]+ samples per pixel",
+                     result.stdout), result.stdout
     assert np.array(mi.Bitmap(str(out))).shape == (16, 16, 3)

@@ -106,3 +106,44 @@ def test05_target_error_chooses_the_samples(mi):
     for extra in ({"spp": 4}, {"pixel_centers": True}):
         with pytest.raises(ValueError, match="target_error chooses the samples itself"):
             rendering.render(scene, target_error=0.01, **extra)
+
+
+def test06_adaptive_estimate_is_honest(mi, reference):
+    """adaptive.render_to_error: the image's halves are drawn after their
+    counts are chosen, so the mean squared estimate equals the mean squared
+    true error over 16 seeds within Z = 5 standard errors of their paired
+    differences (estimating from the samples that chose the counts, as a
+    first version did, reads low: true > E in 44% of 200 runs); the true
+    error exceeds 1.2 times the target in at most 3 of the 16 (binomial, as
+    test02: P = 0.007 at a 5% rate)."""
+    from mitsuba_phong import adaptive
+
+    scene = mi.load_file(str(h.SCENES / "sphere.xml"), res=str(RES), sampler="multijitter")
+    differences, squares, over = [], [], 0
+    for seed in range(16):
+        estimate = adaptive.render_to_error(scene, 3e-3, seed=seed)
+        assert estimate.error <= 3e-3 and estimate.sampler == "adaptive multijitter"
+        true = true_error(estimate.image, reference)
+        differences.append(estimate.error ** 2 - true ** 2)
+        squares.append(estimate.error ** 2)
+        over += true > 1.2 * 3e-3
+    se = np.std(differences, ddof=1) / np.sqrt(len(differences))
+    assert abs(np.mean(differences)) < h.Z * se, (np.mean(differences), se)
+    assert over <= 3
+
+
+def test07_adaptive_samples_go_where_the_error_is(mi):
+    """The counts go where the pilot saw noise (one noisy row: more samples
+    there and its neighbours', 1 elsewhere), as powers of two. Films it
+    cannot serve are refused by name."""
+    from mitsuba_phong import adaptive
+
+    known = np.full((RES, RES), 2)
+    squared = np.zeros((RES, RES))
+    squared[RES // 2, :] = 1e-4  # one noisy row
+    counts = adaptive._counts(squared, known, 1e-3, np.zeros((RES, RES), np.int64))
+    assert counts[RES // 2].min() > 1 and counts[: RES // 2 - 2].max() == 1 and counts[RES // 2 + 2:].max() == 1
+    assert (counts & (counts - 1) == 0).all()  # powers of two: jittered grids
+    with pytest.raises(ValueError, match="adaptive sampling needs a box filter"):
+        adaptive.render_to_error(mi.load_dict({"type": "scene", "sensor": {
+            "type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4}}}), 0.01)

@@ -123,9 +123,15 @@ class Render(Command):
                             help="render until the image's estimated RMS error (over pixels and "
                                  "colour channels, in its linear units) is at most E, e.g. 0.01; "
                                  "chooses the samples itself")
+        parser.add_argument("--adaptive", action="store_true",
+                            help="with --target-error: spend the samples per pixel where the error is "
+                                 "(box filters, RGB films)")
 
     def run(self, args):
         check_sampling(args)
+        if args.adaptive and args.target_error is None:
+            raise CLIError("--adaptive chooses where the samples of a --target-error render go: give "
+                           "--target-error E with it")
         if args.target_error is not None:
             if args.spp is not None or args.pixel_centers:
                 raise CLIError("--target-error chooses the samples itself: give it without --spp "
@@ -136,7 +142,7 @@ class Render(Command):
         output = args.output or outputs.default_output(scene_path(args))
         outputs.check_output(output)
         scene, loaded = load(args)  # first: mitsuba loads only once the libLLVM is checked
-        from mitsuba_phong import io, rendering
+        from mitsuba_phong import adaptive, io, rendering
 
         outputs.check_not_inputs(outputs.outputs_of(output), scene.inputs)
         outputs.make_folder(os.path.dirname(output))
@@ -148,7 +154,8 @@ class Render(Command):
         print(f"rendering {scene.name}", flush=True)
         with plugin_errors():
             if args.target_error is not None:
-                estimate = rendering.render_to_error(loaded, args.target_error, seed=args.seed, progress=True)
+                render_to_error = adaptive.render_to_error if args.adaptive else rendering.render_to_error
+                estimate = render_to_error(loaded, args.target_error, seed=args.seed, progress=True)
                 print(estimate)
                 image = estimate.image
             else:
