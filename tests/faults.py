@@ -189,10 +189,12 @@ def concurrent_writers(folder, rounds: int, writes: int = 20) -> dict:
     return counts
 
 
-#: Runs the command line from the first line of its main: prints "main" once
-#: the module is imported, then runs it as `mitsuba-phong` does.
-COMMAND = ("import os, sys; from mitsuba_phong import cli; os.write(1, b'main\\n'); "
-           "cli.run() if hasattr(cli, 'run') else sys.exit(cli.main())")  # (the lab before cli.run)
+#: The command line, run as `mitsuba-phong` runs it, marking the first line
+#: of its main: the installation of the signal handlers (before it a signal
+#: has Python's default effect, as in any program; on a loaded machine 2 of
+#: 300 moments drawn from a mark written just before ``cli.run()`` fell there)
+COMMAND = ("import os; from mitsuba_phong import cli; install = cli._install_signals; "
+           "cli._install_signals = lambda: (install(), os.write(1, b'main\\n')); cli.run()")
 
 
 def signal_at_random_moment(args, folder, delay: float, signum: int) -> dict:

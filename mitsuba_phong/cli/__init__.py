@@ -190,7 +190,10 @@ def run() -> None:
     """The ``mitsuba-phong`` command: the command, then the process ends
     without Python's finalization, which drjit's threads may still be in the
     middle of (``Fatal Python error: PyThreadState_Get … finalizing``), and
-    without a temporary left by a cleanup that a signal cut short."""
+    without a temporary left by a cleanup that a signal cut short. Its
+    first statement installs the signal handlers: before it a signal has
+    Python's default effect, as in any program."""
+    _install_signals()
     try:
         status = _main(None, restore=False)
     except KeyboardInterrupt:  # a signal in the last statements of the command
