@@ -14,6 +14,7 @@ SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "t
            "opengl", "viewer_latency", "sweeps", "scaling"]
 
 
+@pytest.mark.slow  # about a minute in all: in CI's slow run (.ci/run), not the default one
 @pytest.mark.parametrize("name", SCRIPTS)
 def test01_smoke(tmp_path, name):
     result = subprocess.run([sys.executable, str(BENCHMARKS / f"{name}.py"), "--smoke", "--out", str(tmp_path)],

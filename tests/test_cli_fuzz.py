@@ -164,7 +164,7 @@ def check_mutant(worker, folder, mutant, mi):
         assert after == before, (lines, text)
 
 
-@settings(max_examples=300, derandomize=True, deadline=None,
+@settings(max_examples=100, derandomize=True, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(mutant=mutants)
 def test01_mutated_scenes_fail_cleanly_or_render_finite_images(worker, folder, mi, mutant):

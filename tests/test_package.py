@@ -58,6 +58,7 @@ def test01_wheel_holds_the_scenes_meshes_licence_and_type_marker(installed):
     assert not any(n.startswith(("tests/", "scenes/")) for n in names)
 
 
+@pytest.mark.slow  # builds and installs the wheel: in CI's slow run (.ci/run)
 def test02_installed_package_renders_the_gallery_from_another_folder(installed, tmp_path):
     """From a folder with nothing in it: the package, its bundled scenes and the
     gallery's folder (created) all come from the wheel."""
@@ -76,6 +77,7 @@ def test02_installed_package_renders_the_gallery_from_another_folder(installed, 
     assert listing.returncode == 0 and str(site) in listing.stdout
 
 
+@pytest.mark.slow  # builds the sdist and runs its tests: in CI's slow run (.ci/run)
 def test03_sdist_holds_what_the_tests_read_and_its_tests_run(tmp_path):
     sdist = build("sdist", tmp_path / "dist")
     with tarfile.open(sdist) as archive:

@@ -490,6 +490,7 @@ def stalled_tab(url):
     return client
 
 
+@pytest.mark.slow  # 14 s: in CI's slow run (.ci/run)
 @pytest.mark.res(512)
 def test14_a_stalled_tab_slows_no_other_and_is_dropped(own_server):
     """While one tab stops reading, another moves a slider for 8 s and gets
