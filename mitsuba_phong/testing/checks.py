@@ -188,12 +188,7 @@ def check_terminator(bsdf: mi.BSDF, claims_past: bool, sample_count: int = 1 << 
     nothing is a wrong one) and must be finite."""
     rng = np.random.default_rng(seed)
 
-    def hemisphere(sign):
-        v = rng.normal(size=(sample_count, 3))
-        v[:, 2] = sign * np.maximum(np.abs(v[:, 2]), 1e-3)
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-    value = _eval(bsdf, hemisphere(1.0), hemisphere(-1.0))
+    value = _eval(bsdf, _hemisphere(rng, 1.0, sample_count), _hemisphere(rng, -1.0, sample_count))
     if not np.all(np.isfinite(value)):
         raise AssertionError("eval is not finite for some lights below the horizon")
     if claims_past and not np.any(value != 0.0):
@@ -214,13 +209,9 @@ def check_turned_away(bsdf: mi.BSDF, claims_turned_away: bool, sample_count: int
 
     rng = np.random.default_rng(seed)
 
-    def hemisphere(sign):
-        v = rng.normal(size=(sample_count, 3))
-        v[:, 2] = sign * np.maximum(np.abs(v[:, 2]), 1e-3)
-        v[::7, 2] = sign * 1e-9  # grazing, as at the silhouette itself
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-    value = _eval(bsdf, hemisphere(-1.0), hemisphere(1.0), lecture_view(mi.BSDFContext()))
+    # every 7th eye grazing, as at the silhouette itself
+    value = _eval(bsdf, _hemisphere(rng, -1.0, sample_count, grazing_every=7), _hemisphere(rng, 1.0, sample_count),
+                  lecture_view(mi.BSDFContext()))
     if not np.all(np.isfinite(value)) or np.any(value < 0):
         raise AssertionError("eval is not finite and non-negative for some eyes below the horizon "
                              "(the lecture's view of a silhouette)")
@@ -230,6 +221,16 @@ def check_turned_away(bsdf: mi.BSDF, claims_turned_away: bool, sample_count: int
     if not claims_turned_away and np.any(value != 0.0):
         raise AssertionError(f"eval is not 0 for {int(np.sum(np.any(value != 0.0, axis=1)))} eyes below the "
                              f"horizon, for a model that does not claim shades_turned_away")
+
+
+def _hemisphere(rng, sign: float, count: int, grazing_every: int = 0) -> np.ndarray:
+    """``count`` random unit directions on the hemisphere of z's ``sign``
+    (|z| >= 1e-3; every ``grazing_every``-th at |z| = 1e-9)."""
+    v = rng.normal(size=(count, 3))
+    v[:, 2] = sign * np.maximum(np.abs(v[:, 2]), 1e-3)
+    if grazing_every:
+        v[::grazing_every, 2] = sign * 1e-9
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def check_closed_form(bsdf_dict: dict, expected: Callable[..., np.ndarray], res: int = 32,
