@@ -46,9 +46,10 @@ from .rendering import Estimate
 
 __all__ = ["MAX_GROWTH", "render_to_error"]
 
-#: Largest growth of a pixel's count from one round to the next.
+#: A pixel's count is at most this many times the samples known there (the
+#: reach of a prediction from them).
 MAX_GROWTH = 16
-#: Most lanes of one launch (pixel samples of both halves).
+#: Most lanes of one launch (a half's pixel samples).
 MAX_LANES = 1 << 22
 
 
