@@ -191,12 +191,7 @@ def check_terminator(bsdf: mi.BSDF, claims_past: bool, sample_count: int = 1 << 
     value = _eval(bsdf, _hemisphere(rng, 1.0, sample_count), _hemisphere(rng, -1.0, sample_count))
     if not np.all(np.isfinite(value)):
         raise AssertionError("eval is not finite for some lights below the horizon")
-    if claims_past and not np.any(value != 0.0):
-        raise AssertionError("the model claims to shade past the terminator, but eval is 0 for "
-                             f"every one of {sample_count} lights below the horizon")
-    if not claims_past and np.any(value != 0.0):
-        raise AssertionError(f"eval is not 0 for {int(np.sum(np.any(value != 0.0, axis=1)))} lights "
-                             f"below the horizon, for a model that does not shade past the terminator")
+    _hold_claim(value, claims_past, "shade past the terminator", "lights below the horizon")
 
 
 def check_turned_away(bsdf: mi.BSDF, claims_turned_away: bool, sample_count: int = 1 << 14, seed: int = 2) -> None:
@@ -215,12 +210,19 @@ def check_turned_away(bsdf: mi.BSDF, claims_turned_away: bool, sample_count: int
     if not np.all(np.isfinite(value)) or np.any(value < 0):
         raise AssertionError("eval is not finite and non-negative for some eyes below the horizon "
                              "(the lecture's view of a silhouette)")
-    if claims_turned_away and not np.any(value != 0.0):
-        raise AssertionError("the model claims to shade where the normal turns away from the eye, but eval is "
-                             f"0 for every one of {sample_count} such eyes")
-    if not claims_turned_away and np.any(value != 0.0):
-        raise AssertionError(f"eval is not 0 for {int(np.sum(np.any(value != 0.0, axis=1)))} eyes below the "
-                             f"horizon, for a model that does not claim shades_turned_away")
+    _hold_claim(value, claims_turned_away, "shade where the normal turns away from the eye", "eyes below the horizon")
+
+
+def _hold_claim(value: np.ndarray, claimed: bool, behaviour: str, cases: str) -> None:
+    """eval ``value`` (n, 3) at the ``cases`` where a model shades only if it
+    claims the ``behaviour``: not 0 for all of them where claimed (a claim
+    that changes nothing is a wrong one), 0 for all of them where not."""
+    nonzero = np.any(value != 0.0, axis=1)
+    if claimed and not nonzero.any():
+        raise AssertionError(f"the model claims to {behaviour}, but eval is 0 for every one of {len(value)} {cases}")
+    if not claimed and nonzero.any():
+        raise AssertionError(f"eval is not 0 for {int(nonzero.sum())} {cases}, for a model that does not "
+                             f"{behaviour}")
 
 
 def _hemisphere(rng, sign: float, count: int, grazing_every: int = 0) -> np.ndarray:
