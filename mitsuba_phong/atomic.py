@@ -4,17 +4,28 @@ preview), with no moment at which a fault loses data:
 - Every file is written to a hidden temporary beside it, named for the
   process that writes it (``.NAME.pidPID-XXXX.mitsuba-phong-tmp``), and
   renamed onto its name: the earlier file keeps its name until the new one
-  replaces it, and an error leaves no partial file.
+  replaces it, and an error leaves no partial file. The writer writes the
+  temporary through the descriptor that made it (``/proc/self/fd/N`` where
+  the system has it), so a name that another user swaps in a folder they
+  may write cannot redirect the data elsewhere.
 - A group's renames are recorded first in a journal beside them
-  (``.NAME.mitsuba-phong-journal``), once the temporaries are on disk: a
-  process killed between two renames (SIGKILL, an OOM kill, power loss)
-  leaves a journal that the next write into that folder completes.
+  (``.NAME.mitsuba-phong-journal``: the temporaries' and the files' names,
+  no folders), once the temporaries are on disk: a process killed between
+  two renames (SIGKILL, an OOM kill, power loss) leaves a journal that the
+  next write into that folder completes. A journal is followed only where
+  it can only be this lab's, by this user (:func:`recover`: a regular file
+  of this user, small, naming this user's temporaries of one dead writer
+  beside their files); anything else is ignored with one warning
+  (:class:`UntrustedFile`), and nothing another user wrote is moved or
+  removed.
 - Commits take turns per folder (``flock`` on the folder: released by the
   kernel when a process dies, and no lock file is left): two processes that
   write one pair leave one writer's pair, never one's EXR with the other's
-  PNG. Under that lock the temporaries of writers that are no longer
-  running are removed.
-- A commit runs with every signal's Python handler held back (in the main
+  PNG. The wait for the lock is bounded (:data:`LOCK_WAIT`: then
+  :class:`FolderLocked`) and interruptible: any process that can open the
+  folder can hold its lock. Under that lock this user's temporaries of
+  writers that are no longer running are removed.
+- The renames run with every signal's Python handler held back (in the main
   thread, where those handlers run, whichever thread a signal landed on):
   one that comes is handled once the renames are done. A failed rename
   undoes the ones before it (the earlier file put back from a hard link).
@@ -31,21 +42,25 @@ import contextlib
 import errno
 import json
 import os
-import re
 import signal
 import tempfile
 import threading
+import time
 from collections.abc import Iterator, Sequence
 
-#: The suffix of every temporary (orphans of a killed process carry it too).
-TEMP_SUFFIX = ".mitsuba-phong-tmp"
-#: The suffix of a group's journal of renames.
-JOURNAL_SUFFIX = ".mitsuba-phong-journal"
+from . import interrupts
+from .leftovers import JOURNAL_SUFFIX, TEMP_SUFFIX, UntrustedFile, fsync, recover
+
+__all__ = ["CRITICAL", "JOURNAL_SUFFIX", "LOCK_WAIT", "TEMP_SUFFIX", "FolderLocked", "SignalsHeld",
+           "UntrustedFile", "live_temporaries", "naming", "recover", "replacing", "write"]
+
 #: Held while a group's files are renamed: a face that ends the process
 #: without Python's unwinding (os._exit) takes it first.
 CRITICAL = threading.RLock()
 
-_OWNER = re.compile(r"\.pid(\d+)-[^/]*" + re.escape(TEMP_SUFFIX) + "$")
+#: Seconds a commit waits for another process to release a folder's lock
+#: (a commit holds it for milliseconds) before it refuses the folder.
+LOCK_WAIT = 10.0
 _live: set[str] = set()  # the temporaries of this process not yet renamed or removed
 _live_lock = threading.Lock()
 
@@ -113,17 +128,24 @@ class SignalsHeld:
             signal.raise_signal(signum)
 
 
-def _temporary(path: str) -> str:
+class FolderLocked(TimeoutError):
+    """Another process held a folder's commit lock for :data:`LOCK_WAIT` s."""
+
+
+def _temporary(path: str, keep_open: bool = False):
     """A new temporary beside ``path`` (so that a rename is atomic), named for
     this process, with the mode a new file gets, registered as live (call it
-    with signals held: made and registered as one step)."""
+    with signals held: made and registered as one step). With ``keep_open``,
+    ``(name, descriptor)``: the descriptor it was made with, to write it by."""
     folder, name = os.path.split(os.path.abspath(path))
     with naming(path):
         fd, tmp = tempfile.mkstemp(prefix=f".{name}.pid{os.getpid()}-", suffix=TEMP_SUFFIX, dir=folder)
     with _live_lock:
         _live.add(tmp)
+    os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
+    if keep_open:
+        return tmp, fd
     os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 is not what a render should get
     return tmp
 
 
@@ -151,93 +173,54 @@ def _remove_all(temps) -> None:
         raise interrupted
 
 
-def _fsync(path: str) -> None:
-    """Make the data of ``path`` (a file or a folder) durable, where the
-    filesystem allows."""
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def _running(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # another user's: running
-        return True
-    return True
-
-
-def recover(folder: str) -> list[str]:
-    """Complete the groups that killed writers left half renamed (their
-    journals), and remove the temporaries of writers no longer running.
-    Call it with the folder's lock held (every commit here does). Returns
-    the files completed."""
-    completed = []
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return completed
-    for name in names:
-        if name.startswith(".") and name.endswith(JOURNAL_SUFFIX):
-            journal = os.path.join(folder, name)
-            try:
-                with open(journal) as file:
-                    renames = json.load(file)["renames"]
-            except (OSError, ValueError, KeyError):
-                renames = []  # written with its own temporary and rename: never partial
-            for tmp, path in renames:
-                if os.path.exists(tmp):
-                    os.replace(tmp, path)
-                    completed.append(path)
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(journal)
-    for name in names:
-        owner = _OWNER.search(name)
-        if name.startswith(".") and owner and not _running(int(owner[1])):
-            with contextlib.suppress(OSError):
-                os.unlink(os.path.join(folder, name))
-    if completed:
-        _fsync(folder)
-    return completed
-
-
 def _lock(folder: str):
-    """The folder's commit lock, held (where the filesystem has one): its fd, or None."""
-    with contextlib.suppress(OSError):
+    """The folder's commit lock, held (where the filesystem has one): its fd,
+    or None. Waits at most LOCK_WAIT seconds (then :class:`FolderLocked`),
+    at a safe point of :mod:`mitsuba_phong.interrupts` every 20 ms: another
+    process can hold the lock for as long as it likes."""
+    try:
         import fcntl
 
         fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        except OSError:
-            os.close(fd)
-            raise
-        return fd
-    return None
+    except (ImportError, OSError):
+        return None
+    deadline = time.monotonic() + LOCK_WAIT
+    try:
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return fd
+            except BlockingIOError:
+                pass
+            except OSError:  # no locks on this filesystem
+                os.close(fd)
+                return None
+            if time.monotonic() > deadline:
+                raise FolderLocked(errno.ETIMEDOUT, f"another process has held the lock of the folder "
+                                   f"'{folder}' for {LOCK_WAIT:g} s; write elsewhere or try again later")
+            interrupts.check()
+            time.sleep(0.02)
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def _journal(renames) -> str:
-    """The journal of a group's renames, on disk (its own temporary, renamed)."""
+    """The journal of a group's renames, on disk (its own temporary,
+    renamed): the names in the folder, never a path to follow."""
     first = renames[0][1]
     folder, name = os.path.split(os.path.abspath(first))
     journal = os.path.join(folder, f".{name}{JOURNAL_SUFFIX}")
     tmp = _temporary(first)
     try:
         with open(tmp, "w") as file:
-            json.dump({"renames": [[t, p] for t, p in renames]}, file)
+            json.dump({"renames": [[os.path.basename(t), os.path.basename(p)] for t, p in renames]}, file)
             file.flush()
             os.fsync(file.fileno())
         os.replace(tmp, journal)
     finally:
         _remove(tmp)
-    _fsync(folder)
+    fsync(folder)
     return journal
 
 
@@ -247,21 +230,22 @@ def _commit(renames) -> None:
         if os.path.isdir(path) and not os.path.islink(path):
             raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), path)
     for tmp, _ in renames:
-        _fsync(tmp)
+        fsync(tmp)
     folders = sorted({os.path.dirname(path) for _, path in renames})
-    with SignalsHeld(), CRITICAL:
-        locks = []
-        try:
+    locks = []
+    try:
+        for folder in folders:  # the waits: signals are taken here as anywhere
+            locks.append(_lock(folder))
+        with SignalsHeld(), CRITICAL:
             for folder in folders:
-                locks.append(_lock(folder))
                 recover(folder)
             journal = _journal(renames) if len(renames) > 1 else None
             _rename_all(renames, journal)
-        finally:
-            for fd in locks:
-                if fd is not None:
-                    os.close(fd)  # releases the lock
-    _fsync(folders[0])
+    finally:
+        for fd in locks:
+            if fd is not None:
+                os.close(fd)  # releases the lock
+    fsync(folders[0])
 
 
 def _rename_all(renames, journal) -> None:
@@ -298,15 +282,22 @@ def _rename_all(renames, journal) -> None:
                 _remove(backup)
 
 
+#: Where a descriptor can be opened by name again (Linux): the writers get it.
+_BY_DESCRIPTOR = "/proc/self/fd"
+
+
 class replacing:
     """``with replacing(paths) as temps:`` — one temporary per path, which the
-    block writes; when it ends without an error they are renamed onto the
-    paths together (see the module), and otherwise removed, the paths left
-    as they were. Missing folders are created. OSErrors name the path."""
+    block writes (by the name in ``temps``: the descriptor that made it,
+    where the system can name one); when it ends without an error they are
+    renamed onto the paths together (see the module), and otherwise removed,
+    the paths left as they were. Missing folders are created. OSErrors name
+    the path."""
 
     def __init__(self, paths: Sequence[str]):
         self.paths = [os.path.abspath(p) for p in paths]
         self.temps: list[str] = []
+        self.fds: list[int] = []
 
     def __enter__(self) -> list[str]:
         for path in self.paths:
@@ -315,14 +306,25 @@ class replacing:
         try:
             with SignalsHeld():  # a signal comes once every one is made and known here
                 for path in self.paths:
-                    self.temps.append(_temporary(path))
+                    tmp, fd = _temporary(path, keep_open=True)
+                    self.temps.append(tmp)
+                    self.fds.append(fd)
         except BaseException:
+            self._close()
             _remove_all(self.temps)
             raise
+        if os.path.isdir(_BY_DESCRIPTOR):
+            return [f"{_BY_DESCRIPTOR}/{fd}" for fd in self.fds]
         return list(self.temps)
+
+    def _close(self) -> None:
+        while self.fds:
+            with contextlib.suppress(OSError):
+                os.close(self.fds.pop())
 
     def __exit__(self, kind, error, traceback) -> None:
         try:
+            self._close()
             if kind is None:
                 _commit(list(zip(self.temps, self.paths)))
         finally:
@@ -332,6 +334,7 @@ class replacing:
         # a signal's handler that raised at the very start of __exit__ skipped it:
         # the temporaries go when this group is dropped
         with contextlib.suppress(BaseException):
+            self._close()
             _remove_all(self.temps)
 
 
