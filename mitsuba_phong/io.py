@@ -40,7 +40,11 @@ def write_bytes(path: str, data: bytes) -> None:
 
 def write_exr(path: str, image, channel_names) -> None:
     """A float32 EXR with one named channel per last-axis entry of ``image``
-    (``ambient.R`` and so on: layers that standard tools read), via OpenEXR."""
+    (``ambient.R`` and so on: layers that standard tools read), via OpenEXR.
+    The names must be distinct (a repeated one would overwrite a channel)."""
+    channel_names = list(channel_names)
+    if len(set(channel_names)) != len(channel_names):
+        raise ValueError(f"EXR channel names must be distinct, got {list(channel_names)}")
     import OpenEXR
 
     pixels = np.asarray(image, dtype=np.float32)
@@ -72,34 +76,150 @@ def pixel_format(film: mi.Film) -> str:
     return match[1]
 
 
+def check_aov_names(aov_names: Sequence[str], pixel_format: str = "rgb") -> list[str]:
+    """``aov_names`` as a list, each a non-empty string, none twice and none
+    a colour channel of ``pixel_format`` (R, G, B; Y, A; …): a name taken
+    twice would write one EXR channel over another. ValueError names it."""
+    if isinstance(aov_names, (str, bytes)):
+        raise ValueError(f"aov_names must be a list of channel names, got the string {aov_names!r}")
+    names, colour = list(aov_names), list(pixel_format.upper())
+    for name in names:
+        if not (isinstance(name, str) and name.strip()):
+            raise ValueError(f"every AOV name must be a non-empty string, got {name!r} in {names!r}")
+        if name in colour:
+            raise ValueError(f"the AOV name '{name}' is a colour channel of the pixel format "
+                             f"{pixel_format} ({', '.join(colour)}); give the AOV another name")
+        if names.count(name) > 1:
+            raise ValueError(f"the AOV name '{name}' is given {names.count(name)} times; "
+                             f"each channel needs its own name")
+    return names
+
+
+def _nested(aov_names: list[str]) -> list[str]:
+    """The names of the integrators nested in Mitsuba's ``aov`` integrator,
+    read from its aov_names(), which begin with NAME.R, NAME.G, NAME.B,
+    NAME.A for each of them."""
+    nested = []
+    for k in range(0, len(aov_names) - 3, 4):
+        prefix = aov_names[k][:-2]
+        if not (aov_names[k].endswith(".R") and prefix) or \
+                aov_names[k:k + 4] != [f"{prefix}.{c}" for c in "RGBA"]:
+            break
+        nested.append(prefix)
+    return nested
+
+
+def _unique(names: list[str]) -> list[str]:
+    """``names`` with each repeat of a name suffixed .2, .3, …"""
+    seen: dict[str, int] = {}
+    out = []
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        out.append(name if seen[name] == 1 else f"{name}.{seen[name]}")
+    return out
+
+
+def _aov_layout(channels: int, names: list[str], letters: list[str]) -> tuple[list[str], int] | None:
+    """:func:`layout` of Mitsuba's ``aov`` integrator, or None where
+    ``names`` and ``channels`` are not its."""
+    nested = _nested(names)
+    rest = names[4 * len(nested):]
+    budget = channels - len(nested) * len(letters) - len(rest)  # the nested integrators' AOVs
+    if not (nested and budget >= 0 or not nested and budget == 0 and rest):
+        return None
+    out, start = [], 0
+    for k, prefix in enumerate(nested):
+        count = 0
+        while count < budget and start + count < len(rest) and rest[start + count].startswith(prefix + "."):
+            count += 1
+        budget -= count
+        out += letters if k == 0 else [f"{prefix}.{c}" for c in letters]
+        out += [name[len(prefix) + 1:] if k == 0 else name for name in rest[start:start + count]]
+        start += count
+    return (_unique(out + rest), len(letters) if nested else 0) if budget == 0 else None
+
+
+def layout(channels: int, aov_names: Sequence[str] = (), pixel_format: str = "rgb") -> tuple[list[str], int]:
+    """(the names of a render's channels, how many of the first are its
+    colour) for an image of ``channels`` channels rendered by an integrator
+    whose aov_names() are ``aov_names``, on a film of ``pixel_format``.
+
+    Most integrators (Mitsuba's, this lab's) render the pixel format's
+    channels (R, G, B; Y, A; …) and then their AOVs; of an image with more
+    channels than that, the first are named. Mitsuba's ``aov`` integrator
+    lists NAME.R, NAME.G, NAME.B, NAME.A for each integrator NAME nested in
+    it, then their AOVs (NAME.x), then its own, but renders each nested
+    integrator's image (the pixel format's channels and that integrator's
+    AOVs) followed by its aov_names() without the RGBA groups: that layout
+    is taken where the names begin so and the channel count is its count.
+    There the first nested integrator's colour is the image's colour (named
+    R, G, B, …) and its AOVs keep their own names, the others' are NAME.R, …,
+    NAME.x; with none nested the image has no colour (0). A name that comes
+    twice gets .2. ValueError when neither layout fits the image."""
+    letters, names = list(pixel_format.upper()), list(aov_names)
+    standard = len(letters) + len(names)
+    found = None if channels == standard else _aov_layout(channels, names, letters)
+    if found:
+        return found
+    if channels >= standard:
+        return letters + names, len(letters)
+    raise ValueError(f"the image must be (height, width, channels) with at least {standard} "
+                     f"channels ({', '.join(letters + names)}), got {channels} channels")
+
+
+def _preview(pixels: np.ndarray, colour: int, pixel_format: str) -> mi.Bitmap:
+    """The bitmap a PNG preview shows: the colour, or for an image without
+    one (AOVs only) its first channel as a grey from its least to its
+    greatest finite value."""
+    if colour:
+        return mi.Bitmap(np.ascontiguousarray(pixels[..., :colour]),
+                         getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))
+    first = pixels[..., :1]
+    finite = first[np.isfinite(first)]
+    low, high = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
+    grey = np.nan_to_num((first - low) / (high - low if high > low else 1.0), nan=0.0, posinf=1.0, neginf=0.0)
+    return mi.Bitmap(np.ascontiguousarray(grey, dtype=np.float32), mi.Bitmap.PixelFormat.Y)
+
+
+def exr_name(exr_path) -> str:
+    """``exr_path`` (a str, bytes or os.PathLike) as a str, refused unless it
+    names a file ending in .exr that is not a folder."""
+    path = os.fsdecode(exr_path)
+    if not path.endswith(".exr"):  # the command line's refusals, for every caller
+        raise ValueError(f"output '{path}' must end in .exr (a PNG preview is written beside it)")
+    if os.path.isdir(path):
+        raise ValueError(f"output '{path}' is a folder; give a file name ending in .exr")
+    return path
+
+
 def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequence[str] = (),
                  pixel_format: str = "rgb", display: Display = SRGB) -> tuple[str, str]:
-    """Write a rendered tensor as a float EXR — the ``pixel_format``'s
-    channels (R, G, B; Y, A; …, see PIXEL_FORMATS) and, after them, the
-    integrator's AOV channels named ``aov_names`` as layers, linear whatever
-    the ``display`` — and an 8-bit PNG preview of the colour by ``display``
-    beside it (same name, .png), atomically and
+    """Write a rendered tensor as a float EXR — the channels :func:`layout`
+    names: the ``pixel_format``'s (R, G, B; Y, A; …, see PIXEL_FORMATS) and,
+    after them, the integrator's AOV channels named ``aov_names`` (its
+    aov_names(); Mitsuba's ``aov`` integrator's own layout too) as layers,
+    linear whatever the ``display`` — and an 8-bit PNG preview of the colour
+    by ``display`` beside it (same name, .png), atomically and
     as a pair (:func:`mitsuba_phong.atomic.replacing`): an error, a signal,
     a kill or a second writer leaves the earlier pair (or no file) or one
-    writer's new pair. OSErrors (a full disk, a folder in the way) name the
-    file they concern."""
-    if not str(exr_path).endswith(".exr"):  # the command line's refusals, for every caller
-        raise ValueError(f"output '{exr_path}' must end in .exr (a PNG preview is written beside it)")
-    if os.path.isdir(exr_path):
-        raise ValueError(f"output '{exr_path}' is a folder; give a file name ending in .exr")
+    writer's new pair. ``exr_path`` may be a str, bytes or os.PathLike; the
+    paths returned are str. AOV names that are empty, repeated or a colour
+    channel's, and an image without pixels, are refused (ValueError).
+    OSErrors (a full disk, a folder in the way) name the file they concern."""
+    exr_path = exr_name(exr_path)
     if pixel_format not in PIXEL_FORMATS:
         raise ValueError(f"pixel_format must be one of {', '.join(PIXEL_FORMATS)}, got {pixel_format!r}")
+    aov_names = check_aov_names(aov_names, pixel_format)
     pixels = np.array(image, dtype=np.float32)
-    base = list(pixel_format.upper())
-    names = [*base, *aov_names]
-    if pixels.ndim != 3 or pixels.shape[-1] < len(names):
-        raise ValueError(f"the image must be (height, width, channels) with at least {len(names)} channels "
-                         f"({', '.join(names)}), got the shape {pixels.shape}")
+    if pixels.ndim != 3:
+        raise ValueError(f"the image must be (height, width, channels), got the shape {pixels.shape}")
+    if pixels.size == 0:
+        raise ValueError(f"the image has no pixels (the shape {pixels.shape}); a render has at least "
+                         f"1x1 pixels and one channel")
+    names, colour = layout(pixels.shape[-1], aov_names, pixel_format)
     png_path = preview_path(exr_path)
     preview = mi.MemoryStream()  # encoded here, written by Python: see write_exr
-    display.encode(mi.Bitmap(np.ascontiguousarray(pixels[..., :len(base)]),
-                             getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))).write(
-        preview, mi.Bitmap.FileFormat.PNG)
+    display.encode(_preview(pixels, colour, pixel_format)).write(preview, mi.Bitmap.FileFormat.PNG)
     with atomic.replacing([exr_path, png_path]) as (exr_tmp, png_tmp):
         with atomic.naming(png_path), open(png_tmp, "wb") as file:
             file.write(preview.raw_buffer())
@@ -143,8 +263,14 @@ def write_checked(image, exr_path: str, aov_names: Sequence[str] = (), pixel_for
                   display: Display = SRGB) -> tuple[str, str]:
     """:func:`write_images`, unless a pixel is bad (:func:`pixel_problems`):
     then the pair goes to ``STEM.nonfinite.exr`` for inspection, ``exr_path``
-    is left as it was, and BadPixels says what and where."""
-    problem = pixel_problems(image, len(pixel_format))
+    is left as it was, and BadPixels says what and where (the colour: the
+    channels :func:`layout` says are colour)."""
+    exr_path, pixels = exr_name(exr_path), np.asarray(image, dtype=np.float32)
+    try:
+        colour = layout(pixels.shape[-1], aov_names, pixel_format)[1]
+    except (IndexError, TypeError, ValueError):  # write_images says what is wrong
+        colour = len(pixel_format)
+    problem = pixel_problems(pixels, colour)
     if problem is None:
         return write_images(image, exr_path, aov_names, pixel_format, display)
     inspect = inspection_path(exr_path)
