@@ -281,3 +281,115 @@ def test10_components_follow_the_model(lab):
     colour, diffuse, specular = image[..., :3], image[..., 3:6], image[..., 6:9]
     assert np.all(diffuse == 0) and specular.max() > 0.01
     np.testing.assert_array_equal(colour, specular)  # one term: the sum adds nothing to it
+
+
+@pytest.mark.parametrize("raised, shown", [("GeneratorExit()", "GeneratorExit"),
+                                           ("Stop('no models today')", "Stop: no models today"),
+                                           ("SystemExit('bye')", "called sys.exit('bye')")],
+                         ids=["GeneratorExit", "a BaseException of its own", "SystemExit"])
+def test11_a_models_file_raising_any_base_exception_is_one_line(lab, tmp_path, raised, shown):
+    """What a --models file raises, BaseExceptions too (GeneratorExit went
+    through as itself, a traceback), is one ImportError line naming the file;
+    KeyboardInterrupt stays an interrupt."""
+    from mitsuba_phong.models import import_models
+
+    path = tmp_path / "raises.py"
+    path.write_text(f"class Stop(BaseException):\n    pass\n\nraise {raised}\n")
+    with pytest.raises(ImportError) as error:
+        import_models(str(path))
+    assert f"models from '{path}'" in str(error.value) and shown in str(error.value)
+    assert len(str(error.value).splitlines()) == 1
+    path.write_text("raise KeyboardInterrupt\n")
+    with pytest.raises(KeyboardInterrupt):
+        import_models(str(path))
+
+
+def declaring(parameters, bounds=None):
+    from mitsuba_phong.models import ShadingModel
+
+    class Declared(ShadingModel):
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance * dr.maximum(wo.z, 0.0)
+
+    Declared.parameters, Declared.bounds = parameters, bounds or {}
+    return Declared
+
+
+BAD_DECLARATIONS = [
+    ("Float('a')", lambda F, R: {"k": F("a")}, None, "the parameter 'k': default must be a finite number, got 'a'"),
+    ("NaN default", lambda F, R: {"k": float("nan")}, None, "the parameter 'k': default must be a finite number, got nan"),
+    ("infinite default", lambda F, R: {"k": F(float("inf"))}, None, "default must be a finite number, got inf"),
+    ("RGB channel inf", lambda F, R: {"k": (0.5, 0.5, float("inf"))}, None,
+     "the parameter 'k': default must be a colour with finite channels, got (0.5, 0.5, inf)"),
+    ("default out of bounds", lambda F, R: {"k": F(5.0, bounds=(0, 1))}, None,
+     "the parameter 'k': default 5.0 is outside the bounds [0, 1]"),
+    ("RGB out of bounds", lambda F, R: {"k": R((0.5, 0.5, 2.0), bounds=(0, 1))}, None,
+     "default (0.5, 0.5, 2.0) is outside the bounds each channel [0, 1]"),
+    ("inverted bounds", lambda F, R: {"k": F(0.5, bounds=(1, 0))}, None,
+     "the parameter 'k': bounds must be (minimum, maximum), numbers (±inf for an open side, the minimum first), "
+     "got (1.0, 0.0)"),
+    ("NaN bounds", lambda F, R: {"k": 0.5}, {"k": (float("nan"), 1.0)}, "the parameter 'k': bounds must be"),
+    ("text bounds", lambda F, R: {"k": F(0.5, bounds=("x", 1))}, None, "bounds must be (minimum, maximum)"),
+    ("inverted slider", lambda F, R: {"k": F(0.5, soft=(2, 1))}, None,
+     "the parameter 'k': soft (a slider's range) must be (minimum, maximum), finite numbers, got (2, 1)"),
+    ("log not a bool", lambda F, R: {"k": F(0.5, log="yes")}, None, "the parameter 'k': log must be True or False"),
+    ("Mitsuba's 'type'", lambda F, R: {"type": 1.0}, None, "cannot declare a parameter 'type': a parameter's name "
+     "is a Python identifier other than model, diffuse_reflectance, specular_reflectance, type, id"),
+    ("Mitsuba's 'id'", lambda F, R: {"id": 1.0}, None, "cannot declare a parameter 'id'"),
+]
+
+
+@pytest.mark.parametrize("make, bounds, message", [case[1:] for case in BAD_DECLARATIONS],
+                         ids=[case[0] for case in BAD_DECLARATIONS])
+def test12_bad_parameter_values_are_refused_when_registering(lab, make, bounds, message):
+    """A declaration that would fail only when a scene loads (NaN, infinite,
+    out-of-bounds defaults, inverted or NaN bounds), or make `mitsuba-phong
+    models` a traceback (Float("a")), or take a key of Mitsuba's loaders, is
+    one TypeError at registration naming the model and the parameter; open
+    bounds (±inf) stay allowed."""
+    from mitsuba_phong.models import MODELS, RGB, Float, register_model
+
+    with pytest.raises(TypeError) as error:
+        register_model("declared", declaring(make(Float, RGB), bounds))
+    assert str(error.value).startswith("register_model: 'declared': ") and message in str(error.value)
+    assert "declared" not in MODELS
+    register_model("open_bounds", declaring({"k": Float(-2.0, bounds=(-float("inf"), float("inf")))}))
+    MODELS.pop("open_bounds")
+
+
+def test13_a_model_returning_numpy_is_named_with_its_method(lab, tmp_path):
+    """A model that returns a numpy array: the render's error names the
+    model, the method and the type (before: "size of output variable ... is
+    3", and "failed (see above)!" on the command line)."""
+    from mitsuba_phong.models import MODELS, ShadingModel, register_model
+
+    class Numpy(ShadingModel):
+        def diffuse(self, wi, wo, p):
+            return np.ones(3)
+
+    class Listed(ShadingModel):
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance
+
+        def specular(self, wi, wo, p):
+            return [0.0, 0.0, 0.0]
+
+    for name, model, said in [("numpy_model", Numpy, "Numpy.diffuse() returned a numpy.ndarray"),
+                              ("list_model", Listed, "Listed.specular() returned a list")]:
+        register_model(name, model)
+        try:
+            scene = lab.load_dict({
+                "type": "scene", "integrator": {"type": "path"}, "light": {"type": "constant"},
+                "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4},
+                           "to_world": lab.ScalarTransform4f().look_at([0, 0, 5], [0, 0, 0], [0, 1, 0])},
+                "shape": {"type": "sphere", "bsdf": {"type": "shading_model", "model": name}}})
+            with pytest.raises(Exception) as error:
+                lab.render(scene, spp=1)
+        finally:
+            MODELS.pop(name)
+        chain, cause = [], error.value
+        while cause is not None:
+            chain.append(str(cause))
+            cause = cause.__cause__ or cause.__context__
+        expected = f"shading_model ({name}): {said} where a drjit value (mi.Spectrum, mi.Float) or a number was expected"
+        assert any(expected == text for text in chain), chain

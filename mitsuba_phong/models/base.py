@@ -20,6 +20,21 @@ UNIFORM_SHARE = 0.1
 
 # ---------------------------------------------------------------- the model
 
+class ReturnTypeError(TypeError):
+    """A model's method returned something that is not a drjit value."""
+
+
+def returned(model, method: str, value, what: str = "a drjit value (mi.Spectrum, mi.Float) or a number"):
+    """``value``, which ``model``'s ``method`` returned, unless it is not a
+    drjit array or a Python number (a numpy array, a list, None): then a
+    ReturnTypeError naming the model's class, the method and the type."""
+    if dr.is_array_v(value) or isinstance(value, (int, float)) and not isinstance(value, bool):
+        return value
+    kind = type(value)
+    shown = kind.__qualname__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"
+    raise ReturnTypeError(f"{type(model).__name__}.{method}() returned a {shown} where {what} was expected")
+
+
 class ShadingPoint:
     """A model's parameters at the shading point: ``p.diffuse_reflectance``,
     ``p.specular_reflectance`` and each declared parameter, per lane. The
@@ -106,10 +121,12 @@ class ShadingModel:
     def value(self, wi, wo, p, diffuse: bool = True, specular: bool = True, turned_away: bool = False):
         """BSDF × cos θo of the components asked for (Python bools, decided when
         the kernel is traced: a component left out has no code in it), zero
-        outside :meth:`shaded` (``turned_away``: the lecture's view)."""
-        value = self.diffuse(wi, wo, p) if diffuse and "diffuse" in self.components() else None
+        outside :meth:`shaded` (``turned_away``: the lecture's view). A
+        component that returns no drjit value is a :class:`ReturnTypeError`."""
+        value = returned(self, "diffuse", self.diffuse(wi, wo, p)) \
+            if diffuse and "diffuse" in self.components() else None
         if specular and "specular" in self.components():
-            term = self.specular(wi, wo, p)
+            term = returned(self, "specular", self.specular(wi, wo, p))
             value = term if value is None else value + term
         if value is None:
             return dr.zeros(mi.Spectrum, dr.width(wo))
@@ -120,7 +137,7 @@ class ShadingModel:
         where no component is asked for)."""
         if not (diffuse or specular):
             return dr.zeros(mi.Float, dr.width(wo))
-        return dr.select(self.shaded(wi, wo), self.pdf(wi, wo, p, diffuse, specular), 0.0)
+        return dr.select(self.shaded(wi, wo), returned(self, "pdf", self.pdf(wi, wo, p, diffuse, specular)), 0.0)
 
     # ---------------------------------------------------------------- sampling
 
@@ -224,8 +241,9 @@ def import_models(source: str) -> list[str]:
     """Run the Python file ``source`` (``my_models.py``) or import the module
     of that name (``my_package.models``, also from the working folder), whose
     code registers shading models with :func:`register_model`; returns the
-    names it registered. Its errors, and a source that registers none, are
-    one-line ImportErrors."""
+    names it registered. What it raises (SystemExit, GeneratorExit, any
+    BaseException but KeyboardInterrupt, which stays an interrupt), and a
+    source that registers none, are one-line ImportErrors naming it."""
     import importlib
     import importlib.util
     import os
@@ -250,11 +268,15 @@ def import_models(source: str) -> list[str]:
                 importlib.import_module(source)
             finally:
                 sys.path.remove(os.getcwd())
+    except KeyboardInterrupt:  # Ctrl-C (and the command line's signals) stay an interrupt
+        raise
     except SystemExit as error:
         raise ImportError(f"models from '{source}' called sys.exit({error.code!r})") from None
-    except Exception as error:  # the user's code: whatever it raises, named in one line
-        raise ImportError(f"models from '{source}' failed to load: {type(error).__name__}: "
-                          f"{' '.join(str(error).split())}") from error
+    except BaseException as error:  # the user's code: whatever it raises (GeneratorExit, a
+        # BaseException of its own), named in one line
+        text = " ".join(str(error).split())
+        raise ImportError(f"models from '{source}' failed to load: {type(error).__name__}"
+                          f"{': ' + text if text else ''}") from error
     added = sorted(name for name in MODELS if before.get(name) is not MODELS[name])
     if not added:
         raise ImportError(f"models from '{source}': it registered no model; call "

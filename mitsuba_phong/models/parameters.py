@@ -13,8 +13,14 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-#: Property names of the ``shading_model`` plugin that models cannot declare.
-RESERVED = ("model", "diffuse_reflectance", "specular_reflectance")
+#: Property names of the ``shading_model`` plugin that models cannot declare,
+#: and the keys Mitsuba's loaders give a plugin (a scene dict's "type" and
+#: "id", the XML's "id"), which no property could take.
+RESERVED = ("model", "diffuse_reflectance", "specular_reflectance", "type", "id")
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 class Parameter:
@@ -34,8 +40,39 @@ class Parameter:
 
     def __init__(self, default, bounds=None, soft=None, log: bool = False):
         self.default = default
-        self.bounds = tuple(float(b) for b in (self.unbounded if bounds is None else bounds))
+        bounds = self.unbounded if bounds is None else bounds
+        # as declared where they are not two numbers: check() says what is wrong
+        self.bounds = tuple(float(b) for b in bounds) if isinstance(bounds, (tuple, list)) and \
+            all(_number(b) for b in bounds) else bounds
         self.soft, self.log = soft, log
+
+    def check(self) -> None:
+        """TypeError naming what is wrong with the declaration: bounds that are
+        not (minimum, maximum) numbers, NaN or inverted (an open side is
+        ±inf); a default that is not of the kind (:meth:`values`), not
+        finite or outside the bounds; a slider range (``soft``) that is not
+        two finite numbers, minimum first; ``log`` not a bool."""
+        bounds = self.bounds
+        if not (isinstance(bounds, tuple) and len(bounds) == 2 and all(_number(b) for b in bounds)) or \
+                not bounds[0] <= bounds[1]:
+            raise TypeError(f"bounds must be (minimum, maximum), numbers (±inf for an open side, "
+                            f"the minimum first), got {bounds!r}")
+        values = self.values()
+        if values is None or not all(math.isfinite(v) for v in values):
+            raise TypeError(f"default must be {self.what}, got {self.default!r}")
+        if not all(bounds[0] <= v <= bounds[1] for v in values):
+            raise TypeError(f"default {self.default!r} is outside the bounds {self.shown_bounds()}")
+        soft = self.soft
+        if soft is not None and not (isinstance(soft, (tuple, list)) and len(soft) == 2 and
+                                     all(_number(v) and math.isfinite(v) for v in soft) and soft[0] <= soft[1]):
+            raise TypeError(f"soft (a slider's range) must be (minimum, maximum), finite numbers, "
+                            f"got {soft!r}")
+        if not isinstance(self.log, bool):
+            raise TypeError(f"log must be True or False, got {self.log!r}")
+
+    def values(self) -> list[float] | None:
+        """The default's numbers (one, or an RGB's three), or None where it is not of the kind."""
+        return [float(self.default)] if _number(self.default) else None
 
     @staticmethod
     def declared(value) -> Parameter:
@@ -99,6 +136,11 @@ class RGB(Parameter):
     unbounded = (0.0, 1e6)
     what = "a colour with finite channels"
 
+    def values(self) -> list[float] | None:
+        default = self.default
+        ok = isinstance(default, (tuple, list)) and len(default) == 3 and all(_number(x) for x in default)
+        return [float(x) for x in default] if ok else None
+
     def read(self, plugin: str, props: mi.Properties, key: str):
         from .. import validate
 
@@ -124,21 +166,27 @@ class RGB(Parameter):
 def parameters_of(model: type) -> dict[str, Parameter]:
     """The parameters ``model`` declares, as :class:`Parameter` objects: its
     ``parameters`` (Parameters or bare defaults) with the ``bounds`` a model
-    may declare beside bare defaults. TypeError names what is wrong."""
+    may declare beside bare defaults, each checked (:meth:`Parameter.check`).
+    TypeError names the parameter and what is wrong."""
     declared = {}
     for key, value in model.parameters.items():
         if key in RESERVED or not isinstance(key, str) or not key.isidentifier():
-            raise TypeError(f"cannot declare a parameter '{key}'")
+            raise TypeError(f"cannot declare a parameter {key!r}: a parameter's name is a Python "
+                            f"identifier other than {', '.join(RESERVED)}")
         try:
             declared[key] = Parameter.declared(value)
         except TypeError as error:
             raise TypeError(f"the parameter '{key}' must be {error}") from None
     for key, bound in model.bounds.items():
-        if key not in declared or not isinstance(bound, (tuple, list)) or len(bound) != 2 or \
-                not bound[0] <= bound[1]:
+        if key not in declared or not isinstance(bound, (tuple, list)) or len(bound) != 2:
             raise TypeError(f"bounds of '{key}' must be (minimum, maximum) of a declared parameter, "
                             f"got {bound!r}")
         parameter = copy.copy(declared[key])
-        parameter.bounds = (float(bound[0]), float(bound[1]))
+        parameter.bounds = tuple(float(b) if _number(b) else b for b in bound)
         declared[key] = parameter
+    for key, parameter in declared.items():
+        try:
+            parameter.check()
+        except TypeError as error:
+            raise TypeError(f"the parameter '{key}': {error}") from None
     return declared

@@ -200,9 +200,12 @@ class ShadingModelBSDF(mi.BSDF):
     @contextlib.contextmanager
     def model_code(self):
         """The model's own code: an error it raises names the model and its type
-        (``shading_model (wrap): KeyError: 'k'``)."""
+        (``shading_model (wrap): KeyError: 'k'``); one that returned no drjit
+        value says which method and what it returned."""
         try:
             yield
+        except base.ReturnTypeError as error:
+            raise RuntimeError(f"{self.m_label}: {error}") from None
         except Exception as error:
             raise RuntimeError(f"{self.m_label}: the model's code raised {type(error).__name__}: "
                                f"{error}") from error
@@ -230,7 +233,14 @@ class ShadingModelBSDF(mi.BSDF):
     def sample(self, ctx, si, sample1, sample2, active=True):
         p, (diffuse, specular) = self.point(si, active), self.enabled(ctx)
         with self.model_code():
-            wo, picked_specular = self.m_model.sample(si.wi, sample1, sample2, p, diffuse, specular)
+            drawn = self.m_model.sample(si.wi, sample1, sample2, p, diffuse, specular)
+            if not (isinstance(drawn, tuple) and len(drawn) == 2):
+                raise base.ReturnTypeError(f"{type(self.m_model).__name__}.sample() returned "
+                                           f"{type(drawn).__name__} where (wo, whether the specular "
+                                           f"component was sampled) was expected")
+            wo = base.returned(self.m_model, "sample", drawn[0], "a direction (mi.Vector3f)")
+            picked_specular = drawn[1] if isinstance(drawn[1], bool) else \
+                base.returned(self.m_model, "sample", drawn[1], "a mask (mi.Bool) or a bool")
             value = self.m_model.value(si.wi, wo, p, diffuse, specular)
             pdf = self.m_model.density(si.wi, wo, p, diffuse, specular)
         valid = active & (pdf > 0.0)  # rejects wi or wo below the horizon
