@@ -91,11 +91,33 @@ def find_libllvm(search_dirs=SEARCH_DIRS) -> str:
                     f"refused); {install_hint()}")
 
 
+#: A function of LLVM's C API that every libLLVM drjit can use exports.
+LLVM_SYMBOL = "LLVMContextCreate"
+
+
+def not_libllvm(path: str) -> str | None:
+    """Why the library at ``path`` is not a libLLVM, or None: it does not
+    load as a shared library (not an ELF file, another machine's, missing
+    dependencies: the loader's reason), or it does not export LLVM's C API
+    (:data:`LLVM_SYMBOL`: libc, another library). Loaded with ctypes, lazily
+    and locally, without drjit: drjit would load it the same way."""
+    import ctypes
+
+    try:
+        library = ctypes.CDLL(path, mode=os.RTLD_LAZY | os.RTLD_LOCAL)
+    except OSError as error:
+        return f"is not a shared library that loads ({' '.join(str(error).split())})"
+    if not hasattr(library, LLVM_SYMBOL):
+        return f"is not a libLLVM (it does not export LLVM's C API: {LLVM_SYMBOL})"
+    return None
+
+
 def configure(search_dirs=SEARCH_DIRS) -> str | None:
     """Point ``DRJIT_LIBLLVM_PATH`` at a supported libLLVM unless the user set it,
     and return the path in force; None when ``search_dirs`` hold no supported
     one (drjit then searches itself). Raises :class:`LLVMError` when the
-    user's library is missing or of a version known to crash."""
+    user's library is missing, of a version known to crash, or no libLLVM
+    (:func:`not_libllvm`)."""
     user_path = os.environ.get("DRJIT_LIBLLVM_PATH")
     if user_path:
         if not os.path.isfile(user_path):
@@ -106,6 +128,9 @@ def configure(search_dirs=SEARCH_DIRS) -> str | None:
             raise LLVMError(f"mitsuba_phong: DRJIT_LIBLLVM_PATH={user_path} is LLVM {version}, "
                             f"which drjit cannot use (LLVM <= {OLDEST_WORKING - 1} aborts "
                             f"renders, > {NEWEST_VERSION} is refused); {install_hint()}")
+        reason = not_libllvm(user_path)
+        if reason:
+            raise LLVMError(f"mitsuba_phong: DRJIT_LIBLLVM_PATH={user_path} {reason}; {install_hint()}")
         return user_path
     try:
         path = find_libllvm(search_dirs)

@@ -2,6 +2,7 @@
 
 import glob
 import os
+import re
 import subprocess
 import sys
 
@@ -35,6 +36,7 @@ def test02_only_broken_versions_is_a_clear_error(tmp_path):
 
 def test03_user_path_is_honoured_unless_known_broken(tmp_path, monkeypatch):
     fake_libraries(tmp_path, ["libLLVM-18.so", "libLLVM-15.so"])
+    monkeypatch.setattr(llvm, "not_libllvm", lambda path: None)  # empty files: see test16
     monkeypatch.setenv("DRJIT_LIBLLVM_PATH", str(tmp_path / "libLLVM-18.so"))
     assert llvm.configure([]) == str(tmp_path / "libLLVM-18.so")  # 18: the user's call
     monkeypatch.setenv("DRJIT_LIBLLVM_PATH", str(tmp_path / "libLLVM-15.so"))
@@ -147,22 +149,22 @@ def test12_init_runs_on_the_library_drjit_finds_itself():
 
 
 def test13_drjit_finding_no_library_is_one_line_naming_the_package(tmp_path):
-    """Where drjit can load no libLLVM (here: an empty file of a good name),
-    init() and the CLI end with one line naming the package; drjit's own two
-    diagnostics (jit_find_library, jitc_llvm_init) come before it."""
+    """Where no libLLVM can be loaded (here: an empty file of a good name),
+    init() and the CLI end with one line naming the package (the file is
+    refused before drjit would try it: test16)."""
     (tmp_path / "libLLVM-19.so").write_bytes(b"")
     env = dict(os.environ, DRJIT_LIBLLVM_PATH=str(tmp_path / "libLLVM-19.so"))
     result = subprocess.run([sys.executable, "-c", "import mitsuba_phong; mitsuba_phong.init()"],
                             env=env, capture_output=True, text=True, timeout=120)
-    assert "mitsuba_phong.llvm.LLVMError: mitsuba_phong: variant 'llvm_ad_rgb' needs a libLLVM, " \
-           "and drjit could not use one" in result.stderr
+    assert f"mitsuba_phong.llvm.LLVMError: mitsuba_phong: DRJIT_LIBLLVM_PATH={tmp_path}/libLLVM-19.so " \
+           "is not a shared library that loads" in result.stderr
     (tmp_path / "x.xml").write_text("<scene version='3.0.0'/>")
     cli = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", str(tmp_path / "x.xml"),
                           "-o", str(tmp_path / "x.exr")], env=env, capture_output=True, text=True,
                          timeout=120)
     last = cli.stderr.strip().splitlines()[-1]
     assert cli.returncode == 1 and "Traceback" not in cli.stderr
-    assert last.startswith("mitsuba-phong: error: variant 'llvm_ad_rgb' needs a libLLVM")
+    assert last.startswith(f"mitsuba-phong: error: DRJIT_LIBLLVM_PATH={tmp_path}/libLLVM-19.so is not")
     assert "apt-get install libllvm19" in last and str(tmp_path / "libLLVM-19.so") in last
 
 
@@ -190,3 +192,22 @@ def test15_cli_fails_when_our_search_finds_none(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "no libLLVM that drjit can use was found (found: 15 (/x/libLLVM-15.so.1)" in err
     assert "apt-get install libllvm19" in err and len(err.strip().splitlines()) == 1
+
+
+def test16_a_user_path_that_is_no_libllvm_is_one_line_and_exit_1(tmp_path):
+    """DRJIT_LIBLLVM_PATH at libc or at random bytes: `mitsuba-phong llvm`
+    printed it with exit status 0 (drjit failed later); now one line saying
+    why it is no libLLVM, exit status 1. A real libLLVM still passes."""
+    (tmp_path / "libLLVM-19.so").write_bytes(os.urandom(4096))
+    with open("/proc/self/maps") as maps:  # this process's libc, by its path
+        libc = next(line.split()[-1] for line in maps if re.search(r"/libc[.-][\w.]*so", line))
+    cases = [(str(tmp_path / "libLLVM-19.so"), "is not a shared library that loads"),
+             (libc, "is not a libLLVM (it does not export LLVM's C API: LLVMContextCreate)")]
+    for path, message in cases:
+        result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "llvm"], capture_output=True, text=True,
+                                env=dict(os.environ, DRJIT_LIBLLVM_PATH=path), timeout=120)
+        assert result.returncode == 1 and result.stdout == "", (path, result)
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"DRJIT_LIBLLVM_PATH={path} {message}" in lines[0]
+        assert "apt-get install libllvm19" in lines[0]
+    assert llvm.not_libllvm(llvm.find_libllvm()) is None
