@@ -138,3 +138,13 @@ def kernels_over(mi, scene, key, values):
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+#: How the command line's diagnostics on stderr begin (what renders, notes, an estimate).
+DIAGNOSTICS = ("rendering ", "note: ", "mesh '", "measuring ", "estimated RMS error ")
+
+
+def said(stderr: str) -> list[str]:
+    """The lines of a command's stderr that are not diagnostics: its errors,
+    warnings and closing line (and anything unforeseen, a traceback's too)."""
+    return [line for line in stderr.strip().splitlines() if not line.startswith(DIAGNOSTICS)]

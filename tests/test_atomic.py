@@ -233,3 +233,17 @@ def test09_a_signal_ends_a_render_waiting_for_a_held_lock(tmp_path, signum):
         f"mitsuba-phong: interrupted{'' if signum == signal.SIGINT else ' by ' + signal.Signals(signum).name}"
         "; no output written"], stderr
     assert os.listdir(tmp_path) == []
+
+
+def test10_the_command_line_says_an_ignored_file_in_one_line(tmp_path):
+    """A render into a folder with a malformed journal: one warning line on
+    stderr naming it, exit 0, the pair written."""
+    journal = tmp_path / f".old.exr{atomic.JOURNAL_SUFFIX}"
+    journal.write_text("[[1, 2]]")
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", "sphere", "-D", "res=8", "--spp", "1",
+                             "-o", str(tmp_path / "out.exr")], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert [line for line in result.stderr.splitlines() if line.startswith("mitsuba-phong")] == [
+        f"mitsuba-phong: warning: ignored '{journal}': it is not a journal of renames, so this lab did not "
+        "write it"], result.stderr
+    assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import BROKEN_MESHES
+from helpers import BROKEN_MESHES, said
 
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 
@@ -185,7 +185,8 @@ def test03_bad_input_is_one_line_error(mi, tmp_path, case):
     }[case]
     result = run(*args)
     assert result.returncode == 1, result.stderr  # not killed by a signal (< 0)
-    lines = result.stderr.strip().splitlines()
+    # the error is one line; the diagnostics before it (notes, what renders) are lines of their own
+    lines = said(result.stderr)
     assert len(lines) == 1 and lines[0].startswith("mitsuba-phong: error: "), result.stderr
     assert fragment in lines[0]
     assert "Traceback" not in result.stderr
@@ -237,14 +238,14 @@ def test06_ctrl_c_during_a_render_writes_nothing(tmp_path):
          "-D", "integrator=path", "-D", "res=384", "--spp", str(64 * os.cpu_count()), "-o", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # the CLI says when the render starts; it lasts ~2 s of CPU per core here
-    assert process.stdout.readline().startswith("rendering ")
+    assert process.stderr.readline().startswith("rendering ")
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=300)
     assert process.returncode == 130, stderr
     # one line, after the progress bar's (ended, if it was drawn before the signal came)
     *bar, last = stderr.strip().replace("\r", "\n").splitlines()
     assert last == "mitsuba-phong: interrupted; no output written"
-    assert all(line.startswith("render:") for line in bar if line.strip()), stderr
+    assert all(line.startswith(("render:", "note: ")) for line in bar if line.strip()), stderr
     assert out.read_bytes() == b"earlier render"
     assert (tmp_path / "out.png").read_bytes() == b"earlier preview"
     assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
@@ -274,7 +275,7 @@ def test08_variant_that_cannot_start_here(tmp_path):
     result = run("render", scene, "-o", tmp_path / "x.exr", "--variant", "cuda_ad_rgb")
     if result.returncode == 0:
         pytest.skip("a CUDA device is present")
-    lines = result.stderr.strip().splitlines()
+    lines = said(result.stderr)
     assert len(lines) == 1 and "cannot use variant 'cuda_ad_rgb'" in lines[0]
 
 
@@ -512,7 +513,7 @@ def test14_full_disk_keeps_the_earlier_pair(tmp_path):
         (disk / "out.png").write_bytes(b"earlier preview")
         result = run("render", SCENES / "sphere_on_plane.xml", "-D", "res=128", "--spp", 1, "-o", out)
         assert result.returncode == 1, result.stderr
-        assert result.stderr.strip().splitlines() == [
+        assert said(result.stderr) == [
             f"mitsuba-phong: error: cannot write '{out}': No space left on device"]
         assert out.read_bytes() == b"earlier render"
         assert (disk / "out.png").read_bytes() == b"earlier preview"
@@ -535,7 +536,7 @@ def test15_failed_second_rename_undoes_the_first(mi, tmp_path):
     out.write_bytes(b"earlier render")
     result = run("render", SCENES / "sphere.xml", "-D", "res=8", "--spp", 1, "-o", out)
     assert result.returncode == 1
-    assert result.stderr.strip().splitlines() == [
+    assert said(result.stderr) == [
         f"mitsuba-phong: error: cannot write '{tmp_path / 'out.png'}': Is a directory"]
     assert out.read_bytes() == b"earlier render"
     assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
@@ -568,10 +569,10 @@ def test16_output_that_is_an_input_is_refused(mi, tmp_path, case):
     before = {p: p.read_bytes() for p in (scene, output)}
     result = run(*args, cwd=tmp_path)
     assert result.returncode == 1
-    assert result.stderr.strip().splitlines() == [
+    assert said(result.stderr) == [
         f"mitsuba-phong: error: output '{output}' would overwrite '{source}', an input of the "
         f"render; choose another output name"]
-    assert "rendering" not in result.stdout
+    assert "rendering" not in result.stderr
     assert {p: p.read_bytes() for p in before} == before
 def small_scene(mi, spp=1, width=8, height=8, pixel_format="rgb", aovs="", **film):
     return mi.load_dict({
@@ -691,7 +692,7 @@ def test22_an_output_folder_that_refuses_files_is_found_before_rendering(mi, tmp
     write: the command fails before it renders (no 'rendering' line), naming
     the folder, not a temporary file."""
     result = run("render", SCENES / "sphere.xml", "-D", "res=8", "-o", "/proc/x.exr")
-    assert result.returncode == 1 and "rendering" not in result.stdout
+    assert result.returncode == 1 and "rendering" not in result.stderr
     assert result.stderr.startswith("mitsuba-phong: error: output folder '/proc' is not writable: ")
     assert ".x.exr." not in result.stderr
     # and from Python: the OSError names the file asked for, not a temporary
@@ -730,13 +731,13 @@ def test25_samplers_and_target_errors(mi, tmp_path):
     result = run("render", "sphere", "-o", out, "-D", "res=16", "--sampler", "stratified", "--spp", "10")
     assert result.returncode == 0, result.stderr
     assert ("note: sampler 'stratified' takes square counts (1, 4, 9, 16, …): 10 samples per pixel "
-            "rounded up to 16") in result.stdout
+            "rounded up to 16") in result.stderr
     result = run("render", "sphere", "-o", out, "-D", "res=16", "--target-error", "0.02")
     assert result.returncode == 0, result.stderr
     assert re.search(r"estimated RMS error \S+ \(target 0.02\) with the multijitter sampler, \d+ samples "
-                     r"per pixel in \d+ rounds?, ", result.stdout), result.stdout
+                     r"per pixel in \d+ rounds?, ", result.stderr), result.stderr
     result = run("render", "sphere", "-o", out, "-D", "res=16", "--target-error", "0.02", "--adaptive")
     assert result.returncode == 0, result.stderr
     assert re.search(r"\(target 0.02\) with the adaptive multijitter sampler, [\d.]+ samples per pixel",
-                     result.stdout), result.stdout
+                     result.stderr), result.stderr
     assert np.array(mi.Bitmap(str(out))).shape == (16, 16, 3)

@@ -96,7 +96,7 @@ def test06_a_signal_during_a_long_kernel(tmp_path):
     (tmp_path / "out.png").write_bytes(b"earlier preview")
     process = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "render", str(scene), "-o",
                                 str(tmp_path / "out.exr")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert process.stdout.readline().startswith("rendering ")
+    assert process.stderr.readline().startswith("rendering ")
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=60)
     lines = [line for line in stderr.splitlines() if "mitsuba-phong" in line]

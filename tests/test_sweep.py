@@ -98,7 +98,7 @@ def test05_cli_errors(tmp_path, args, message):
                              *args, "-D", "res=8", "-o", str(tmp_path)], capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 1
-    lines = result.stderr.strip().splitlines()
+    lines = h.said(result.stderr)
     assert len(lines) == 1 and message in lines[0], result.stderr
 
 
@@ -254,7 +254,7 @@ def test10_a_vector_of_another_length_is_one_line(tmp_path):
                              "-D", "res=8", "--param", "light.position", "--values", "3 4 5,-3 4",
                              "-o", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 1
-    assert result.stderr.strip().splitlines() == [
+    assert h.said(result.stderr) == [
         "mitsuba-phong: error: sweep: a value for 'light.position' does not fit its type Point3f: "
         "mitsuba.Point3f.__init__(): Input has the wrong size (expected 3 elements, got 2)."]
     assert not list(tmp_path.iterdir())

@@ -15,7 +15,12 @@ is one line on stderr and exit status 1; a usage error (an unknown option)
 is exit status 2. Ctrl-C, SIGTERM and SIGHUP, at any moment from the start of
 ``main`` (so while mitsuba and drjit load too), remove temporary files and
 end with one line saying what was written, exit status 128 + the signal's
-number (130 for Ctrl-C).
+number (130 for Ctrl-C). stdout carries the output (the files written, a
+listing, a URL), stderr the diagnostics (what renders, notes, warnings as
+one line each). A reader of stdout that goes away (``| head -1``) ends the
+command there, quietly, as SIGPIPE ends a Unix tool: the files written so
+far kept, exit status 141 (128 + SIGPIPE); a stdout that is closed or full
+ends it with one line and status 1.
 
 The package: this module (entry, signals, errors), :mod:`.commands` (one
 class a command, :data:`~.commands.COMMANDS`), :mod:`.options` (the option
@@ -27,15 +32,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import os
 import signal
 import sys
 import threading
+import warnings
 
 from mitsuba_phong import interrupts
 
 from .commands import COMMANDS
-from .errors import CLIError
+from .errors import CLIError, StdoutLost
 from .outputs import RUN
 
 __all__ = ["CLIError", "main", "parser", "run"]
@@ -45,6 +52,8 @@ INTERRUPTS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Seconds a signal may wait for Python to take it (a kernel that runs on,
 #: a loader in C++) before the command ends at once, as it would have.
 GRACE = 1.0
+#: The exit status of a command whose stdout's reader went away (128 + SIGPIPE).
+BROKEN_PIPE = 128 + signal.SIGPIPE
 
 
 def parser() -> argparse.ArgumentParser:
@@ -150,7 +159,9 @@ def _main(argv, restore: bool) -> int:
         _install_signals()
     RUN.active = True
     try:
-        return _command(argv)
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning
+            return _command(argv)
     finally:
         RUN.active = False  # the command is over: a signal from here on changes nothing
         if restore:  # a caller in this process gets its own back
@@ -164,13 +175,27 @@ def _error(message: str) -> int:
     return 1
 
 
+def _warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning (the library's: an untrusted file ignored, a count rounded) as one line."""
+    print(f"mitsuba-phong: warning: {message}", file=sys.stderr, flush=True)
+
+
 def _command(argv) -> int:
     try:
         args = parser().parse_args(argv)
         COMMANDS[args.command].run(args)
         interrupts.check()  # a signal during the last steps: the line says what was written
     except KeyboardInterrupt:
+        if not interrupts.requested():  # the handlers only record signals: code raised it
+            return _error("KeyboardInterrupt raised by a plugin's or model's code, not by a signal")
         return _interrupted()
+    except (BrokenPipeError, StdoutLost) as error:
+        if interrupts.requested():
+            return _interrupted()
+        if getattr(error, "errno", None) == errno.EPIPE:
+            RUN.end()  # quietly, as SIGPIPE ends a Unix tool
+            return BROKEN_PIPE
+        return _error(f"cannot write to standard output: {error}")
     except CLIError as error:
         if interrupts.requested():
             return _interrupted()
@@ -186,6 +211,24 @@ def _command(argv) -> int:
     return 0
 
 
+def _standard_streams() -> None:
+    """A standard stream the process started without (``>&-``) gets
+    /dev/null at its descriptor, so that no file the command opens takes
+    that number (C++ code writes to 1 and 2 whatever Python's sys.stdout).
+    A closed stdout stays None for :func:`~.outputs.show` to refuse; a closed
+    stderr becomes /dev/null for Python too."""
+    for fd, mode in ((0, os.O_RDONLY), (1, os.O_WRONLY), (2, os.O_WRONLY)):
+        try:
+            os.fstat(fd)
+        except OSError:
+            null = os.open(os.devnull, mode)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+            if fd == 2:
+                sys.stderr = open(fd, "w", closefd=False)
+
+
 def run() -> None:
     """The ``mitsuba-phong`` command: the command, then the process ends
     without Python's finalization, which drjit's threads may still be in the
@@ -194,10 +237,13 @@ def run() -> None:
     first statement installs the signal handlers: before it a signal has
     Python's default effect, as in any program."""
     _install_signals()
+    _standard_streams()
     try:
         status = _main(None, restore=False)
     except KeyboardInterrupt:  # a signal in the last statements of the command
         status = _interrupted()
+    except BrokenPipeError:  # a diagnostic, after the command, to a reader gone
+        status = BROKEN_PIPE
     except BaseException:  # an unforeseen error: its traceback, as Python prints one
         import traceback
 

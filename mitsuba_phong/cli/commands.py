@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import sys
 
 from mitsuba_phong import interrupts
 
@@ -25,7 +24,7 @@ from .options import (
     sampling_options,
     scene_options,
 )
-from .outputs import RUN
+from .outputs import RUN, note, show
 
 # ---------------------------------------------------------------- set-up shared by the commands
 
@@ -88,9 +87,9 @@ def load(args):
         loaded = scene.load()
     interrupts.check()
     for mesh, count in scene.repaired.items():
-        print(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
-    for note in scene.notes:  # on stdout, with what the command says it does: stderr is for errors
-        print(f"note: {note}")
+        note(f"mesh '{mesh}': replaced {count} zero or NaN vertex normals by their faces' normal")
+    for text in scene.notes:
+        note(f"note: {text}")
     return scene, loaded
 
 
@@ -151,12 +150,12 @@ class Render(Command):
         with plugin_errors():  # a film the EXR writer cannot name: refused before the render
             if not args.pixel_centers and loaded.sensors():
                 pixel_format = io.pixel_format(loaded.sensors()[0].film())
-        print(f"rendering {scene.name}", flush=True)
+        note(f"rendering {scene.name}")
         with plugin_errors():
             if args.target_error is not None:
                 render_to_error = adaptive.render_to_error if args.adaptive else rendering.render_to_error
                 estimate = render_to_error(loaded, args.target_error, seed=args.seed, progress=True)
-                print(estimate)
+                note(str(estimate))
                 image = estimate.image
             else:
                 image = rendering.render(loaded, spp=sample_count(args, loaded),
@@ -220,7 +219,7 @@ class Sweep(Command):
                         previews.append((io.for_sheet(image), f"{args.param} = {names[k]}"))
         outputs.write(lambda *a: io.contact_sheet(*a, display=args.display), [p for p, _ in previews], sheet,
                       [label for _, label in previews])
-        print(sheet)
+        show(sheet)
 
 
 class Gallery(Command):
@@ -262,8 +261,9 @@ class Scenes(Command):
         from mitsuba_phong.models.describe import table
 
         rows = [(name, bundled.describe(name)) for name in bundled.names()]
-        sys.stdout.write("\n".join(table(rows, indent="")) + "\n")
-        print(f"(in {bundled.SCENES}; e.g. mitsuba-phong render sphere)")
+        for line in table(rows, indent=""):
+            show(line)
+        show(f"(in {bundled.SCENES}; e.g. mitsuba-phong render sphere)")
 
 
 class Models(Command):
@@ -275,7 +275,7 @@ class Models(Command):
         from mitsuba_phong.models.describe import listing
 
         init_lab(args)  # registers the installed packages' and the --models files' models too
-        sys.stdout.write(listing())
+        show(listing().rstrip("\n"))
 
 
 class Accuracy(Command):
@@ -310,11 +310,11 @@ class Accuracy(Command):
         with plugin_errors():
             study = accuracy.Study(args.scene, defines_of(args), args.model, counts=counts, seeds=args.seeds,
                                    repeats=args.repeats, reference_spp=args.reference_spp,
-                                   progress=lambda what: print(f"measuring {what}", flush=True))
+                                   progress=lambda what: note(f"measuring {what}"))
             points = study.run()
         markdown, data, figure = accuracy.report(study, points)
         for line in accuracy.summary(points):
-            print(line)
+            show(line)
         outputs.make_folder(args.output)
         outputs.write(lambda *_: io.write_report(args.output, stem, markdown, data, figure), None, paths[0])
 
@@ -326,7 +326,7 @@ class LLVM(Command):
         from mitsuba_phong.llvm import LLVMError, configure, find_libllvm
 
         try:  # none configured: find_libllvm() says what it found and what to install
-            print(configure() or find_libllvm())
+            show(configure() or find_libllvm())
         except LLVMError as error:
             raise CLIError(str(error).removeprefix("mitsuba_phong: ")) from None
 
@@ -371,7 +371,7 @@ class View(Command):
         opened = []  # the file the browser opened (it carries the token): removed at the end
 
         def ready(url):
-            print(url, flush=True)
+            show(url)
             if not args.no_browser:
                 opened.append(open_browser(url))
 

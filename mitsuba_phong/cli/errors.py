@@ -9,6 +9,15 @@ class CLIError(Exception):
     """A user error, printed as one line."""
 
 
+class StdoutLost(Exception):
+    """Standard output took no more (closed, a reader gone, a full disk):
+    ``errno`` says which. The command ends there, its work so far kept."""
+
+    def __init__(self, errno: int, reason: str):
+        super().__init__(reason)
+        self.errno = errno
+
+
 @contextlib.contextmanager
 def plugin_errors():
     """Mitsuba's, the plugins' and the library's errors as one-line CLIErrors."""

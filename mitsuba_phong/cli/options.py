@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 from .errors import CLIError
+from .outputs import note
 
 
 def lab_options() -> argparse.ArgumentParser:
@@ -85,7 +86,7 @@ def sample_count(args, loaded) -> int | None:
         return args.spp
     kind = samplers.of(loaded.sensors()[0].sampler())
     if kind.note(args.spp):
-        print(f"note: {kind.note(args.spp)}")
+        note(f"note: {kind.note(args.spp)}")
     return kind.rounded(args.spp)
 
 

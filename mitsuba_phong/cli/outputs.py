@@ -5,11 +5,30 @@ command (:data:`RUN`)."""
 
 from __future__ import annotations
 
+import errno
 import os
+import sys
 import tempfile
 import threading
 
-from .errors import CLIError
+from .errors import CLIError, StdoutLost
+
+
+def show(text: str) -> None:
+    """A line of the command's output (a file written, a listing, a URL) on
+    stdout, at once: one that stdout cannot take is :class:`StdoutLost`."""
+    if sys.stdout is None:  # started with stdout closed
+        raise StdoutLost(errno.EBADF, os.strerror(errno.EBADF))
+    try:
+        sys.stdout.write(text + "\n")
+        sys.stdout.flush()
+    except OSError as error:
+        raise StdoutLost(error.errno, error.strerror or str(error)) from None
+
+
+def note(text: str) -> None:
+    """A diagnostic line (what runs, what was rounded or repaired) on stderr."""
+    print(text, file=sys.stderr, flush=True)
 
 
 class Run:
@@ -186,13 +205,13 @@ def write_render(image, output: str, aovs=(), pixel_format: str = "rgb", *, disp
         write(io.write_checked, image, output, aovs, pixel_format, display)
     except io.BadPixels as error:
         for path in error.written:
-            print(path)
+            show(path)
         raise CLIError(str(error)) from None
 
 
 def write(writer, *args) -> None:
     """``writer(*args)`` (``args[1]``: the path), unless a signal came (a
-    safe point); prints the paths written; OSErrors as one line."""
+    safe point); shows the paths written; OSErrors as one line."""
     from mitsuba_phong import interrupts
 
     interrupts.check()
@@ -202,4 +221,4 @@ def write(writer, *args) -> None:
         raise CLIError(f"cannot write '{error.filename or args[1]}': "
                        f"{error.strerror or error}") from None
     for path in paths or []:
-        print(path)
+        show(path)
