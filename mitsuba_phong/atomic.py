@@ -128,6 +128,24 @@ class SignalsHeld:
             signal.raise_signal(signum)
 
 
+#: The bytes a temporary's name adds to its file's (a 7-digit PID): what a
+#: name may take is the folder's NAME_MAX less this.
+TEMPORARY_ADDS = len(f"..pid{4194304}-abcdefgh{TEMP_SUFFIX}")
+
+
+def check_name(path: str) -> None:
+    """An OSError (ENAMETOOLONG) naming ``path`` if its name leaves no room
+    for the temporary beside it, with the length it may have."""
+    folder, name = os.path.split(os.path.abspath(path))
+    try:
+        most = os.pathconf(folder if os.path.isdir(folder) else "/", "PC_NAME_MAX") - TEMPORARY_ADDS
+    except (OSError, ValueError):
+        most = 255 - TEMPORARY_ADDS
+    if len(os.fsencode(name)) > most:
+        raise OSError(errno.ENAMETOOLONG, f"the name is {len(os.fsencode(name))} bytes; at most {most} leave "
+                      f"room for the temporary written beside it", path)
+
+
 class FolderLocked(TimeoutError):
     """Another process held a folder's commit lock for :data:`LOCK_WAIT` s."""
 
@@ -138,6 +156,7 @@ def _temporary(path: str, keep_open: bool = False):
     with signals held: made and registered as one step). With ``keep_open``,
     ``(name, descriptor)``: the descriptor it was made with, to write it by."""
     folder, name = os.path.split(os.path.abspath(path))
+    check_name(path)
     with naming(path):
         fd, tmp = tempfile.mkstemp(prefix=f".{name}.pid{os.getpid()}-", suffix=TEMP_SUFFIX, dir=folder)
     with _live_lock:

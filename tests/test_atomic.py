@@ -247,3 +247,23 @@ def test10_the_command_line_says_an_ignored_file_in_one_line(tmp_path):
         f"mitsuba-phong: warning: ignored '{journal}': it is not a journal of renames, so this lab did not "
         "write it"], result.stderr
     assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.png"]
+
+
+def test11_a_name_without_room_for_its_temporary_is_refused_first(tmp_path):
+    """An output name of 219–251 bytes fit the folder but not the temporary
+    beside it (before: 'File name too long' after the render): refused
+    before anything renders, saying how long a name may be; from Python the
+    OSError names the file."""
+    import numpy as np
+
+    longest = 255 - atomic.TEMPORARY_ADDS
+    out = tmp_path / ("a" * (longest - 3) + ".exr")  # its inspection pair's name is longer still
+    result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "render", "sphere", "-D", "res=8", "-o",
+                             str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1 and "rendering" not in result.stderr, result.stderr
+    assert result.stderr.strip().endswith("leave room for the temporary written beside it"), result.stderr
+    assert f"at most {longest}" in result.stderr and os.listdir(tmp_path) == []
+    with pytest.raises(OSError, match=f"at most {longest} leave room") as raised:
+        io.write_images(np.zeros((2, 2, 3), np.float32), str(tmp_path / ("b" * longest + ".exr")))
+    assert raised.value.filename.endswith(".exr") and os.listdir(tmp_path) == []
+    io.write_images(np.zeros((2, 2, 3), np.float32), str(tmp_path / ("c" * (longest - 4) + ".exr")))

@@ -196,6 +196,7 @@ class Sweep(Command):
         stem = os.path.join(args.output, f"{os.path.splitext(os.path.basename(scene.path))[0]}_{args.param}")
         exrs = [f"{stem}_{name.replace(' ', '_')}.exr" for name in names]
         sheet = f"{stem}_sheet.png"
+        outputs.check_names([*(path for exr in exrs for path in outputs.outputs_of(exr)), sheet])
         outputs.check_not_inputs([*(path for exr in exrs for path in outputs.outputs_of(exr)), sheet],
                                  scene.inputs)
         with plugin_errors():

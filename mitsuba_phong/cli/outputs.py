@@ -97,7 +97,21 @@ def check_output(output: str) -> None:
         raise CLIError(f"output '{output}' is a folder; give a file name ending in .exr")
     if not output.endswith(".exr"):
         raise CLIError(f"output '{output}' must end in .exr (a PNG preview is written beside it)")
+    check_names(outputs_of(output))
     check_folder(os.path.dirname(output) or ".")
+
+
+def check_names(paths) -> None:
+    """Refuse, before anything renders, a file name too long to be written."""
+    from mitsuba_phong import atomic
+
+    paths = list(paths)
+    for path in paths:
+        try:
+            atomic.check_name(path)
+        except OSError as error:
+            beside = f" (written with '{paths[0]}')" if path != paths[0] else ""
+            raise CLIError(f"cannot write '{path}'{beside}: {error.strerror}") from None
 
 
 def default_output(scene: str) -> str:
