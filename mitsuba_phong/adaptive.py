@@ -41,7 +41,7 @@ import mitsuba as mi
 import numpy as np
 from tqdm import tqdm
 
-from . import error, interrupts, io, memory, rendering, samplers
+from . import arguments, error, interrupts, io, memory, rendering, samplers
 from .rendering import Estimate
 
 __all__ = ["MAX_GROWTH", "render_to_error"]
@@ -61,12 +61,11 @@ def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progres
     the mean count a pixel took in the image (both halves). Passes as
     :func:`mitsuba_phong.rendering.render`."""
     target = error.check_target(target_error)
-    if not scene.sensors():
-        raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
+    scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
     sensor = scene.sensors()[0]
     film = sensor.film()
     _check_film(film)
-    integrator = integrator or scene.integrator()
+    integrator = arguments.check_integrator(scene, integrator)
     start = time.perf_counter()
     # ------------------------------------------------ the pilot: where the noise is
     kind = samplers.of(sensor.sampler())

@@ -50,9 +50,15 @@ def scene_path(name: str) -> str:
 
 def resolve(scene: str) -> str:
     """``scene`` if it is a file, else the bundled scene of that name
-    (how the command line reads its SCENE argument); ValueError for neither."""
+    (how the command line reads its SCENE argument); ValueError for neither,
+    and for a path to something that is no regular file (a folder, a FIFO,
+    a device: said what it is)."""
+    from .scene_limits import not_a_file
+
     if os.path.isfile(scene):
         return scene
+    if not_a_file(scene):
+        raise ValueError(f"scene '{scene}' is {not_a_file(scene)}, not a scene file")
     if os.sep in scene or "/" in scene:
         raise ValueError(f"scene file '{scene}' does not exist")
     try:

@@ -16,11 +16,14 @@ target error: :func:`mitsuba_phong.rendering.render_to_error`."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-__all__ = ["check_target", "colour_channels", "estimated_error", "rms_error"]
+__all__ = ["MIN_TARGET", "check_target", "colour_channels", "estimated_error", "rms_error"]
+
+#: Smallest target RMS error: a float32 image of values about 1 resolves
+#: nothing below ~6e-8, and MAX_SPP samples stop a render long before; a
+#: target below this (1e-156 overflowed the predicted counts) is refused.
+MIN_TARGET = 1e-12
 
 
 def colour_channels(image, film) -> np.ndarray:
@@ -42,9 +45,9 @@ def estimated_error(a, b) -> float:
 
 
 def check_target(target_error) -> float:
-    """A target RMS error: a positive finite number; a ValueError otherwise."""
-    if isinstance(target_error, bool) or not isinstance(target_error, (int, float)) \
-            or not math.isfinite(target_error) or target_error <= 0:
-        raise ValueError(f"target_error must be a positive finite number (an RMS error in the "
-                         f"image's units, e.g. 0.01), got {target_error!r}")
-    return float(target_error)
+    """A target RMS error: a finite number (Python's or numpy's, not a bool)
+    of at least MIN_TARGET; a ValueError otherwise."""
+    from .arguments import real
+
+    return real(target_error, "target_error", f"a positive finite number (an RMS error in the image's units, "
+                f"e.g. 0.01) of at least {MIN_TARGET:g}", MIN_TARGET)

@@ -46,10 +46,12 @@ def check_memory(width: int, height: int, block_channels: int, image_channels: i
         + BYTES_PER_LANE * min(lanes, MAX_ELEMENTS)
     available = available_memory()
     if needed > available:
-        raise ValueError(f"rendering a {size} needs about {needed / 2 ** 30:.1f} GiB of memory; "
-                         f"this machine has {available / 2 ** 30:.1f} GiB available: render a "
-                         f"smaller film, a crop window (crop_width, crop_height), fewer AOVs "
-                         f"or fewer samples per pixel")
+        # a pass past 2^32 lanes: Mitsuba renders it in wavefronts of 2^32, each needing the figure
+        about, waves = ("at least", ", rendered in wavefronts of 2^32") if lanes > MAX_ELEMENTS else ("about", "")
+        raise ValueError(f"rendering a {size} needs {about} {needed / 2 ** 30:.1f} GiB of memory; this "
+                         f"machine has {available / 2 ** 30:.1f} GiB available: render a smaller film, a "
+                         f"crop window (crop_width, crop_height), fewer AOVs or fewer samples per pixel "
+                         f"(its largest pass: {lanes:,} pixel samples{waves})")
 
 
 def check_render(sensor, integrator, lanes: int, images: int) -> None:

@@ -16,7 +16,7 @@ import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
-from . import error, interrupts, memory, samplers, validate
+from . import arguments, error, interrupts, memory, samplers, validate
 
 
 def pixel_center_rays(sensor: mi.Sensor):
@@ -37,13 +37,15 @@ def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrat
     from an independent sampler), no reconstruction filter. Returns an RGB
     tensor (height, width, 3) of the film's crop window (no alpha channel,
     no AOVs)."""
+    scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
+    integrator = arguments.check_integrator(scene, integrator)
     sensor = scene.sensors()[0]
     width, height = (int(v) for v in sensor.film().crop_size())
     memory.check_memory(width, height, block_channels=0, image_channels=3, images=1, lanes=width * height)
     ray, weight = pixel_center_rays(sensor)
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, width * height)
-    radiance, _, _ = (integrator or scene.integrator()).sample(scene, sampler, ray)
+    radiance, _, _ = integrator.sample(scene, sampler, ray)
     rgb = mi.Color3f(radiance * weight)
     image = mi.TensorXf(dr.ravel(rgb), shape=(height, width, 3))
     dr.eval(image)  # now, while the scene it was traced from is alive
@@ -125,9 +127,8 @@ def sample_count(sensor: mi.Sensor, spp: int | None = None) -> int:
     sampler's), rounded up as its sampler rounds it, with a
     :class:`RoundedCount` warning where it is."""
     if spp is None:
-        validate.check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
-        return sensor.sampler().sample_count()
-    validate.check_sample_count(spp)
+        return validate.check_sample_count(sensor.sampler().sample_count(), "the sampler's sample_count")
+    spp = validate.check_sample_count(spp)
     kind = samplers.of(sensor.sampler())
     note = kind.note(spp)
     if note:
@@ -153,16 +154,20 @@ class _Pass:
         return (self.rows if stratified else self.spp) > 1
 
 
-def _plan(kind: samplers.Sampler, total: int, width: int, height: int, max_lanes: int) -> list[_Pass]:
+def _plan(kind: samplers.Sampler, total: int, width: int, height: int, max_lanes: int):
     """The passes of a render by size: power-of-two counts of at most
     BLOCK_LANES and max_lanes // pixels each; a stratified sampler's count
-    in bands of rows of at most max_lanes pixel samples."""
+    in bands of rows of at most max_lanes pixel samples (or one row). Returns
+    (how many passes, the largest pass's pixel samples, an iterator of the
+    passes): nothing is made before the render's size is checked."""
     if kind.stratified:
         rows = max(1, min(height, max_lanes // max(width * total, 1)))
-        return [_Pass(row, min(rows, height - row), total) for row in range(0, height, rows)]
+        return (-(-height // rows), rows * total * width,
+                (_Pass(row, min(rows, height - row), total) for row in range(0, height, rows)))
     cap = min(1 << max(0, (max_lanes // (width * height)).bit_length() - 1), BLOCK_LANES)
-    return [_Pass(0, height, min(part, cap)) for part in power_of_two_parts(total)
-            for _ in range(max(1, part // cap))]
+    parts = power_of_two_parts(total)
+    return (sum(max(1, part // cap) for part in parts), min(parts[0], cap) * width * height,
+            (_Pass(0, height, min(part, cap)) for part in parts for _ in range(max(1, part // cap))))
 
 
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
@@ -209,9 +214,15 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     size; Ctrl-C then waits for the pass).
 
     ``progress`` shows a progress bar over the pixel samples. ``integrator``
-    replaces the scene's."""
-    if not scene.sensors():
-        raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
+    replaces the scene's (one of them is needed). Every argument passes its
+    gate (:mod:`mitsuba_phong.arguments`) first, and the render's size
+    (:mod:`mitsuba_phong.memory`) before any pass is planned."""
+    scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
+    integrator = arguments.check_integrator(scene, integrator)
+    max_lanes = arguments.whole(max_lanes, "max_lanes", "a positive integer", 1, memory.MAX_ELEMENTS)
+    if pass_seconds is not None:
+        pass_seconds = arguments.real(pass_seconds, "pass_seconds", "None or a positive number of seconds",
+                                      1e-9)
     sensor = scene.sensors()[0]
     validate.check_film(sensor.film())
     if target_error is not None:
@@ -227,22 +238,19 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         kind = samplers.of(sampler)
         scene_spp = sampler.sample_count()
         width, height = (int(v) for v in film.crop_size())
-        pending = _plan(kind, total, width, height, max_lanes)
-        memory.check_render(sensor, integrator or scene.integrator(),
-                     max(p.rows * p.spp for p in pending) * width,
-                     images=3 if len(pending) > 1 else 1)
-        pending.reverse()  # the next pass last
+        count, largest, planned = _plan(kind, total, width, height, max_lanes)
+        memory.check_render(sensor, integrator, largest, images=3 if count > 1 else 1)
+        pending = []  # halves of a pass split by time, the next last; then the planned passes
         crop = mi.traverse(sensor)
         offset, size = mi.ScalarPoint2u(film.crop_offset()), mi.ScalarVector2u(film.crop_size())
         seconds_per_lane = None  # of the pass before, once one ran
         image, cropped = None, False
         bar = tqdm(total=total * width * height, desc="render", unit=" samples", unit_scale=True,
-                   disable=not progress or len(pending) == 1)
+                   disable=not progress or count == 1)
         try:
             k = 0
-            while pending:
+            while (step := pending.pop() if pending else next(planned, None)) is not None:
                 interrupts.check()  # a safe point: between passes
-                step = pending.pop()
                 if pass_seconds is not None:
                     lanes = (FIRST_PASS_LANES if seconds_per_lane is None
                              else max(pass_seconds / max(seconds_per_lane, 1e-12), FIRST_PASS_LANES))
@@ -339,9 +347,9 @@ def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progres
     stratification spans one render). Stops at MAX_SPP (``reached`` is then
     False). Passes as :func:`mitsuba_phong.rendering.render`."""
     target = error.check_target(target_error)
-    sensor = scene.sensors()[0] if scene.sensors() else None
-    if sensor is None:
-        raise ValueError("the scene has no sensor; add a <sensor> (e.g. type=\"perspective\")")
+    scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
+    integrator = arguments.check_integrator(scene, integrator)
+    sensor = scene.sensors()[0]
     kind = samplers.of(sensor.sampler())
     film = sensor.film()
     start = time.perf_counter()
@@ -391,4 +399,5 @@ def _needed(history, aim: float, fitted: bool) -> int:
         alpha = min(max(slope, 0.5), 1.0)
     if error <= 0:
         return n
-    return math.ceil(n * (error / aim) ** (1.0 / alpha))
+    # in logarithms: (error/aim)^(1/α) overflows a float for the smallest aims
+    return math.ceil(n * math.exp(min(math.log(error / aim) / alpha, math.log(MAX_SPP))))

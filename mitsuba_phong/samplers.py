@@ -9,12 +9,16 @@ on its own, so a render may add passes of fewer samples; the others
 stratify a pixel's samples within one pass, so a render splits them by rows
 instead (:attr:`Sampler.stratified`, :func:`mitsuba_phong.rendering.render`).
 
-Nothing here imports mitsuba: the scene layer and the command line round
-counts before the renderer loads."""
+Counts pass :func:`mitsuba_phong.arguments.check_sample_count` before they
+are rounded (1 to 2^31 − 1: an orthogonal sampler's search for a prime stays
+short). Nothing here imports mitsuba: the scene layer and the command line
+round counts before the renderer loads."""
 
 from __future__ import annotations
 
 import math
+
+from .arguments import check_sample_count
 
 __all__ = ["SAMPLERS", "Sampler", "named", "of"]
 
@@ -29,8 +33,11 @@ class Sampler:
     stratified = True
 
     def rounded(self, n: int) -> int:
-        """The sample count Mitsuba gives for ``n`` (>= 1): the smallest it
-        takes that is at least ``n``."""
+        """The sample count Mitsuba gives for ``n`` (checked: 1 to 2^31 − 1):
+        the smallest it takes that is at least ``n``."""
+        return self._round(check_sample_count(n, "a sample count"))
+
+    def _round(self, n: int) -> int:
         return n
 
     def note(self, n: int) -> str | None:
@@ -52,7 +59,7 @@ class Independent(Sampler):
 class Stratified(Sampler):
     name, class_name, counts = "stratified", "StratifiedSampler", "square counts (1, 4, 9, 16, …)"
 
-    def rounded(self, n):
+    def _round(self, n):
         return (math.isqrt(n - 1) + 1) ** 2  # the smallest square >= n
 
 
@@ -60,7 +67,7 @@ class Multijitter(Sampler):
     name, class_name = "multijitter", "MultijitterSampler"
     counts = "counts a·b with a = ⌊√n⌋ and b = ⌈n/a⌉ (…, 30, 35, 36, …)"
 
-    def rounded(self, n):
+    def _round(self, n):
         a = math.isqrt(n)
         return a * -(-n // a)
 
@@ -68,7 +75,7 @@ class Multijitter(Sampler):
 class Orthogonal(Sampler):
     name, class_name, counts = "orthogonal", "OrthogonalSampler", "squares of primes (4, 9, 25, 49, …)"
 
-    def rounded(self, n):
+    def _round(self, n):
         p = max(2, math.isqrt(n - 1) + 1)  # the smallest p with p² >= n
         while any(p % d == 0 for d in range(2, math.isqrt(p) + 1)):
             p += 1
@@ -78,7 +85,7 @@ class Orthogonal(Sampler):
 class LowDiscrepancy(Sampler):
     name, class_name, counts = "ldsampler", "LowDiscrepancySampler", "powers of 4 (4, 16, 64, …)"
 
-    def rounded(self, n):
+    def _round(self, n):
         count = 4
         while count < n:
             count *= 4

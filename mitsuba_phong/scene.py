@@ -17,7 +17,10 @@ tree that Mitsuba then loads as it is (``mi.load_string``):
 - ``<include>`` elements are inlined, and file names are made absolute where the
   file exists (the naming file's folder first, then the working folder, as
   Mitsuba resolves them), so the tree loads from anywhere and a saved copy
-  stands alone;
+  stands alone; what the files may make the lab read (bytes, includes) is
+  bounded (:mod:`mitsuba_phong.scene_limits`), and an id given twice is
+  refused at its file and line;
+- a scene without an ``<integrator>`` gets Mitsuba's path tracer, noted;
 - top-level shapes, emitters and sensors without an id get one
   (``shape_0``, …), so that traverse keys stay the same across reloads;
 - a ``model`` puts that shading model on every BSDF of the scene, a
@@ -25,7 +28,7 @@ tree that Mitsuba then loads as it is (``mi.load_string``):
 - a sample count the sampler cannot take is rounded up here, as Mitsuba
   would round it with a warning, and noted (:mod:`mitsuba_phong.samplers`);
 - before Mitsuba's loaders run, what they misreport or crash on is refused:
-  film sizes and sample counts below 1, broken OBJ and PLY files;
+  film sizes and sample counts outside 1 … 2^31 − 1, broken OBJ and PLY files;
 - after loading, the values the gate checks in Mitsuba's own plugins
   (:func:`mitsuba_phong.validate.check_scene`), every mesh's face indices,
   and what no integrator can render (the hemisphere under ``ptracer``);
@@ -43,6 +46,7 @@ import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping
 
 from . import bundled, samplers
+from .scene_limits import Budget, check_ids, not_a_file
 
 #: Top-level plugins that get an id where the file gives none.
 NAMED = ("shape", "emitter", "sensor")
@@ -52,8 +56,6 @@ COUNTS = {"film": ("width", "height", "crop_width", "crop_height"), "sampler": (
 MESH_TYPES = ("obj", "ply")
 #: The defines that keep the image's aspect: res, and the sides that follow it.
 RES, SIDES = "res", ("width", "height")
-#: Deepest chain of <include>s (a file that includes itself is refused sooner).
-MAX_INCLUDE_DEPTH = 16
 #: The shading model's properties that another BSDF's carry over (a
 #: Mitsuba ``diffuse`` BSDF's reflectance becomes the diffuse reflectance).
 CARRIED = {"diffuse_reflectance": "diffuse_reflectance", "reflectance": "diffuse_reflectance",
@@ -100,8 +102,6 @@ class SceneFile:
 
     def __init__(self, source: str, defines: Mapping[str, object] | None = None,
                  model: str | None = None, sampler: str | None = None):
-        if os.path.isdir(source):
-            raise ValueError(f"scene '{source}' is a folder, not a scene file")
         self.name = bundled.resolve(source)  # ValueError: neither a file nor a bundled scene
         self.path = os.path.abspath(self.name)
         if not os.access(self.path, os.R_OK):
@@ -121,6 +121,7 @@ class SceneFile:
         self.inputs: list[str] = []  # the files read, in order: set by _parse
         self.repaired: dict[str, int] = {}  # by load(): mesh -> vertex normals replaced
         self.notes: list[str] = []  # what is allowed, but likely not meant; and what was rounded
+        self._budget = Budget(self.name)  # what the files read, and where each id is
         self.root = self._expand(self.path, dict(self.defines), set(), 0)
         self.parameters = sorted(self.parameters)
         unused = {k: v for k, v in self.defines.items() if k not in self._used}
@@ -128,7 +129,12 @@ class SceneFile:
             listed = ", ".join(f"${k}={v}" for k, v in unused.items())
             uses = ", ".join(f"${name}" for name in sorted(self._used - set(self._derived))) or "no parameter"
             raise ValueError(f"unused parameters: {listed} (scene '{self.name}' uses {uses})")
+        check_ids(self.root, self._budget.lines, self.name)
         self._name_plugins()
+        if self.root.find("integrator") is None:  # Mitsuba would load it without one, then fail to render
+            self.root.insert(0, ElementTree.Element("integrator", type="path"))
+            self.notes.append(f"scene '{self.name}' has no <integrator>: it renders with Mitsuba's path tracer "
+                              f"(<integrator type=\"path\"/>)")
         if model is not None:
             self._put_model(model)
         if sampler is not None:
@@ -139,26 +145,20 @@ class SceneFile:
     # ---------------------------------------------------------------- parsing
 
     def _parse(self, path: str):
-        """The root element of ``path``, read once; Mitsuba's own message for
-        malformed XML."""
-        try:
-            with open(path, "rb") as file:
-                text = file.read()
-        except OSError as error:
-            raise ValueError(f"scene file '{path}' is not readable: {error.strerror or error}") from None
+        """The root element of ``path``, read once within the scene's bounds
+        (:meth:`mitsuba_phong.scene_limits.Budget.tree`)."""
+        root = self._budget.tree(path)
         if path not in self.inputs:  # an include is one already, by its name
             self.inputs.append(path)
-        try:
-            return ElementTree.fromstring(text)
-        except ElementTree.ParseError as error:
-            raise ValueError(f"scene '{path}' is not well-formed XML: {error}") from None
+        return root
 
     def _expand(self, path: str, params: dict, chain: set, depth: int):
         """The tree of ``path`` with its defaults applied, each ``$name``
         substituted, file names made absolute and includes inlined."""
-        if path in chain or depth > MAX_INCLUDE_DEPTH:
-            raise ValueError(f"scene '{self.name}': <include> of '{path}' runs in a circle "
-                             f"(or deeper than {MAX_INCLUDE_DEPTH} files)")
+        if path in chain:
+            raise ValueError(f"scene '{self.name}': <include> of '{path}' runs in a circle")
+        if depth:
+            self._budget.include(path, depth)
         root = self._parse(path)
         if root.tag != "scene":
             raise ValueError(f"scene file '{path}' must have <scene> as its root element, not <{root.tag}>")
@@ -189,8 +189,10 @@ class SceneFile:
                 if child.tag == "include":
                     included_path = child.get("filename", "")
                     if not os.path.isfile(included_path):
-                        raise ValueError(f"scene '{path}': <include> of '{included_path}': no such file "
-                                         f"(a name is read from the including file's folder)")
+                        what = not_a_file(included_path)
+                        raise ValueError(f"scene '{path}': <include> of '{included_path}': " + (
+                            f"{what}, not a scene file" if what else
+                            "no such file (a name is read from the including file's folder)"))
                     included = self._expand(included_path, params, chain | {path}, depth + 1)
                     position = list(parent).index(child)
                     parent.remove(child)
@@ -349,15 +351,14 @@ class SceneFile:
         """Refuse what Mitsuba's loaders misreport or crash on: a film side or a
         sample count < 1 (a perspective sensor reports a zero width as a bad
         field of view; SIGFPE at 0 samples) and broken OBJ and PLY files."""
-        from . import validate
+        from .arguments import check_count_text
         from .meshes import check_mesh_file
 
         for tag, names in COUNTS.items():
             for element in self.root.iter(tag):
                 for child in element.iter("integer"):
                     if child.get("name") in names and re.fullmatch(r"-?\d+", child.get("value", "")):
-                        validate.COUNT.check(f"{self.name}: the {tag}", child.get("name"),
-                                             int(child.get("value")))
+                        check_count_text(f"{self.name}: the {tag}", child.get("name"), child.get("value"))
         for shape in self.root.iter("shape"):
             for child in shape.findall("string[@name='filename']"):
                 path = child.get("value", "")

@@ -13,7 +13,10 @@ whichever way it came — XML, a dict, ``-D``, a sweep, ``params.update()``.
   the command line after loading a scene and the sweep for every value.
 
 Every refusal is one line, ``plugin: 'key' must be …, got …``, naming the
-plugin, the parameter, the value and what is allowed.
+plugin, the parameter, the value and what is allowed. A non-zero value
+below 2^-126 in magnitude (a float32 subnormal, which drjit's kernels flush
+to 0) is refused as such. The entry points' Python arguments and a scene's
+counts pass :mod:`mitsuba_phong.arguments`.
 
 The upper bounds keep the model's products inside float32 (3.4e38): a
 reflectance (≤ 1e6) times a light (≤ 1e9) times the energy normalization of
@@ -33,6 +36,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from .arguments import check_sample_count  # noqa: F401 (the gate of sample counts, as validate's)
+
 #: Largest reflectance channel (constant, checkerboard colour, bitmap texel).
 MAX_REFLECTANCE = 1e6
 #: Largest radiance or intensity channel (point lights, the hemisphere's sky and ground).
@@ -47,6 +52,13 @@ MAX_COORDINATE = 1e15
 #: inside float32 (1e6 · 1e9 · 1e6 · 1.1e12 = 1.1e33). What
 #: :func:`mitsuba_phong.testing.check_stability` holds a model to.
 MAX_EVAL = 1e6
+#: Smallest magnitude of a non-zero value: float32's smallest normal number
+#: (drjit's kernels flush smaller ones, subnormals, to 0).
+MIN_NORMAL = 2.0 ** -126
+
+
+def _bound(bound) -> str:
+    return str(bound) if isinstance(bound, int) else f"{bound:g}"
 
 
 def _shown(values: np.ndarray):
@@ -67,9 +79,9 @@ class Bounds:
     def describe(self) -> str:
         parts = []
         if math.isfinite(self.minimum):
-            parts.append(f"{'>' if self.exclusive else '>='} {self.minimum:g}")
+            parts.append(f"{'>' if self.exclusive else '>='} {_bound(self.minimum)}")
         if math.isfinite(self.maximum):
-            parts.append(f"<= {self.maximum:g}")
+            parts.append(f"<= {_bound(self.maximum)}")
         return " ".join([self.what, " and ".join(parts)]).strip()
 
     def check(self, plugin: str, key: str, value) -> None:
@@ -78,9 +90,12 @@ class Bounds:
         minimum = min(self.minimum, float(np.float32(self.minimum)))
         maximum = max(self.maximum, float(np.float32(self.maximum)))
         above = values > minimum if self.exclusive else values >= minimum
+        shown = repr(value) if isinstance(value, (int, float)) else str(_shown(values))
         if not np.all(np.isfinite(values) & above & (values <= maximum)):
-            shown = repr(value) if isinstance(value, (int, float)) else str(_shown(values))
             raise ValueError(f"{plugin}: '{key}' must be {self.describe()}, got {shown}")
+        if np.any((values != 0) & (np.abs(values) < MIN_NORMAL)):
+            raise ValueError(f"{plugin}: '{key}' must be {self.describe()}, each value 0 or at least "
+                             f"2^-126 (1.2e-38) in magnitude (float32 flushes smaller ones to 0), got {shown}")
 
 
 class Direction(Bounds):
@@ -106,7 +121,8 @@ POSITION = Bounds(-MAX_COORDINATE, MAX_COORDINATE, what="a point with finite coo
 FOV = Bounds(0.0, 180.0, exclusive=True, what="a field of view in degrees")
 FINITE = Bounds()
 UP = Direction()
-COUNT = Bounds(1, what="a whole number")
+
+
 class Transform(Bounds):
     """A transform with finite entries whose linear part is invertible (a
     singular camera or shape matrix renders black, without a word)."""
@@ -257,12 +273,6 @@ class Gate:
 
 
 # ---------------------------------------------------------------- Mitsuba's own plugins
-
-def check_sample_count(count, what: str = "spp") -> None:
-    """Refuse a sample count < 1: Mitsuba divides by it (SIGFPE at 0)."""
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise ValueError(f"{what} must be a positive integer, got {count!r}")
-
 
 def check_film(film) -> None:
     """Refuse a film or crop window with no pixels: drjit fails deep inside

@@ -63,7 +63,7 @@ def test03_sampler_put_in_every_sensor(mi, tmp_path):
     from mitsuba_phong.scene import SceneFile
 
     path = tmp_path / "two.xml"
-    path.write_text('<scene version="3.0.0">'
+    path.write_text('<scene version="3.0.0"><integrator type="path"/>'
                     '<sensor type="perspective"><sampler type="independent">'
                     '<integer name="sample_count" value="10"/><integer name="seed" value="7"/></sampler>'
                     '<film type="hdrfilm"><integer name="width" value="4"/><integer name="height" value="4"/>'

@@ -65,15 +65,16 @@ def test01_load_is_mitsubas_scene_checked(mi):
 def test02_a_cli_render_reads_and_parses_the_file_once(mi, tmp_path, monkeypatch):
     """The scene file is opened once and parsed once for a whole render (its
     checks, the load, the listing of its inputs); Mitsuba gets the text."""
-    from mitsuba_phong import cli, scene
+    from mitsuba_phong import cli, scene_limits
 
     path = tmp_path / "s.xml"
     path.write_text(MINIMAL.format(body='<shape type="sphere"/>'))
     opened, parsed = [], []
-    real_open, real_parse = builtins.open, ElementTree.fromstring
+    real_open, real_read, real_parse = builtins.open, scene_limits.Budget.read, scene_limits.parse
     monkeypatch.setattr(builtins, "open", lambda file, *a, **k: (
         opened.append(file) if os.fspath(file) == str(path) else None) or real_open(file, *a, **k))
-    monkeypatch.setattr(scene.ElementTree, "fromstring", lambda text, *a: parsed.append(1) or real_parse(text, *a))
+    monkeypatch.setattr(scene_limits.Budget, "read", lambda self, file: opened.append(file) or real_read(self, file))
+    monkeypatch.setattr(scene_limits, "parse", lambda text, lines: parsed.append(1) or real_parse(text, lines))
     monkeypatch.setattr(mi, "load_file", lambda *a, **k: pytest.fail("Mitsuba read the file itself"))
     assert cli.main(["render", str(path), "-o", str(tmp_path / "out.exr")]) == 0
     assert len(opened) == 1 and len(parsed) == 1
@@ -297,5 +298,124 @@ def test15_what_no_integrator_renders_and_what_renders_black(mi, tmp_path):
     dark.write_text(MINIMAL.replace('<emitter type="point"><point name="position" x="2" y="3" z="4"/></emitter>',
                                     "").format(body='<shape type="sphere"/>'))
     result = run("render", dark, "-o", tmp_path / "dark.exr")
-    assert result.returncode == 0 and result.stderr == ""
-    assert f"note: scene '{dark}' has no emitter (no point light, no environment): its image is black" in result.stdout
+    assert result.returncode == 0 and "error" not in result.stderr, result.stderr  # notes: on either stream
+    assert (f"note: scene '{dark}' has no emitter (no point light, no environment): its image is black"
+            in result.stdout + result.stderr)
+
+
+def scene_file_error(source, defines=None, sampler=None, timeout=60):
+    """SceneFile(source, …)'s refusal in a fresh process (a hang guard: the
+    cases it checks used to run for minutes); its one line."""
+    code = (f"from mitsuba_phong.scene import SceneFile\n"
+            f"try:\n    SceneFile({str(source)!r}, {defines!r}, sampler={sampler!r})\n"
+            f"except ValueError as error:\n    print(error)\nelse:\n    print('accepted')\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip()
+
+
+def test16_what_is_no_regular_file_is_named_as_what_it_is(mi, tmp_path):
+    """A folder, a device or a FIFO as the scene or an <include> is said to be
+    one (not "does not exist"), and a FIFO is never opened (it would hang)."""
+    import mitsuba_phong
+    from mitsuba_phong.scene import SceneFile
+
+    fifo = tmp_path / "pipe.xml"
+    os.mkfifo(fifo)
+    for source, what in [(tmp_path, "a folder"), ("/dev/zero", "a device"), (fifo, "a FIFO (named pipe)")]:
+        with pytest.raises(ValueError, match=None) as error:
+            mitsuba_phong.load(str(source))
+        assert str(error.value) == f"scene '{source}' is {what}, not a scene file"
+        path = tmp_path / "s.xml"
+        path.write_text(MINIMAL.format(body=f'<include filename="{source}"/>'))
+        with pytest.raises(ValueError, match=None) as error:
+            SceneFile(str(path))
+        assert str(error.value) == f"scene '{path}': <include> of '{source}': {what}, not a scene file"
+
+
+def test17_what_a_scene_may_make_the_lab_read_is_bounded(tmp_path):
+    """One file's bytes, the bytes of the tree with its includes inlined, the
+    number of includes and their depth: each refused past its bound, by
+    name, before more is read (an include tree 10 wide and 6 deep)."""
+    from mitsuba_phong import scene_limits
+
+    big = tmp_path / "big.xml"
+    with open(big, "wb") as file:  # a sparse file: no disk used
+        file.truncate(scene_limits.MAX_FILE_BYTES + 1)
+    assert scene_file_error(big) == (f"scene file '{big}' holds {scene_limits.MAX_FILE_BYTES + 1:,} bytes; a "
+                                     f"scene file may hold at most {scene_limits.MAX_FILE_BYTES:,} (put meshes "
+                                     f"in OBJ or PLY files)")
+    for level in range(6):  # level k includes level k + 1 ten times
+        inner = "".join(f'<include filename="l{level + 1}.xml"/>' for _ in range(10)) if level < 5 else ""
+        (tmp_path / f"l{level}.xml").write_text(f'<scene version="3.0.0">{inner}</scene>')
+    main = tmp_path / "wide.xml"
+    main.write_text(MINIMAL.format(body='<include filename="l0.xml"/>'))
+    assert scene_file_error(main).startswith(f"scene '{main}': more than {scene_limits.MAX_INCLUDES} <include> "
+                                             f"elements (the most a scene may inline); at '")
+    half = tmp_path / "third.xml"  # three includes of a file of more than a third of the total
+    half.write_text('<scene version="3.0.0"><!--' + "x" * (scene_limits.MAX_TOTAL_BYTES // 3) + "--></scene>")
+    twice = tmp_path / "thrice.xml"
+    twice.write_text(MINIMAL.format(body='<include filename="third.xml"/>' * 3))
+    assert scene_file_error(twice) == (f"scene '{twice}': its files with their includes inlined exceed "
+                                       f"{scene_limits.MAX_TOTAL_BYTES:,} bytes (the most a scene may expand "
+                                       f"to); at '{half}'")
+    for k in range(18):  # a chain of 18 files
+        (tmp_path / f"c{k}.xml").write_text(f'<scene version="3.0.0"><include filename="c{k + 1}.xml"/></scene>'
+                                            if k < 17 else '<scene version="3.0.0"/>')
+    assert scene_file_error(tmp_path / "c0.xml") == (f"scene '{tmp_path / 'c0.xml'}': <include> of "
+                                                     f"'{tmp_path / 'c17.xml'}' is deeper than 16 files (the "
+                                                     f"most a chain may reach)")
+
+
+def test18_a_duplicate_id_is_named_at_the_users_file_and_line(mi, tmp_path):
+    """Not at a line of the lab's rewritten text (Mitsuba's message): the file
+    and line of each of the two, an included file's own."""
+    import mitsuba_phong
+
+    (tmp_path / "lights.xml").write_text('<scene version="3.0.0">\n\n<emitter type="point" id="camera"/>\n</scene>')
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.replace('<sensor type="perspective">', '<sensor type="perspective" id="camera">')
+                    .format(body='<include filename="lights.xml"/>'))
+    with pytest.raises(ValueError, match=None) as error:
+        mitsuba_phong.load(str(path))
+    assert str(error.value) == (f"scene '{path}': duplicate id \"camera\" at {tmp_path / 'lights.xml'}:3 (first "
+                                f"at {path}:4)")
+
+
+def test19_a_scene_without_an_integrator_renders_with_the_path_tracer(mi, tmp_path):
+    """Mitsuba loads it with none, and then nothing renders it (an
+    AttributeError in the command line): the lab gives it Mitsuba's path
+    tracer, and says so."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "bare.xml"
+    path.write_text(MINIMAL.replace('<integrator type="course"/>', "").format(body='<shape type="sphere"/>'))
+    scene = SceneFile(str(path))
+    assert scene.load().integrator().class_name() == "PathIntegrator"
+    note = f"scene '{path}' has no <integrator>: it renders with Mitsuba's path tracer (<integrator type=\"path\"/>)"
+    assert scene.notes == [note]
+    result = run("render", path, "-o", tmp_path / "bare.exr")
+    assert result.returncode == 0 and f"note: {note}" in result.stdout + result.stderr, result.stderr
+    assert "Error" not in result.stdout + result.stderr
+
+
+@pytest.mark.parametrize("defines, sampler, message", [
+    ({"spp": "9" * 5000}, None, "the sampler: 'sample_count' must be a whole number from 1 to 2147483647, got a "
+                                "number of 5,000 digits"),
+    ({"spp": str(10 ** 30)}, "stratified", "the sampler: 'sample_count' must be a whole number from 1 to "
+                                           "2147483647, got a number of 31 digits"),
+    ({"spp": str(10 ** 40)}, "orthogonal", "the sampler: 'sample_count' must be a whole number from 1 to "
+                                           "2147483647, got a number of 41 digits"),
+    ({"spp": "2147483648"}, None, "the sampler: 'sample_count' must be a whole number from 1 to 2147483647, "
+                                  "got 2147483648"),
+    ({"width": "3000000000"}, None, "the film: 'width' must be a whole number from 1 to 2147483647, got 3000000000"),
+])
+def test20_counts_past_32_bits_are_refused_before_anything_uses_them(tmp_path, defines, sampler, message):
+    """A count of more digits than Python reads, one whose rounding used to
+    search primes for minutes, one past Mitsuba's 32 bits: refused by name
+    with the allowed range."""
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.replace('value="8"/><integer name="height"', 'value="$width"/><integer name="height"')
+                    .replace('<default name="spp" value="1"/>', '<default name="spp" value="1"/>'
+                             '<default name="width" value="8"/>').format(body='<shape type="sphere"/>'))
+    assert scene_file_error(path, defines, sampler) == f"{path}: {message}"

@@ -134,7 +134,8 @@ def test05_cli_reports_non_finite_pixels_and_exits_1(tmp_path):
         '<bsdf type="diffuse"/>', '<bsdf type="diffuse"><rgb name="reflectance" value="nan"/></bsdf>'))
     (tmp_path / "s.exr").write_bytes(b"earlier render")
     result = run("render", scene, "-o", tmp_path / "s.exr")
-    lines = result.stderr.strip().splitlines()
+    lines = [line for line in result.stderr.strip().splitlines()  # what runs may be said there too
+             if not line.startswith(("rendering ", "note: "))]
     assert result.returncode == 1 and len(lines) == 1, result.stderr
     assert "pixels are not finite (NaN or infinite), the first at x=" in lines[0]
     assert f"written to {tmp_path / 's.nonfinite.exr'} for inspection" in lines[0]
@@ -284,3 +285,21 @@ def test12_every_key_a_sweep_takes_is_checked_or_refused_by_name(mi):
     with pytest.raises(ValueError, match=re.escape("'shape0.bsdf.reflectance.value' must be a colour with finite")):
         sweep(diffuse, "shape0.bsdf.reflectance.value", [[NAN, 0.5, 0.5]])
     assert len(list(sweep(diffuse, "shape0.bsdf.reflectance.value", [[0.2, 0.5, 0.5]], spp=1))) == 1
+
+
+def test13_subnormal_values_are_refused_by_name(mi):
+    """A non-zero value below float32's smallest normal number (2^-126) would
+    be flushed to 0 in the kernels (shininess 1e-39 rendered as s = 0):
+    refused, from a dict or XML and by params.update(), saying so. (Mitsuba's
+    own plugins store such a value as 0 already.)"""
+    message = ("'shininess' must be a finite number >= 0 and <= 1e+06, each value 0 or at least 2^-126 (1.2e-38) "
+               "in magnitude (float32 flushes smaller ones to 0), got 1e-39")
+    with pytest.raises(RuntimeError, match=None) as error:  # Mitsuba wraps a constructor's error
+        mi.load_dict({"type": "course_phong", "shininess": 1e-39})
+    assert message in str(error.value)
+    scene = sphere_scene(mi)
+    params = mi.traverse(scene)
+    params["sphere.bsdf.shininess"] = mi.Float(1e-39)
+    with pytest.raises(ValueError, match="each value 0 or at least 2\\^-126"):
+        params.update()
+
