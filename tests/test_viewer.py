@@ -624,6 +624,8 @@ def test17_addresses_for_every_family_and_port(monkeypatch):
     path = server.open_browser(viewer.url())
     assert len(opened) == 1 and "t0ken" not in opened[0] and opened[0] == pathlib.Path(path).as_uri()
     assert os.stat(path).st_mode & 0o077 == 0 and "t0ken" in pathlib.Path(path).read_text()
+    server.remove_opened()  # as the viewer's end does (or the reaper, however the process ends)
+    assert not os.path.exists(os.path.dirname(path))
     result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "--no-browser", "--host", ""],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1 and "--host must be an address or a name" in result.stderr

@@ -7,13 +7,18 @@ WebSocket handshake from another Origin or without the session's token
 (``?token=``, random per start, in the printed URL). It serves only its own
 files and saves only into the output folder given at start (names it
 chooses). Every value passes the validation gate (:mod:`.session`).
+Connections are bounded, and a request must come whole within a deadline
+(:mod:`.gate`); the browser's file with the token goes with the process
+(:mod:`.browser`).
 
 Protocol. The page sends JSON text messages, at most ``MAX_MESSAGE`` bytes:
 ``{"seq": N, "set": {KEY: VALUE}}``, ``{"seq": N, "switch": {NAME: CHOICE}}``,
 ``{"seq": N, "view": TERM}``, ``{"seq": N, "split": null | {"switch": NAME,
 "choice": CHOICE}}``, ``{"seq": N, "save": true}``. Updates coalesce: those
 that arrive while a frame renders are merged, the latest value of each key
-winning. The server sends JSON text — ``{"type": "state", ...}`` (controls,
+winning. A save is one pending per tab (more while one is pending add
+nothing: it saves the view as it is when it runs), and the render loop runs
+one save a pass, so that frames come between saves. The server sends JSON text — ``{"type": "state", ...}`` (controls,
 switches, views), ``{"type": "error", "message": ...}`` (one line),
 ``{"type": "busy", "on": bool}``, ``{"type": "saved", "files": [...]}`` — and
 binary frames: 4 bytes little-endian, the last ``seq`` of that tab's
@@ -28,7 +33,6 @@ import concurrent.futures
 import contextlib
 import json
 import logging
-import os
 import pathlib
 import secrets
 import socket
@@ -37,6 +41,8 @@ from aiohttp import WSMsgType, web
 
 from .. import interrupts
 from ..validate import one_line
+from .browser import open_browser, remove_opened  # noqa: F401 (the command line's)
+from .gate import Gate, listen
 from .tabs import Tab
 
 STATIC = pathlib.Path(__file__).parent / "static"
@@ -57,24 +63,6 @@ def host_port(name: str, port: int | None) -> str:
     return shown if port is None else f"{shown}:{port}"
 
 
-def open_browser(url: str) -> str:
-    """Open ``url`` in the browser without putting it on a command line,
-    which every user of the machine can read (``ps``): the browser opens a
-    file that only this user can read, which sends it on. Returns the file,
-    for the caller to remove when the viewer ends."""
-    import html
-    import tempfile
-    import webbrowser
-
-    folder = tempfile.mkdtemp(prefix="mitsuba-phong-view-")  # 0700
-    path = os.path.join(folder, "open.html")
-    with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as file:
-        file.write(f'<!doctype html><meta http-equiv="refresh" content="0;url={html.escape(url)}">'
-                   f'<a href="{html.escape(url)}">the viewer</a>\n')
-    webbrowser.open(pathlib.Path(path).as_uri())
-    return path
-
-
 class Viewer:
     """The server's state: the session (used from one worker thread), the
     connected tabs, the updates waiting for the next frame."""
@@ -87,7 +75,8 @@ class Viewer:
         self.tabs: dict[web.WebSocketResponse, Tab] = {}  # each tab's socket -> its outbox
         self.pending: dict = {}  # merged updates, by field
         self.senders: dict[web.WebSocketResponse, int] = {}  # seq of each tab's pending messages
-        self.saves: list[web.WebSocketResponse] = []
+        self.saves: dict[web.WebSocketResponse, None] = {}  # the tabs with a save pending, in order
+        self.gate = Gate()  # the connections: a bound, a deadline for requests
         self.worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="viewer")
         self.wake = asyncio.Event()
         self.last = None  # the latest frame: (spp, JPEG bytes)
@@ -138,7 +127,7 @@ class Viewer:
         return web.FileResponse(STATIC / name, headers={"Content-Type": ASSETS[name]})
 
     def app(self) -> web.Application:
-        app = web.Application(middlewares=[self.check_host], client_max_size=MAX_MESSAGE)
+        app = web.Application(middlewares=[self.gate.middleware, self.check_host], client_max_size=MAX_MESSAGE)
         app.router.add_get("/", self.index)
         app.router.add_get("/static/{name}", self.asset)
         app.router.add_get("/ws", self.socket)
@@ -200,8 +189,8 @@ class Viewer:
         for field in ("view", "split"):
             if field in message:
                 self.pending[field] = (message[field], ws)
-        if message.get("save"):
-            self.saves.append(ws)
+        if message.get("save"):  # one pending a tab: it saves the view as it is when it runs
+            self.saves[ws] = None
         self.senders[ws] = seq
         self.moved = asyncio.get_running_loop().time()
         self.wake.set()
@@ -269,7 +258,8 @@ class Viewer:
             self.wake.clear()
             pending, self.pending = self.pending, {}
             senders, self.senders = self.senders, {}
-            saves, self.saves = self.saves, []
+            saving = next(iter(self.saves), None)  # one save a pass: the frame comes between two
+            self.saves.pop(saving, None)
             rebuild = bool({"switch", "view", "split"} & set(pending))
             if rebuild:
                 self.broadcast({"type": "busy", "on": True})
@@ -283,13 +273,13 @@ class Viewer:
             for ws, seq in senders.items():
                 if ws in self.tabs:
                     self.tabs[ws].seq = seq
-            for ws in saves:
+            if saving is not None:
                 try:
                     files = await self.run(self.session.save)
-                    self.broadcast({"type": "saved", "files": files}, only=ws)
+                    self.broadcast({"type": "saved", "files": files}, only=saving)
                 except Exception as error:  # the server keeps serving, whatever failed
                     self.broadcast({"type": "error", "message": f"save failed: {one_line(str(error))}"},
-                                         only=ws)
+                                   only=saving)
             try:
                 frame = await self.run(self.session.advance)
             except Exception as error:
@@ -305,6 +295,8 @@ class Viewer:
                 self.broadcast({"type": "state", **await self.run(self.session.state)})
             if rebuild:
                 self.broadcast({"type": "busy", "on": False})
+            if self.saves:  # the next save, after this frame
+                self.wake.set()
             if frame is not None and not self.pending:  # accumulate once still
                 if self.still is not None:
                     self.still.cancel()
@@ -339,14 +331,16 @@ async def serve(viewer: Viewer, port: int, ready) -> None:
     quiet_aiohttp()
     runner = web.AppRunner(viewer.app(), access_log=None)
     await runner.setup()
-    site = web.TCPSite(runner, viewer.host, port)
-    await site.start()
-    viewer.port = runner.addresses[0][1]
-    viewer.hosts = viewer.allowed_hosts()  # once: it may look up this machine's names
-    ready(viewer.url())
     try:
+        sockets = listen(viewer.host, port)
+        viewer.gate.start(runner.server, sockets)
+        viewer.port = sockets[0].getsockname()[1]
+        viewer.hosts = viewer.allowed_hosts()  # once: it may look up this machine's names
+        ready(viewer.url())
         while interrupts.requested() is None:  # a safe point, ten times a second
             await asyncio.sleep(0.1)
         raise KeyboardInterrupt
     finally:
+        remove_opened()  # the browser's file, with the token
+        await viewer.gate.stop()
         await runner.cleanup()

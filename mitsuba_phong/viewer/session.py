@@ -333,3 +333,16 @@ class Session:
         io.write_bytes(path + ".xml", text.encode())
         self.saved.append(path + ".xml")
         return [path + ".xml", *pair]
+
+    def summary(self) -> str:
+        """What was saved, for a closing line: every view's path up to two,
+        else how many, where, and the first and last names."""
+        if not self.saved:
+            return "no view saved"
+        if len(self.saved) <= 2:
+            return (f"saved {len(self.saved)} view{'s' if len(self.saved) > 1 else ''} "
+                    f"({', '.join(self.saved)}, each with its .exr and .png)")
+        folders = {os.path.dirname(path) for path in self.saved}
+        where = f"into {folders.pop()}" if len(folders) == 1 else f"into {len(folders)} folders"
+        return (f"saved {len(self.saved)} views {where} ({os.path.basename(self.saved[0])} … "
+                f"{os.path.basename(self.saved[-1])}, each with its .exr and .png)")
