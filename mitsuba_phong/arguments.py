@@ -77,9 +77,9 @@ def check_count_text(plugin: str, key: str, text: str) -> int:
     return check_count(plugin, key, int(text))
 
 
-def check_seed(seed) -> int:
+def check_seed(seed, what: str = "seed") -> int:
     """A render's seed: 0 to MAX_SEED."""
-    return whole(seed, "seed", "an integer from 0 to 2^32 - 1", 0, MAX_SEED)
+    return whole(seed, what, "an integer from 0 to 2^32 - 1", 0, MAX_SEED)
 
 
 def check_scene(scene):

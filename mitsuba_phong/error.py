@@ -44,10 +44,10 @@ def estimated_error(a, b) -> float:
     return rms_error(np.asarray(a, np.float64) / 2, np.asarray(b, np.float64) / 2)
 
 
-def check_target(target_error) -> float:
+def check_target(target_error, what: str = "target_error") -> float:
     """A target RMS error: a finite number (Python's or numpy's, not a bool)
-    of at least MIN_TARGET; a ValueError otherwise."""
+    of at least MIN_TARGET; a ValueError naming it ``what`` otherwise."""
     from .arguments import real
 
-    return real(target_error, "target_error", f"a positive finite number (an RMS error in the image's units, "
+    return real(target_error, what, f"a positive finite number (an RMS error in the image's units, "
                 f"e.g. 0.01) of at least {MIN_TARGET:g}", MIN_TARGET)

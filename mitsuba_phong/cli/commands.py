@@ -135,9 +135,12 @@ class Render(Command):
             if args.spp is not None or args.pixel_centers:
                 raise CLIError("--target-error chooses the samples itself: give it without --spp "
                                "and --pixel-centers")
-            if not 0 < args.target_error < float("inf"):
-                raise CLIError(f"--target-error must be a positive number (an RMS error such as "
-                               f"0.01), got {args.target_error}")
+            from mitsuba_phong.error import check_target
+
+            try:
+                check_target(args.target_error, "--target-error")
+            except ValueError as error:
+                raise CLIError(str(error)) from None
         output = args.output or outputs.default_output(scene_path(args))
         outputs.check_output(output)
         scene, loaded = load(args)  # first: mitsuba loads only once the libLLVM is checked

@@ -72,10 +72,15 @@ def display_options() -> argparse.ArgumentParser:
 
 
 def check_sampling(args) -> None:
-    if args.spp is not None and args.spp < 1:
-        raise CLIError(f"--spp must be a positive integer, got {args.spp}")
-    if not 0 <= args.seed < 2 ** 32:
-        raise CLIError(f"--seed must be an integer from 0 to 2^32 - 1, got {args.seed}")
+    """--spp and --seed through the library's gate, before anything loads."""
+    from mitsuba_phong.arguments import check_sample_count, check_seed
+
+    try:
+        if args.spp is not None:
+            check_sample_count(args.spp, "--spp")
+        check_seed(args.seed, "--seed")
+    except ValueError as error:
+        raise CLIError(str(error)) from None
 
 
 def sample_count(args, loaded) -> int | None:
