@@ -372,22 +372,15 @@ class View(Command):
         outputs.make_folder(args.output)
         RUN.outputs = outputs.Saves(session)
 
-        opened = []  # the file the browser opened (it carries the token): removed at the end
-
         def ready(url):
             show(url)
             if not args.no_browser:
-                opened.append(open_browser(url))
+                open_browser(url)  # its file, with the token, goes with the process (viewer.browser)
 
         try:
             asyncio.run(serve(Viewer(session, args.host), args.port, ready))
         except OSError as error:
             raise CLIError(f"cannot listen on {args.host}:{args.port}: {error.strerror or error}") from None
-        finally:
-            for path in opened:
-                with contextlib.suppress(OSError):
-                    os.unlink(path)
-                    os.rmdir(os.path.dirname(path))
 
 
 #: The commands by name, in the order --help lists them.

@@ -187,17 +187,14 @@ class Outputs:
 
 
 class Saves:
-    """The viewer's saves, for the line a signal ends it with."""
+    """The viewer's saves, for the line a signal ends it with (bounded:
+    :meth:`mitsuba_phong.viewer.session.Session.summary`)."""
 
     def __init__(self, session):
         self.session = session
 
     def summary(self) -> str:
-        saved = self.session.saved
-        if not saved:
-            return "no view saved"
-        return (f"saved {len(saved)} view{'s' if len(saved) > 1 else ''} "
-                f"({', '.join(saved)}, each with its .exr and .png)")
+        return self.session.summary()
 
 
 def outputs_of(output: str) -> list[str]:
