@@ -224,12 +224,18 @@ def load_mesh(path: str, bsdf=None, name: str | None = None) -> mi.Mesh:
     """Load a mesh file through trimesh (OBJ, PLY, STL, …) as a ``mi.Mesh``.
     The file's vertex normals are used where it has them; otherwise smooth
     (area-weighted) normals are computed, and a message on stderr says so.
+    An OBJ vertex whose corners carry different normals or UVs (``f 1/1/1
+    …`` and ``f 1/2/3 …``: a flat-shaded or UV-seamed model) is split into
+    one vertex per distinct (v, vt, vn), as Mitsuba's own OBJ loader does,
+    vertices in the file's order; vertices no face uses are dropped.
     Broken files are refused with a ValueError naming the file."""
     import trimesh  # here, not at import: the command line loads no trimesh for a render
 
     check_mesh_file(path)
     try:
-        scene = trimesh.load_scene(path, process=False, maintain_order=True)
+        # maintain_order=False: trimesh's OBJ loader then splits a vertex by its
+        # corners' (v, vt, vn), sorted by v; True keeps one normal per 'v' line
+        scene = trimesh.load_scene(path, process=False, maintain_order=False)
     except IndexError as error:  # trimesh's OBJ loader indexes the vertices first
         raise ValueError(f"mesh file '{path}' has a face index past its vertices: {error}") from None
     except (ValueError, KeyError, ImportError) as error:

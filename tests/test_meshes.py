@@ -225,3 +225,54 @@ def test08_ply_faces_are_checked_before_mitsuba_reads_them(mi, tmp_path, fmt, in
         path.write_bytes(header.encode() + body)
     with pytest.raises(ValueError, match=f"m.ply': {re.escape(message)}"):
         check_mesh_file(str(path))
+
+
+def dr_width(value):
+    return len(np.array(value))
+
+
+def corners(mi, mesh):
+    """(faces × 3 corners × (position, normal, uv)) of a ``mi.Mesh``."""
+    params = mi.traverse(mesh)
+    faces = np.array(params["faces"]).reshape(-1, 3)
+    columns = [np.array(params[key]).reshape(-1, n) for key, n in
+               (("vertex_positions", 3), ("vertex_normals", 3), ("vertex_texcoords", 2))
+               if key in params and dr_width(params[key])]
+    return np.concatenate(columns, axis=1)[faces]
+
+
+#: A cube of 8 positions, flat shaded (one 'vn' per face), its corners with
+#: UVs that differ per face too: a vertex of the file is 3 vertices of a
+#: renderer (24 in all), as a Suzanne with 507 'v' lines is 1,966.
+FLAT_CUBE = ("".join(f"v {x} {y} {z}\n" for x in (-1, 1) for y in (-1, 1) for z in (-1, 1))
+             + "vn -1 0 0\nvn 1 0 0\nvn 0 -1 0\nvn 0 1 0\nvn 0 0 -1\nvn 0 0 1\n"
+             + "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+             # each face: 4 corners (x-, x+, y-, y+, z-, z+), as two triangles
+             + "".join(f"f {a}/1/{n} {b}/2/{n} {c}/3/{n}\nf {a}/1/{n} {c}/3/{n} {d}/4/{n}\n"
+                       for n, (a, b, c, d) in enumerate(
+                           [(1, 2, 4, 3), (5, 7, 8, 6), (1, 5, 6, 2), (3, 4, 8, 7),
+                            (1, 3, 7, 5), (2, 6, 8, 4)], start=1)))
+
+
+@pytest.mark.parametrize("uv", [False, True], ids=["normals", "normals and uv"])
+def test09_obj_corners_with_their_own_normals_are_split_as_mitsubas_loader(mi, tmp_path, uv):
+    """A flat-shaded OBJ (each corner its face's 'vn'; with UVs, each corner its
+    'vt' too) loads as Mitsuba's own OBJ loader reads it: the same number of
+    vertices (24, not the file's 8) and, face by face, the same corner
+    positions and normals (float32 from the same decimals: equal), so that
+    the model renders faceted from Python as through <shape type="obj">."""
+    from mitsuba_phong.meshes import load_mesh
+
+    text = FLAT_CUBE if uv else re.sub(r"/\d+/", "//", FLAT_CUBE)
+    path = tmp_path / "flat_cube.obj"
+    path.write_text(text)
+    ours = load_mesh(str(path))
+    theirs = mi.load_dict({"type": "obj", "filename": str(path)})
+    assert ours.vertex_count() == theirs.vertex_count() == 24
+    assert ours.face_count() == theirs.face_count() == 12
+    mine, mitsubas = corners(mi, ours)[..., :6], corners(mi, theirs)[..., :6]
+    np.testing.assert_array_equal(mine, mitsubas)
+    # flat: the three corners of every face have its normal, the face's own
+    face_normals = np.cross(mine[:, 1, :3] - mine[:, 0, :3], mine[:, 2, :3] - mine[:, 0, :3])
+    face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
+    np.testing.assert_allclose(mine[..., 3:], np.repeat(face_normals[:, None], 3, axis=1), atol=1e-7)
