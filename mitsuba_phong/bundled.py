@@ -53,7 +53,7 @@ def resolve(scene: str) -> str:
     (how the command line reads its SCENE argument); ValueError for neither,
     and for a path to something that is no regular file (a folder, a FIFO,
     a device: said what it is)."""
-    from .scene_limits import not_a_file
+    from .scene.limits import not_a_file
 
     if os.path.isfile(scene):
         return scene

@@ -65,7 +65,8 @@ def test01_load_is_mitsubas_scene_checked(mi):
 def test02_a_cli_render_reads_and_parses_the_file_once(mi, tmp_path, monkeypatch):
     """The scene file is opened once and parsed once for a whole render (its
     checks, the load, the listing of its inputs); Mitsuba gets the text."""
-    from mitsuba_phong import cli, scene_limits
+    from mitsuba_phong import cli
+    from mitsuba_phong.scene import limits as scene_limits
 
     path = tmp_path / "s.xml"
     path.write_text(MINIMAL.format(body='<shape type="sphere"/>'))
@@ -337,7 +338,7 @@ def test17_what_a_scene_may_make_the_lab_read_is_bounded(tmp_path):
     """One file's bytes, the bytes of the tree with its includes inlined, the
     number of includes and their depth: each refused past its bound, by
     name, before more is read (an include tree 10 wide and 6 deep)."""
-    from mitsuba_phong import scene_limits
+    from mitsuba_phong.scene import limits as scene_limits
 
     big = tmp_path / "big.xml"
     with open(big, "wb") as file:  # a sparse file: no disk used
@@ -419,3 +420,66 @@ def test20_counts_past_32_bits_are_refused_before_anything_uses_them(tmp_path, d
                     .replace('<default name="spp" value="1"/>', '<default name="spp" value="1"/>'
                              '<default name="width" value="8"/>').format(body='<shape type="sphere"/>'))
     assert scene_file_error(path, defines, sampler) == f"{path}: {message}"
+
+
+@pytest.mark.parametrize("holder", [
+    '<shape type="sphere" id="a"><ref name="bsdf" id="mat"/></shape>',
+    '<shape type="sphere" id="a"><bsdf type="twosided"><ref name="front" id="mat"/></bsdf></shape>',
+    '<bsdf type="twosided" id="outer"><ref name="bsdf" id="mat"/></bsdf>'
+    '<shape type="sphere" id="a"><ref name="bsdf" id="outer"/></shape>',
+], ids=["named ref in a shape", "named ref in a twosided", "a wrapper by named ref"])
+def test21_a_model_on_bsdfs_held_by_named_references(mi, tmp_path, holder):
+    """Mitsuba's documentation scenes name their references (`<ref
+    name="bsdf" id="mat"/>`, a twosided's `<ref name="front" …/>`): the
+    referenced BSDF gets the model with its colour, the shape no second BSDF
+    (before: 'Only a single BSDF child object can be specified per shape')
+    and a wrapper stays (before: replaced, the colour lost)."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='<bsdf type="diffuse" id="mat"><rgb name="reflectance" '
+                                        f'value="0.7, 0.2, 0.1"/></bsdf>{holder}'))
+    scene = SceneFile(str(path), model="course_phong").load()
+    params = mi.traverse(scene)
+    assert np.allclose(np.ravel(params["mat.diffuse_reflectance.value"]), [0.7, 0.2, 0.1])
+    (shape,) = scene.shapes()
+    if "twosided" in holder:
+        assert shape.bsdf().class_name() == "TwoSidedBRDF"
+    else:
+        assert shape.bsdf().id() == "mat"
+
+
+def test22_the_first_default_of_a_name_counts_as_in_mitsuba(mi, tmp_path):
+    """Two `<default name="r">`: Mitsuba takes the first (before: the lab
+    took the last, so the same file gave two scenes)."""
+    import mitsuba_phong
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.replace('<default name="spp" value="1"/>',
+                                    '<default name="spp" value="1"/><default name="r" value="0.25"/>'
+                                    '<default name="r" value="0.75"/>').format(
+        body='<shape type="sphere" id="a"><float name="radius" value="$r"/></shape>'))
+    ours, theirs = mitsuba_phong.load(str(path)), mi.load_file(str(path))
+    assert np.allclose(np.ravel(ours.bbox().max), np.ravel(theirs.bbox().max))
+    assert np.allclose(np.ravel(ours.bbox().max), 0.25)
+
+
+def test23_a_diffuse_scene_that_gains_a_highlight_is_noted(mi, tmp_path):
+    """--model course_phong on a diffuse-only scene adds a white highlight
+    (specular_reflectance 1) to every wall: noted, naming them; a BSDF that
+    gives its own specular reflectance, or a model without a highlight, is
+    not."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='''
+        <bsdf type="diffuse" id="wall"><rgb name="reflectance" value="0.5"/></bsdf>
+        <bsdf type="plastic" id="shiny"><rgb name="specular_reflectance" value="0.5"/></bsdf>
+        <shape type="sphere" id="a"><ref id="wall"/></shape>
+        <shape type="sphere" id="b"><ref id="shiny"/></shape>
+        <shape type="sphere" id="c"/>'''))
+    notes = SceneFile(str(path), model="course_phong").notes
+    assert [n for n in notes if "highlight" in n] == [
+        "--model course_phong: 2 diffuse BSDFs ('wall', shape 'c') gain the model's white highlight "
+        "(specular_reflectance 1); for a matte look give them <rgb name=\"specular_reflectance\" value=\"0\"/>"]
+    assert not [n for n in SceneFile(str(path), model="oren_nayar").notes if "highlight" in n]

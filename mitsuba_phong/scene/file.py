@@ -1,42 +1,4 @@
-"""A scene file as the lab loads it: the one way scripts, the command line,
-sweeps, the gallery and the viewer load a scene.
-
-    import mitsuba_phong
-    scene = mitsuba_phong.load("sphere", spp=4, res=256)   # a path, or a bundled scene's name
-
-:class:`SceneFile` reads and parses the file once and holds it as an XML
-tree that Mitsuba then loads as it is (``mi.load_string``):
-
-- ``$name`` is substituted from the ``-D`` values and the file's
-  ``<default>`` elements; an undefined ``$name``, a ``-D`` the file does not use
-  and an empty ``-D`` value are refused;
-- ``res`` keeps the image's aspect: where the file declares ``<default>`` elements
-  for ``res`` and for ``width`` or ``height``, a ``res`` given without them
-  scales them by the defaults' ratio (shininess: 768×256, ``res=128`` gives
-  384×128);
-- ``<include>`` elements are inlined, and file names are made absolute where the
-  file exists (the naming file's folder first, then the working folder, as
-  Mitsuba resolves them), so the tree loads from anywhere and a saved copy
-  stands alone; what the files may make the lab read (bytes, includes) is
-  bounded (:mod:`mitsuba_phong.scene_limits`), and an id given twice is
-  refused at its file and line;
-- a scene without an ``<integrator>`` gets Mitsuba's path tracer, noted;
-- top-level shapes, emitters and sensors without an id get one
-  (``shape_0``, …), so that traverse keys stay the same across reloads;
-- a ``model`` puts that shading model on every BSDF of the scene, a
-  ``sampler`` that sampler in every sensor (keeping its count and seed);
-- a sample count the sampler cannot take is rounded up here, as Mitsuba
-  would round it with a warning, and noted (:mod:`mitsuba_phong.samplers`);
-- before Mitsuba's loaders run, what they misreport or crash on is refused:
-  film sizes and sample counts outside 1 … 2^31 − 1, broken OBJ and PLY files;
-- after loading, the values the gate checks in Mitsuba's own plugins
-  (:func:`mitsuba_phong.validate.check_scene`), every mesh's face indices,
-  and what no integrator can render (the hemisphere under ``ptracer``);
-  broken vertex normals are repaired (:attr:`SceneFile.repaired`), and what
-  is allowed but likely not meant is noted (:attr:`SceneFile.notes`: a
-  scene without an emitter renders black).
-
-Every refusal is a ValueError of one line."""
+"""The scene file: :class:`SceneFile` (see :mod:`mitsuba_phong.scene`)."""
 
 from __future__ import annotations
 
@@ -45,8 +7,10 @@ import re
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping
 
-from . import bundled, samplers
-from .scene_limits import Budget, check_ids, not_a_file
+from .. import bundled, samplers
+from . import edits
+from .edits import text as _text
+from .limits import Budget, check_ids, not_a_file
 
 #: Top-level plugins that get an id where the file gives none.
 NAMED = ("shape", "emitter", "sensor")
@@ -56,22 +20,7 @@ COUNTS = {"film": ("width", "height", "crop_width", "crop_height"), "sampler": (
 MESH_TYPES = ("obj", "ply")
 #: The defines that keep the image's aspect: res, and the sides that follow it.
 RES, SIDES = "res", ("width", "height")
-#: The shading model's properties that another BSDF's carry over (a
-#: Mitsuba ``diffuse`` BSDF's reflectance becomes the diffuse reflectance).
-CARRIED = {"diffuse_reflectance": "diffuse_reflectance", "reflectance": "diffuse_reflectance",
-           "specular_reflectance": "specular_reflectance"}
-
 _PARAMETER = re.compile(r"\$(\w+)")
-
-
-def _text(value) -> str:
-    """A Python value as Mitsuba's text: a sequence's items separated by
-    commas (an RGB, a point), a bool as true or false."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return ", ".join(_text(v) for v in value)
-    return str(value)
 
 
 def _utf8(text: str) -> bool:
@@ -136,17 +85,17 @@ class SceneFile:
             self.notes.append(f"scene '{self.name}' has no <integrator>: it renders with Mitsuba's path tracer "
                               f"(<integrator type=\"path\"/>)")
         if model is not None:
-            self._put_model(model)
+            edits.put_model(self.root, model, self.notes)
         if sampler is not None:
-            self._put_sampler(samplers.named(sampler))
+            edits.put_sampler(self.root, samplers.named(sampler))
         self._check_before_loading()
-        self._round_sample_counts()
+        edits.round_sample_counts(self.root, self.notes)
 
     # ---------------------------------------------------------------- parsing
 
     def _parse(self, path: str):
         """The root element of ``path``, read once within the scene's bounds
-        (:meth:`mitsuba_phong.scene_limits.Budget.tree`)."""
+        (:meth:`mitsuba_phong.scene.limits.Budget.tree`)."""
         root = self._budget.tree(path)
         if path not in self.inputs:  # an include is one already, by its name
             self.inputs.append(path)
@@ -162,7 +111,9 @@ class SceneFile:
         root = self._parse(path)
         if root.tag != "scene":
             raise ValueError(f"scene file '{path}' must have <scene> as its root element, not <{root.tag}>")
-        defaults = {d.get("name"): d.get("value", "") for d in root.iter("default")}
+        defaults = {}
+        for default in root.iter("default"):  # the first of a name, as Mitsuba takes it
+            defaults.setdefault(default.get("name"), default.get("value", ""))
         if None in defaults:
             raise ValueError(f"scene '{path}': a <default> needs a name (and a value)")
         if depth == 0:
@@ -250,100 +201,19 @@ class SceneFile:
                 element.set("id", f"{element.tag}_{counts[element.tag]}")
                 taken.add(element.get("id"))
 
-    def _put_model(self, name: str) -> None:
-        """The shading model ``name`` on every BSDF that holds no other BSDF (a
-        ``twosided`` or ``blendbsdf`` keeps its wrapper, nested or referenced),
-        and on every shape that has none (Mitsuba gives it a diffuse one): its
-        reflectances carry over (a Mitsuba ``diffuse``'s reflectance as the
-        diffuse one), and those of the model's parameters and options the BSDF
-        gives."""
-        from .models import MODELS
-
-        if name not in MODELS:
-            raise ValueError(f"model '{name}' is not registered; the models: {', '.join(sorted(MODELS))}")
-        model = MODELS[name]
-        kept = {**CARRIED, **{key: key for key in [*model.parameters, *model.options]}}
-
-        def holds_bsdf(element) -> bool:  # a nested BSDF, or one by reference (unnamed)
-            return element.find("bsdf") is not None or any(
-                c.tag == "ref" and c.get("name") is None for c in element)
-
-        for bsdf in self.root.iter("bsdf"):
-            if holds_bsdf(bsdf):
-                continue
-            children = [c for c in bsdf if c.get("name") in kept]
-            for child in list(bsdf):
-                bsdf.remove(child)
-            bsdf.set("type", "shading_model")
-            ElementTree.SubElement(bsdf, "string", name="model", value=name)
-            for child in children:
-                child.set("name", kept[child.get("name")])
-                bsdf.append(child)
-        for shape in self.root.iter("shape"):
-            if shape.get("type") not in ("instance", "shapegroup") and not holds_bsdf(shape):
-                bsdf = ElementTree.SubElement(shape, "bsdf", type="shading_model")
-                ElementTree.SubElement(bsdf, "string", name="model", value=name)
-
-    def _put_sampler(self, kind: samplers.Sampler) -> None:
-        """The sampler ``kind`` in every sensor, with the count and seed it had."""
-        for sensor in self.root.iter("sensor"):
-            sampler = sensor.find("sampler")
-            if sampler is None:
-                sampler = ElementTree.SubElement(sensor, "sampler")
-            sampler.set("type", kind.name)
-
-    def _round_sample_counts(self) -> None:
-        """Each sampler's sample_count (Mitsuba's default: 4) rounded up to one
-        its sampler takes, and noted; an unknown type is left to Mitsuba."""
-        for sampler in self.root.iter("sampler"):
-            if sampler.get("type") not in samplers.SAMPLERS:
-                continue
-            kind = samplers.named(sampler.get("type"))
-            count = sampler.find("integer[@name='sample_count']")
-            if count is None:
-                count = ElementTree.SubElement(sampler, "integer", name="sample_count", value="4")
-            if re.fullmatch(r"\d+", count.get("value", "")) and kind.note(int(count.get("value"))):
-                self.notes.append(kind.note(int(count.get("value"))))
-                count.set("value", str(kind.rounded(int(count.get("value")))))
-
-    def _model_bsdfs(self, option: str):
-        """The BSDF elements whose shading model declares ``option``: a
-        ``shading_model`` naming such a model, or a short-name plugin of one
-        (``course_phong``)."""
-        from .models import MODELS
-
-        for bsdf in self.root.iter("bsdf"):
-            name = bsdf.get("type")
-            if name == "shading_model":
-                named = bsdf.find("string[@name='model']")
-                name = None if named is None else named.get("value")
-            if name in MODELS and option in MODELS[name].options:
-                yield bsdf
-
     def option_holders(self, option: str) -> int:
         """How many BSDFs of the scene have the model option ``option``."""
-        return sum(1 for _ in self._model_bsdfs(option))
+        return sum(1 for _ in edits.model_bsdfs(self.root, option))
 
     def set_option(self, option: str, value: str) -> None:
         """The model option ``option`` set to ``value`` on every BSDF whose
         model has it (the model checks the value when the scene loads)."""
-        for bsdf in self._model_bsdfs(option):
-            element = bsdf.find(f"string[@name='{option}']")
-            if element is None:
-                element = ElementTree.SubElement(bsdf, "string", name=option)
-            element.set("value", str(value))
+        edits.set_option(self.root, option, value)
 
     def set_integrator_property(self, tag: str, name: str, value) -> None:
         """The integrator's property ``name`` (an XML ``tag``: integer,
         float, string) set to ``value``; the integrator checks it."""
-        integrator = self.root.find("integrator")
-        if integrator is None:
-            raise ValueError(f"scene '{self.name}' has no <integrator> whose '{name}' could be set")
-        element = integrator.find(f"*[@name='{name}']")
-        if element is None:
-            element = ElementTree.SubElement(integrator, tag, name=name)
-        element.tag = tag
-        element.set("value", _text(value))
+        edits.set_integrator_property(self.root, self.name, tag, name, value)
 
     # ---------------------------------------------------------------- checks
 
@@ -351,8 +221,8 @@ class SceneFile:
         """Refuse what Mitsuba's loaders misreport or crash on: a film side or a
         sample count < 1 (a perspective sensor reports a zero width as a bad
         field of view; SIGFPE at 0 samples) and broken OBJ and PLY files."""
-        from .arguments import check_count_text
-        from .meshes import check_mesh_file
+        from ..arguments import check_count_text
+        from ..meshes import check_mesh_file
 
         for tag, names in COUNTS.items():
             for element in self.root.iter(tag):
@@ -371,8 +241,8 @@ class SceneFile:
         then broken vertex normals are repaired (:attr:`repaired`)."""
         import mitsuba as mi
 
-        from . import validate
-        from .meshes import check_faces, repair_normals
+        from .. import validate
+        from ..meshes import check_faces, repair_normals
 
         validate.check_scene(scene)
         hemispheres = [e for e in scene.emitters() if callable(getattr(e, "ambient", None))]
@@ -406,7 +276,7 @@ class SceneFile:
         the position in a text that is not the file."""
         import mitsuba as mi
 
-        from .validate import one_line
+        from ..validate import one_line
 
         try:
             scene = mi.load_string(self.xml(root))
