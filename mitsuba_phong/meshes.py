@@ -308,6 +308,75 @@ def repair_normals(scene) -> dict:
     return repaired
 
 
+def scene_shapes(scene) -> list:
+    """The shapes a ray can hit: the scene's, each ``instance`` replaced by
+    the shapes of the shape groups (found through ``mi.traverse``, where a
+    group's children are; an instance does not expose its group; only
+    looked for where the scene has an instance)."""
+    shapes = list(scene.shapes())
+    if not any(shape.class_name() == "Instance" for shape in shapes):
+        return shapes
+    nodes = {}
+    for _, _, node, _ in mi.traverse(scene).properties.values():
+        if isinstance(node, mi.Shape) and node.class_name() != "Instance":
+            nodes.setdefault(id(node), node)
+    return [s for s in shapes if s.class_name() != "Instance"] + \
+        [node for key, node in nodes.items() if all(id(s) != key for s in shapes)]
+
+
+def _two_sided(shape) -> bool:
+    bsdf = shape.bsdf()
+    return bsdf is not None and mi.has_flag(bsdf.flags(), mi.BSDFFlags.BackSide)
+
+
+def faces_inward(mesh) -> bool:
+    """Whether a closed mesh (every edge shared by two faces) shows its
+    back side from outside: its volume, with each face oriented to the side
+    of its vertex normals (the shading frame's side, which Mitsuba's BSDFs
+    and the ``course`` integrator take as the front) or by its winding
+    where the mesh has none, is negative (inverted winding)."""
+    params = mi.traverse(mesh)
+    faces = np.array(params["faces"], np.int64).reshape(-1, 3)
+    p = np.array(params["vertex_positions"], np.float64).reshape(-1, 3)
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    if len(faces) < 4 or not np.all(counts == 2):
+        return False  # open (a plane, a wall): it has no inside
+    v0, v1, v2 = p[faces[:, 0]], p[faces[:, 1]], p[faces[:, 2]]
+    volume = np.einsum("ij,ij->i", v0, np.cross(v1, v2))
+    if mesh.has_vertex_normals() and "vertex_normals" in params:
+        n = np.array(params["vertex_normals"], np.float64).reshape(-1, 3)
+        side = np.einsum("ij,ij->i", np.cross(v1 - v0, v2 - v0), n[faces].sum(axis=1))
+        volume = volume * np.where(side < 0, -1.0, 1.0)
+    return volume.sum() < 0
+
+
+def notes(scene) -> list[str]:
+    """One line for each shape of ``scene`` that renders other than its
+    author may expect, without an error: (1) a closed mesh, or a shape
+    with ``flip_normals``, whose front faces inward under a one-sided BSDF,
+    which is black from outside (neither shaded nor background) under every
+    integrator, ``course``, ``path`` and ``direct`` alike; (2) a mesh
+    without UVs under an anisotropic BSDF (``ward``), whose tangent then
+    comes from each triangle's own normal under Mitsuba's integrators (a
+    faceted highlight), where ``course`` takes it from the shading normal
+    and world +z. For the scene loader to print at load time."""
+    found = []
+    for shape in scene_shapes(scene):
+        name, bsdf = shape.id(), shape.bsdf()
+        inward = shape.has_flipped_normals() if not shape.is_mesh() else faces_inward(shape)
+        if inward and not _two_sided(shape):
+            found.append(f"shape '{name}' faces inward (inverted winding or flipped normals) under a "
+                         f"one-sided BSDF: it is black from outside; reverse its faces, or wrap its "
+                         f"BSDF in 'twosided'")
+        if shape.is_mesh() and not shape.has_vertex_texcoords() and bsdf is not None and \
+                mi.has_flag(bsdf.flags(), mi.BSDFFlags.Anisotropic):
+            found.append(f"mesh '{name}' has no UVs: its anisotropic BSDF's tangent is each "
+                         f"triangle's own under 'path' and 'direct' (a faceted highlight); 'course' "
+                         f"takes it from the shading normal and world +z")
+    return found
+
+
 def write_obj(mesh: trimesh.Trimesh, path: str) -> None:
     """Write ``mesh`` as OBJ with its vertex normals."""
     import trimesh

@@ -460,3 +460,122 @@ def test17_every_covered_pixel_is_shaded_on_a_coarse_mesh(mi, tmp_path, shading)
     assert (covered != hit).sum() <= 2  # edge ties of the two ray casts
     assert (image[both].min(-1) > 0).all()
     assert np.abs(image - expected)[both].max() <= h.ABSOLUTE
+
+
+#: A unit-square rectangle whose front (normal (0, 0.6, −0.8)) faces away
+#: from the eye at h.EYE: the eye sees its back.
+AWAY = np.array([[1, 0, 0, 0], [0, -0.8, 0.6, 0], [0, -0.6, -0.8, 0], [0, 0, 0, 1.0]])
+
+
+def away(mi, bsdf, x=0.0, scale=1.0):
+    to_world = np.diag([scale, scale, scale, 1.0]) @ AWAY
+    to_world[0, 3] = x
+    return {"type": "rectangle", "to_world": mi.ScalarTransform4f(to_world), "bsdf": bsdf}
+
+
+RED = {"type": "diffuse", "reflectance": h.rgb([0.8, 0.2, 0.2])}
+
+
+@pytest.mark.parametrize("shapes", ["twosided diffuse", "twosided course_phong", "one of each"])
+def test18_a_twosided_surface_is_shaded_on_its_back(mi, shapes):
+    """A `twosided` BSDF seen from behind (Mitsuba's own `diffuse` or
+    `course_phong` inside it): falloff "inverse_square" equals Mitsuba's
+    `direct` to a few ulps (the same float32 operations, as test04), and the
+    ambient is tex·mix(ground, sky, ½(N·up + 1)) with N turned to the eye
+    (N·up = −0.6: 0.2 of the way to the sky) to h.ABSOLUTE. Beside it a
+    one-sided BSDF's back stays black under both (Mitsuba's semantics)."""
+    phong = bsdf_dict(mi, "plastic", "phong", False, s=16.0)
+    if shapes == "one of each":
+        shape_dicts = [away(mi, {"type": "twosided", "bsdf": RED}, x=-1.1),
+                       away(mi, RED, x=1.1)]
+    else:
+        inner = RED if shapes == "twosided diffuse" else phong
+        shape_dicts = [away(mi, {"type": "twosided", "bsdf": inner}, scale=1.5)]
+    light = ([1.0, 2.0, 4.0], [20.0, 18.0, 16.0])
+    course = h.render(mi, h.scene(mi, shape_dicts, [light], ambient=False, integrator={
+        "type": "course", "falloff": "inverse_square"}))
+    direct = h.render(mi, h.scene(mi, shape_dicts, [light], ambient=False, integrator={
+        "type": "direct", "emitter_samples": 1, "bsdf_samples": 0}))
+    assert np.count_nonzero(direct.max(-1) > 0.01) > 500
+    np.testing.assert_allclose(course, direct, rtol=4 * 2.0 ** -23, atol=1e-7)
+
+    ambient = h.render(mi, h.scene(mi, shape_dicts, lights=[]))
+    o, d = h.rays()
+    tex = np.array([0.8, 0.2, 0.2]) if shapes != "twosided course_phong" else np.array([0.7, 0.35, 0.2])
+    expected = tex * (0.8 * np.array(h.GROUND) + 0.2 * np.array(h.SKY))
+    _, hit, _, _, _ = ref.intersect_rectangle(o, d, np.array(shape_dicts[0]["to_world"].matrix, np.float64))
+    mask = hit & ~ref.silhouette_band(hit)
+    assert mask.sum() > 300
+    assert np.abs(ambient - expected)[mask].max() <= h.ABSOLUTE
+    if shapes == "one of each":
+        _, hit, _, _, _ = ref.intersect_rectangle(o, d, np.array(shape_dicts[1]["to_world"].matrix, np.float64))
+        assert np.all(ambient[hit & ~ref.silhouette_band(hit)] == 0)
+
+
+@pytest.mark.parametrize("model", ["course_phong", "toon"])
+def test19_a_lone_instance_is_shaded_with_its_own_bsdf(mi, model):
+    """A scene whose only shape is an `instance` of a shape group holding a
+    red sphere: shaded with the sphere's BSDF (looked up through the group,
+    inlined), not the instance's default grey diffuse. course_phong: the
+    closed form to h.ABSOLUTE; toon: a different image (the model counts)."""
+    bsdf = dict(bsdf_dict(mi, "plastic", "phong", False), diffuse_reflectance=h.rgb([0.9, 0.1, 0.1]))
+    if model == "toon":
+        bsdf = {"type": "shading_model", "model": "toon", "diffuse_reflectance": h.rgb([0.9, 0.1, 0.1])}
+    d = h.scene(mi, [])
+    d["group"] = {"type": "shapegroup", "ball": {"type": "sphere", "bsdf": bsdf}}
+    d["ball_instance"] = {"type": "instance", "shapegroup": {"type": "ref", "id": "group"}}
+    image = h.render(mi, d)
+    o, dirs = h.rays()
+    _, hit, p, N, _ = ref.intersect_sphere(o, dirs, [0, 0, 0], 1.0)
+    mask = hit & ~ref.silhouette_band(hit)
+    material = ref.Material(tex=np.array([0.9, 0.1, 0.1]), spec=np.array([0.9, 0.8, 0.7]))
+    expected = ref.shade(p, N, h.EYE, material, [h.LIGHT], h.SKY, h.GROUND)
+    error = np.abs(image - expected)[mask].max()
+    assert (error <= h.ABSOLUTE) == (model == "course_phong"), error
+    assert image[mask][:, 0].mean() > 5 * image[mask][:, 1].mean()  # red, not grey
+
+
+def icosphere_file(mi, tmp_path, inverted, normals):
+    """An icosphere (80 faces) as PLY, its faces' winding reversed
+    (``inverted``), with outward vertex normals or none."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=1)
+    vertices = sphere.vertices.astype(np.float32).astype(np.float64)
+    faces = sphere.faces[:, ::-1] if inverted else sphere.faces
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    path = tmp_path / f"sphere_{inverted}_{normals}.ply"
+    if normals:
+        mesh = trimesh.Trimesh(vertices, faces, vertex_normals=ref.normalize(vertices), process=False)
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, vertex_normal=normals))
+    return str(path)
+
+
+def test20_inverted_winding_follows_the_vertex_normals(mi, tmp_path):
+    """A mesh whose faces wind inward but whose vertex normals point out is
+    lit as Mitsuba's `direct` lights it (its BSDFs follow the shading
+    normal; both with shadow rays): equal to a few ulps, not black. Without vertex normals its front
+    faces inward: black under `course` and `direct` alike (one-sided), and
+    meshes.notes() says so; not for a `twosided` BSDF, nor a sound mesh."""
+    from mitsuba_phong.meshes import notes
+
+    light = ([1.0, 2.0, 4.0], [20.0, 18.0, 16.0])
+    images = {}
+    for normals in (True, False):
+        shape = {"type": "ply", "filename": icosphere_file(mi, tmp_path, True, normals), "bsdf": RED}
+        for kind, integrator in [("course", {"type": "course", "falloff": "inverse_square", "shadows": True}),
+                                 ("direct", {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0})]:
+            images[kind, normals] = h.render(mi, h.scene(mi, [shape], [light], ambient=False,
+                                                         integrator=integrator))
+    assert np.count_nonzero(images["direct", True].max(-1) > 0.01) > 500
+    np.testing.assert_allclose(images["course", True], images["direct", True], rtol=4 * 2.0 ** -23, atol=1e-7)
+    assert images["course", False].max() == images["direct", False].max() == 0.0
+
+    def noted(inverted, normals, bsdf=RED):
+        scene = mi.load_dict({"type": "scene", "m": {
+            "type": "ply", "filename": icosphere_file(mi, tmp_path, inverted, normals), "bsdf": bsdf}})
+        return [line for line in notes(scene) if "faces inward" in line]
+
+    assert len(noted(True, False)) == 1 and "shape 'm' faces inward" in noted(True, False)[0]
+    assert noted(True, True) == noted(False, False) == noted(False, True) == []
+    assert noted(True, False, {"type": "twosided", "bsdf": RED}) == []

@@ -165,3 +165,44 @@ def test07_roughness_is_bounded(mi, props, message):
         mi.load_dict(ward(mi, alpha, alpha))
     with pytest.raises(Exception, match=message):
         mi.load_dict(dict(ward(mi, 0.1, 0.1), **props))
+
+
+def test08_a_mesh_without_uvs_gets_a_smooth_tangent_under_course(mi, tmp_path):
+    """An icosphere without UVs (a teapot has none): under `course` the
+    tangent is the shading normal's circle of latitude about world +z,
+    s = normalize(z × n) (continuous; Mitsuba's sphere's dp/du), not each
+    triangle's own frame: the pixels match π·eval·c in that frame, float64,
+    at the interpolated normals (rtol 2e-4: the float32 exponent of a
+    sharp lobe, as test_cool_warm test05)."""
+    import trimesh
+
+    from mitsuba_phong.meshes import notes
+    from mitsuba_phong.rendering import render_pixel_centers
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    vertices = sphere.vertices.astype(np.float32).astype(np.float64)
+    mesh = trimesh.Trimesh(vertices, sphere.faces, vertex_normals=vertices, process=False)
+    path = tmp_path / "sphere.ply"
+    path.write_bytes(trimesh.exchange.ply.export_ply(mesh, vertex_normal=True))
+    tex, spec = [0.2] * 3, [0.5] * 3
+    shape = {"type": "ply", "filename": str(path), "bsdf": ward(mi, 0.05, 0.5, tex=tex, spec=spec)}
+    scene = mi.load_dict(h.scene(mi, [shape], ambient=False, width=32, height=32))
+    assert any("has no UVs" in line for line in notes(scene))
+    image = np.array(render_pixel_centers(scene), np.float64).reshape(-1, 3)
+    index = np.arange(32 * 32)
+    ray, _ = scene.sensors()[0].sample_ray(0.0, 0.5, mi.Point2f(((index % 32) + 0.5) / 32,
+                                                               ((index // 32) + 0.5) / 32), mi.Point2f(0.5))
+    si = scene.ray_intersect(ray)
+    p, n = np.array(si.p, np.float64).T, np.array(si.sh_frame.n, np.float64).T
+    s = np.stack([-n[:, 1], n[:, 0], np.zeros(len(n))], 1)
+    s /= np.maximum(np.linalg.norm(s, axis=1, keepdims=True), 1e-30)  # misses: n = 0
+    t = np.cross(n, s)
+    V = -np.array(ray.d, np.float64).T
+    L = np.array(h.LIGHT[0]) - p
+    L /= np.linalg.norm(L, axis=1, keepdims=True)
+    wi, wo = (np.stack([np.sum(v * s, 1), np.sum(v * t, 1), np.sum(v * n, 1)], 1) for v in (V, L))
+    hit = np.array(si.is_valid()) & (wi[:, 2] > 0.05) & (wo[:, 2] > 0.05)
+    assert hit.sum() > 200
+    value, _ = closed_form(wi, wo, 0.05, 0.5, tex=tex, spec=spec)
+    expected = np.pi * value * np.array(h.LIGHT[1])
+    np.testing.assert_allclose(image[hit], expected[hit], rtol=2e-4, atol=1e-6)

@@ -20,13 +20,17 @@ tex + spec <= 1 the model reflects at most what arrives.
 The anisotropy follows the shape's tangent frame: x is Mitsuba's
 ``sh_frame.s``, the direction of dp/du of the UV parametrization (on
 Mitsuba's sphere, along the circles of latitude), so ``alpha_x`` is the roughness
-along u and ``alpha_y`` along v; a mesh without UVs gets an arbitrary frame.
-That takes an intersection that computes dp/du (``RayFlags.dPdUV``, part of
-``RayFlags.All``, which Mitsuba's integrators use). The ``course``
-integrator's primary rays currently ask for ``UV | ShadingFrame`` only, and
-Mitsuba's sphere then builds ``sh_frame`` from the normal alone
-(coordinate_system(n)): there the highlight's orientation is that arbitrary
-frame's (tests/test_cool_warm.py, test05, marks it).
+along u and ``alpha_y`` along v. That takes an intersection that computes
+dp/du (``RayFlags.dPdUV``): Mitsuba's integrators ask for it
+(``RayFlags.All``), and so does the ``course`` integrator wherever a BSDF
+of the scene is anisotropic (tests/test_cool_warm.py, test05). A mesh
+without UVs has no dp/du of its own: Mitsuba takes each triangle's
+coordinate_system(face normal), so under ``path`` and ``direct`` the
+highlight is faceted; the ``course`` integrator gives such a mesh the
+tangent normalize(z × n) of the shading normal n (its circle of latitude
+about world +z, as on Mitsuba's sphere; any tangent where n = ±z),
+continuous over the surface (tests/test_ward.py, test08), and
+``meshes.notes`` names such meshes for the scene loader.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ import gc
 import drjit as dr
 import mitsuba as mi
 
-from .. import validate
+from .. import meshes, validate
 from ._plugin import lecture_view, require_variant
 
 require_variant(__name__)
@@ -101,6 +101,28 @@ class VertexShading(PixelShading):
 SHADINGS = {shading.name: shading for shading in (PixelShading(), VertexShading(), FlatShading())}
 
 
+class Surfaces:
+    """What a scene's surfaces ask of the kernel, decided in Python once per
+    trace (``meshes.scene_shapes``: instances looked through). ``shared``: the
+    one BSDF all shapes share (inlined into the kernel), else None: the
+    per-lane pointer, whose every call is a virtual function call (arguments
+    and parameters through memory), which costs more than a Phong lobe.
+    ``two_sided``: "all", "some" or "none" of the BSDFs have a back side
+    (``twosided``). ``no_uv``: the meshes without UVs (True: every shape)."""
+
+    def __init__(self, scene):
+        shapes = meshes.scene_shapes(scene)
+        bsdfs = [shape.bsdf() for shape in shapes]
+        self.shared = bsdfs[0] if bsdfs and all(b is bsdfs[0] for b in bsdfs) else None
+        flags = [b.flags() if b is not None else 0 for b in bsdfs]
+        backs = [mi.has_flag(f, mi.BSDFFlags.BackSide) for f in flags]
+        self.two_sided = "all" if backs and all(backs) else "some" if any(backs) else "none"
+        self.anisotropic = any(mi.has_flag(f, mi.BSDFFlags.Anisotropic) for f in flags)
+        self.vertex_normals = any(shape.is_mesh() and shape.has_vertex_normals() for shape in shapes)
+        no_uv = [shape for shape in shapes if shape.is_mesh() and not shape.has_vertex_texcoords()]
+        self.no_uv = True if no_uv and len(no_uv) == len(shapes) else no_uv
+
+
 class CourseIntegrator(mi.SamplingIntegrator):
     r"""
     .. _integrator-course:
@@ -150,8 +172,16 @@ class CourseIntegrator(mi.SamplingIntegrator):
     shading model that ``shades_turned_away`` (``course_phong``, ``toon``,
     ``cool_warm``) is cut by max(N·L, 0) only; Mitsuba's own BSDFs stay
     one-sided (no direct light there). Mitsuba's integrators (``path``,
-    ``direct``) see every BSDF one-sided: black where the eye is below the
-    interpolated normal's horizon, as Mitsuba's own BSDFs are.
+    ``direct``) see every shading model one-sided: black where the eye is below the
+    interpolated normal's horizon, as Mitsuba's own BSDFs are. A face's
+    front is the side of its shading (vertex) normals, whatever its winding,
+    as for Mitsuba's BSDFs; a one-sided BSDF's back is black, under
+    ``path`` and ``direct`` too (``meshes.notes`` names closed meshes that
+    face inward). A ``twosided`` BSDF is shaded on its back as well (it
+    turns to its back side itself; the ambient's N faces the eye), as the
+    lecture's shader with back-face culling off. An instance's shapes count
+    with their own BSDFs. On a mesh without UVs an anisotropic BSDF's
+    tangent is normalize(z × N) of the shading normal N.
 
     Reads the scene: the ambient term comes from its ``hemisphere`` emitters
     (tex·mix(ground, sky, 0.5·(N·up + 1)) with tex the BSDF's diffuse
@@ -224,8 +254,9 @@ class CourseIntegrator(mi.SamplingIntegrator):
         validate.check_scene(scene)  # Mitsuba's point lights and sensor accept NaN
         hemispheres, points = self.check(scene)
         ray = mi.Ray3f(ray)
-        si, hit = self.shading_point(scene, ray, active)
-        bsdf = self.bsdf(scene, si, ray)
+        surfaces = Surfaces(scene)
+        si, hit = self.shading_point(scene, ray, active, surfaces)
+        bsdf = surfaces.shared if surfaces.shared is not None else si.bsdf(ray)
         # one light term, or two (the BSDF's diffuse and glossy components, by
         # their flags) when AOVs split them
         split = bool(set(self.aovs) & {"diffuse", "specular"})
@@ -234,12 +265,22 @@ class CourseIntegrator(mi.SamplingIntegrator):
         # Every pixel a front-facing surface covers is shaded, as the lecture's
         # fragment shader does, also where the interpolated normal turns away
         # from the eye (a mesh's silhouette): front is the face's side, not
-        # the shading normal's, and the BSDFs see the lecture's view
-        front = hit & (dr.dot(si.n, -ray.d) > 0.0)
+        # the shading normal's, and the BSDFs see the lecture's view. A
+        # two-sided BSDF's back is shaded too (it sees wi below its horizon
+        # and turns to its back side itself); the ambient's N faces the eye
+        facing = hit & (dr.dot(si.n, -ray.d) > 0.0)
+        front, back = facing, None
+        if surfaces.two_sided == "all":
+            front, back = hit, hit & ~facing
+        elif surfaces.two_sided == "some":
+            back = hit & ~facing & mi.has_flag(bsdf.flags(), mi.BSDFFlags.BackSide)
+            front = facing | back
         terms = {}
         for weight, point in self.shading.points(scene, si, ray, hit):
             tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
-            shaded = {"ambient": self.ambient(scene, sampler, point, front, tex, hemispheres),
+            frame = point.sh_frame if back is None else dr.select(
+                back, mi.Frame3f(point.sh_frame.s, -point.sh_frame.t, -point.sh_frame.n), point.sh_frame)
+            shaded = {"ambient": self.ambient(scene, sampler, point, frame, front, tex, hemispheres),
                       **self.direct(scene, point, bsdf, front, points, split)}
             for name, value in shaded.items():
                 value = value if weight is None else weight * value
@@ -257,44 +298,46 @@ class CourseIntegrator(mi.SamplingIntegrator):
                 for channel in (channels[name]() if callable(channels[name]) else channels[name])]
         return colour, hit, aovs
 
-    def shading_point(self, scene, ray, active):
+    def shading_point(self, scene, ray, active, surfaces):
         """The primary hit (coherent rays, and only what shading needs: uv and
-        the shading frame, aligned with dp/du where a BSDF is anisotropic) and
-        whether there is one."""
+        the shading frame, aligned with dp/du where a BSDF is anisotropic;
+        on a mesh without UVs, whose dp/du is each triangle's own, with the
+        shading normal and world +z: the sphere's circles of latitude) and
+        whether there is one. A mesh's face normal si.n is turned to its
+        shading normal's side (its front, whatever its winding)."""
         flags = mi.RayFlags.UV | mi.RayFlags.ShadingFrame
-        if any(shape.bsdf() is not None and mi.has_flag(shape.bsdf().flags(), mi.BSDFFlags.Anisotropic)
-               for shape in scene.shapes()):
+        if surfaces.anisotropic:
             flags |= mi.RayFlags.dPdUV  # the tangent frame follows dp/du, not just N
         si = scene.ray_intersect(ray, ray_flags=flags, coherent=True, active=active)
         hit = active & si.is_valid()
-        if any(shape.is_mesh() and shape.has_vertex_normals() for shape in scene.shapes()):
+        if surfaces.vertex_normals:
             # Zero or NaN vertex normals leave a mesh point without a shading
             # frame: shade it with the geometric normal (NaN fails the test)
             no_frame = hit & ~(dr.squared_norm(si.sh_frame.n) > 0.5)
             si.sh_frame = dr.select(no_frame, mi.Frame3f(si.n), si.sh_frame)
+            si.n = dr.mulsign(si.n, dr.dot(si.n, si.sh_frame.n))
             si.wi = dr.select(no_frame, si.to_local(-ray.d), si.wi)
+        if surfaces.anisotropic and surfaces.no_uv:
+            n = si.sh_frame.n
+            on = hit if surfaces.no_uv is True else \
+                dr.any_nested([si.shape == mi.ShapePtr(mesh) for mesh in surfaces.no_uv]) & hit
+            across = dr.square(n.x) + dr.square(n.y)  # 0 at the poles: any tangent there
+            s = dr.select(across > 1e-24, mi.Vector3f(-n.y, n.x, 0.0) * dr.rsqrt(across),
+                          mi.Frame3f(n).s)
+            si.sh_frame = dr.select(on, mi.Frame3f(s, dr.cross(n, s), n), si.sh_frame)
+            si.wi = dr.select(on, si.to_local(-ray.d), si.wi)
         return si, hit
 
-    def bsdf(self, scene, si, ray):
-        """The BSDF at the hits: the scene's only BSDF itself where all its
-        shapes share one, else the per-lane pointer. Calling one BSDF directly
-        inlines it into the render kernel; through the pointer every call is a
-        virtual function call (with its arguments and parameters passed
-        through memory), which costs more than a Phong lobe."""
-        bsdfs = [shape.bsdf() for shape in scene.shapes()]
-        if bsdfs and all(b is bsdfs[0] for b in bsdfs):
-            return bsdfs[0]  # the callers mask every call with the lanes that hit
-        return si.bsdf(ray)
-
-    def ambient(self, scene, sampler, si, front, tex, hemispheres):
+    def ambient(self, scene, sampler, si, frame, front, tex, hemispheres):
         """tex · mix(ground, sky, ½(N·up + 1)) on surfaces (or occlusion-aware
-        Monte Carlo ambient)."""
+        Monte Carlo ambient), N = ``frame.n`` (the shading normal, turned to
+        the eye on a two-sided surface's back)."""
         if not hemispheres:
             return dr.zeros(mi.Spectrum)
         if self.ambient_samples:
-            ambient = self.occluded_ambient(scene, sampler, si, front, hemispheres)
+            ambient = self.occluded_ambient(scene, sampler, si, frame, front, hemispheres)
         else:
-            ambient = sum(emitter.ambient(si.sh_frame.n) for emitter in hemispheres)
+            ambient = sum(emitter.ambient(frame.n) for emitter in hemispheres)
         return dr.select(front, tex * ambient, 0.0)
 
     def direct(self, scene, si, bsdf, front, points, split: bool) -> dict:
@@ -349,12 +392,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
         return [f"{name}.{axis}" for name in self.aovs
                 for axis in ("XYZ" if name in ("normal", "position") else "RGB")]
 
-    def occluded_ambient(self, scene, sampler, si, active, hemispheres):
+    def occluded_ambient(self, scene, sampler, si, frame, active, hemispheres):
         """Monte Carlo ambient occlusion: the mean of the environment's radiance
         over ``ambient_samples`` cosine-distributed directions that reach it,
         which is irradiance/π with occlusion (the analytic term without)."""
         def body(i, total, sampler):
-            d = si.sh_frame.to_world(mi.warp.square_to_cosine_hemisphere(sampler.next_2d(active)))
+            d = frame.to_world(mi.warp.square_to_cosine_hemisphere(sampler.next_2d(active)))
             visible = active & ~scene.ray_test(si.spawn_ray(d), active)
             for emitter in hemispheres:
                 total += dr.select(visible, emitter.radiance(d), 0.0)
