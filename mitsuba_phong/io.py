@@ -18,12 +18,15 @@ import os
 import pathlib
 import re
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-import mitsuba as mi
 import numpy as np
 
 from . import atomic
 from .display import SRGB, Display
+
+if TYPE_CHECKING:  # mitsuba loads where a file is written, not where a name is checked
+    import mitsuba as mi
 
 
 def atomic_write(path: str, write) -> None:
@@ -69,6 +72,7 @@ PIXEL_FORMATS = ("rgb", "rgba", "y", "ya", "xyz", "xyza")
 def pixel_format(film: mi.Film) -> str:
     """The film's pixel format, one of PIXEL_FORMATS; Mitsuba shows it only in
     the film's description. Other films (e.g. spectral ones) are refused."""
+
     match = re.search(r"pixel_format = (\w+)", str(film))
     if not match or match[1] not in PIXEL_FORMATS:
         raise ValueError(f"a {film.class_name()} cannot be written as EXR; use an hdrfilm "
@@ -171,6 +175,8 @@ def _preview(pixels: np.ndarray, colour: int, pixel_format: str) -> mi.Bitmap:
     """The bitmap a PNG preview shows: the colour, or for an image without
     one (AOVs only) its first channel as a grey from its least to its
     greatest finite value."""
+    import mitsuba as mi
+
     if colour:
         return mi.Bitmap(np.ascontiguousarray(pixels[..., :colour]),
                          getattr(mi.Bitmap.PixelFormat, pixel_format.upper()))
@@ -206,6 +212,8 @@ def write_images(image: mi.TensorXf | np.ndarray, exr_path: str, aov_names: Sequ
     paths returned are str. AOV names that are empty, repeated or a colour
     channel's, and an image without pixels, are refused (ValueError).
     OSErrors (a full disk, a folder in the way) name the file they concern."""
+    import mitsuba as mi
+
     exr_path = exr_name(exr_path)
     if pixel_format not in PIXEL_FORMATS:
         raise ValueError(f"pixel_format must be one of {', '.join(PIXEL_FORMATS)}, got {pixel_format!r}")
@@ -320,6 +328,7 @@ def contact_sheet(images: Sequence[mi.TensorXf | np.ndarray], path: str, labels:
     ``columns`` (default: one row), written atomically as a PNG at ``path``
     (matplotlib)."""
     import matplotlib
+    import mitsuba as mi
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

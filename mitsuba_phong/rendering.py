@@ -222,7 +222,7 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     max_lanes = arguments.whole(max_lanes, "max_lanes", "a positive integer", 1, memory.MAX_ELEMENTS)
     if pass_seconds is not None:
         pass_seconds = arguments.real(pass_seconds, "pass_seconds", "None or a positive number of seconds",
-                                      1e-9)
+                                      math.ulp(0.0))
     sensor = scene.sensors()[0]
     validate.check_film(sensor.film())
     if target_error is not None:
