@@ -336,10 +336,12 @@ def faces_inward(mesh) -> bool:
     and the ``course`` integrator take as the front) or by its winding
     where the mesh has none, is negative (inverted winding)."""
     params = mi.traverse(mesh)
+    if "faces" not in params:  # a rectangle, a disk: no face buffer, no inside
+        return False
     faces = np.array(params["faces"], np.int64).reshape(-1, 3)
     p = np.array(params["vertex_positions"], np.float64).reshape(-1, 3)
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
+    _, counts = np.unique(edges[:, 0] * len(p) + edges[:, 1], return_counts=True)  # an edge as one number
     if len(faces) < 4 or not np.all(counts == 2):
         return False  # open (a plane, a wall): it has no inside
     v0, v1, v2 = p[faces[:, 0]], p[faces[:, 1]], p[faces[:, 2]]
@@ -364,8 +366,7 @@ def notes(scene) -> list[str]:
     found = []
     for shape in scene_shapes(scene):
         name, bsdf = shape.id(), shape.bsdf()
-        inward = shape.has_flipped_normals() if not shape.is_mesh() else faces_inward(shape)
-        if inward and not _two_sided(shape):
+        if not _two_sided(shape) and (faces_inward(shape) if shape.is_mesh() else shape.has_flipped_normals()):
             found.append(f"shape '{name}' faces inward (inverted winding or flipped normals) under a "
                          f"one-sided BSDF: it is black from outside; reverse its faces, or wrap its "
                          f"BSDF in 'twosided'")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 import re
 import xml.etree.ElementTree as ElementTree
@@ -20,6 +21,9 @@ COUNTS = {"film": ("width", "height", "crop_width", "crop_height"), "sampler": (
 MESH_TYPES = ("obj", "ply")
 #: The defines that keep the image's aspect: res, and the sides that follow it.
 RES, SIDES = "res", ("width", "height")
+#: A -D name, from Python or the command line alike: ASCII letters, digits
+#: and '_', not a digit first.
+DEFINE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _PARAMETER = re.compile(r"\$(\w+)")
 
 
@@ -57,8 +61,9 @@ class SceneFile:
             raise ValueError(f"scene file '{self.name}' is not readable")
         self.defines = {name: _text(value) for name, value in (defines or {}).items()}
         for name, value in self.defines.items():
-            if not re.fullmatch(r"[A-Za-z_]\w*", name):
-                raise ValueError(f"-D '{name}': a parameter name is letters, digits and '_'")
+            if not DEFINE_NAME.fullmatch(name):
+                raise ValueError(f"-D '{name}': a parameter name is letters, digits and '_' "
+                                 f"(ASCII, not a digit first)")
             if not value.strip():
                 raise ValueError(f"-D {name}= has an empty value (Mitsuba would read it as 0); "
                                  f"give a value or leave the -D out")
@@ -201,6 +206,23 @@ class SceneFile:
                 element.set("id", f"{element.tag}_{counts[element.tag]}")
                 taken.add(element.get("id"))
 
+    # ---------------------------------------------------------------- edits
+
+    def copy(self) -> SceneFile:
+        """This file with a copy of its tree, which edits leave this one's
+        as it is (a viewer's switch and saves, a study's settings): the same
+        name, inputs and parameters, the notes so far."""
+        other = copy.copy(self)
+        other.root = copy.deepcopy(self.root)
+        other.notes, other.repaired = list(self.notes), dict(self.repaired)
+        return other
+
+    def set_sampler(self, sampler: str) -> None:
+        """The sampler ``sampler`` (a Mitsuba sampler's type) in every
+        sensor, its sample counts rounded as it takes them (noted)."""
+        edits.put_sampler(self.root, samplers.named(sampler))
+        edits.round_sample_counts(self.root, self.notes)
+
     def option_holders(self, option: str) -> int:
         """How many BSDFs of the scene have the model option ``option``."""
         return sum(1 for _ in edits.model_bsdfs(self.root, option))
@@ -214,6 +236,34 @@ class SceneFile:
         """The integrator's property ``name`` (an XML ``tag``: integer,
         float, string) set to ``value``; the integrator checks it."""
         edits.set_integrator_property(self.root, self.name, tag, name, value)
+
+    def holder(self, key: str) -> tuple[str, str] | None:
+        """(the XML tag of the plugin that holds traverse key ``key``:
+        sensor, bsdf, texture, emitter, …; the key's leaf), or None where
+        the tree has no such plugin (:func:`mitsuba_phong.scene.edits.holder`)."""
+        element, leaf = edits.holder(self.root, key)
+        return None if element is None else (element.tag, leaf)
+
+    def sensor_id(self) -> str | None:
+        """The id of the first sensor (every top-level one has one), or None."""
+        sensor = self.root.find("sensor")
+        return None if sensor is None else sensor.get("id")
+
+    def bsdf_prefix(self, shape_id: str, bsdf_id: str) -> str | None:
+        """The prefix of shape ``shape_id``'s BSDF's traverse keys
+        (:func:`mitsuba_phong.scene.edits.bsdf_prefix`)."""
+        return edits.bsdf_prefix(self.root, shape_id, bsdf_id)
+
+    def set_property(self, key: str, tag: str, value, name: str | None = None) -> None:
+        """A property of the plugin holding traverse key ``key``
+        (:func:`mitsuba_phong.scene.edits.set_property`): a control's value,
+        for Save."""
+        edits.set_property(self.root, key, tag, value, name)
+
+    def set_choice(self, prefix: str, option: str, choice: str) -> None:
+        """One plugin's string ``option`` set to ``choice`` (a switch:
+        :func:`mitsuba_phong.scene.edits.set_choice`)."""
+        edits.set_choice(self.root, prefix, option, choice)
 
     # ---------------------------------------------------------------- checks
 
@@ -243,6 +293,7 @@ class SceneFile:
 
         from .. import validate
         from ..meshes import check_faces, repair_normals
+        from ..meshes import notes as mesh_notes
 
         validate.check_scene(scene)
         hemispheres = [e for e in scene.emitters() if callable(getattr(e, "ambient", None))]
@@ -259,27 +310,30 @@ class SceneFile:
                 file = re.search(r'name = "(.*)"', str(shape))
                 check_faces(params["faces"], shape.vertex_count(), file[1] if file else shape.id())
         self.repaired = repair_normals(scene)
+        for note in mesh_notes(scene):  # what renders black or faceted without an error
+            if note not in self.notes:
+                self.notes.append(note)
 
     # ---------------------------------------------------------------- loading
 
-    def xml(self, root=None) -> str:
-        """The tree (default: this file's) as the text of a scene file that
-        stands alone: values substituted, file names absolute."""
-        text = ElementTree.tostring(self.root if root is None else root, encoding="unicode")
+    def xml(self) -> str:
+        """The tree as the text of a scene file that stands alone: values
+        substituted, file names absolute."""
+        text = ElementTree.tostring(self.root, encoding="unicode")
         if not _utf8(text):  # a file name of bytes that are no UTF-8: Mitsuba reads UTF-8 only
             raise ValueError(f"scene '{self.name}': a value or a file name in it is not valid UTF-8 text")
         return text
 
-    def load(self, root=None):
-        """The Mitsuba scene of the tree (default: this file's), checked and
-        repaired (:meth:`check_loaded`). Mitsuba's errors as one line, without
+    def load(self):
+        """The Mitsuba scene of the tree, checked and repaired
+        (:meth:`check_loaded`). Mitsuba's errors as one line, without
         the position in a text that is not the file."""
         import mitsuba as mi
 
         from ..validate import one_line
 
         try:
-            scene = mi.load_string(self.xml(root))
+            scene = mi.load_string(self.xml())
         except RuntimeError as error:
             message = re.sub(r"(?:Error while loading string|At string) \(line \d+, col \d+\):\s*", "",
                              str(error))
@@ -287,3 +341,11 @@ class SceneFile:
         self.check_loaded(scene)
         return scene
 
+
+    def load_integrator(self, **strings):
+        """The integrator alone, as Mitsuba loads it, with the string
+        properties ``strings`` set (a term view's ``aovs``); the tree stays
+        as it is."""
+        import mitsuba as mi
+
+        return mi.load_string(ElementTree.tostring(edits.integrator_alone(self.root, strings), encoding="unicode"))
