@@ -137,13 +137,14 @@ class Study:
     averaged over, ``repeats`` timed renders, ``reference_spp`` samples of
     the converged references; ``mask`` (height, width) restricts the error
     to those pixels; ``knobs``, names, limits the study to those of them the
-    scene calls for. :meth:`run` measures every knob the scene calls for."""
+    scene calls for. :meth:`run` measures every knob the scene calls for.
+    The file is read and parsed once (:attr:`file`); each setting is a copy
+    of its tree, edited by the scene layer."""
 
     def __init__(self, source: str, defines: dict | None = None, model: str | None = None,
                  counts=(1, 2, 4, 8, 16, 32, 64), seeds: int = 3, repeats: int = 3, reference_spp: int = 4096,
                  mask=None, knobs=None, progress=None):
-        self.source, self.defines, self.model = source, dict(defines or {}), model
-        self.file = SceneFile(source, self.defines, model)
+        self.file = SceneFile(source, defines, model)
         self.counts, self.seeds, self.repeats = tuple(counts), seeds, repeats
         self.reference_spp, self.mask = reference_spp, mask
         self.progress = progress or (lambda text: None)
@@ -158,8 +159,11 @@ class Study:
 
     def load(self, sampler: str | None = None, **options):
         """The scene with ``sampler`` in its sensors and the ``options``
-        (ambient_samples of the course integrator, a BSDF option) set."""
-        scene_file = SceneFile(self.source, self.defines, self.model, sampler)
+        (ambient_samples of the course integrator, a BSDF option) set: a
+        copy of :attr:`file`'s tree, edited."""
+        scene_file = self.file.copy()
+        if sampler is not None:
+            scene_file.set_sampler(sampler)
         for name, value in options.items():
             if name == "ambient_samples":
                 scene_file.set_integrator_property("integer", name, value)

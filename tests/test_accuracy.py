@@ -80,3 +80,21 @@ def test04_options_set_by_name_are_checked_when_loading(mi):
     scene_file.root.remove(scene_file.root.find("integrator"))
     with pytest.raises(ValueError, match="has no <integrator> whose 'ambient_samples' could be set"):
         scene_file.set_integrator_property("integer", "ambient_samples", 4)
+
+
+def test05_a_study_parses_its_file_once(mi, monkeypatch):
+    """The scene file is read and parsed once for a whole study, every knob
+    of it: each setting (a sampler, the ambient rays, the highlight's
+    precision) is a copy of that tree edited by the scene layer (before:
+    the file was parsed again per setting)."""
+    from mitsuba_phong.scene import limits as scene_limits
+
+    parsed, real_parse = [], scene_limits.parse
+    monkeypatch.setattr(scene_limits, "parse", lambda text, lines: parsed.append(1) or real_parse(text, lines))
+    study = accuracy.Study("sphere", {"res": "4"}, counts=(1,), seeds=1, repeats=1, reference_spp=4)
+    loaded = study.load(sampler="stratified", ambient_samples=4, highlight="fast")
+    assert loaded.sensors()[0].sampler().class_name() == "StratifiedSampler"
+    assert 'name="ambient_samples" value="4"' not in study.file.xml()  # the study's own tree stays
+    points = study.run()
+    assert {p.knob for p in points} == {"samples", "pixel centres", "ambient rays", "highlight"}
+    assert len(parsed) == 1

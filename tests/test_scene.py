@@ -483,3 +483,64 @@ def test23_a_diffuse_scene_that_gains_a_highlight_is_noted(mi, tmp_path):
         "--model course_phong: 2 diffuse BSDFs ('wall', shape 'c') gain the model's white highlight "
         "(specular_reflectance 1); for a matte look give them <rgb name=\"specular_reflectance\" value=\"0\"/>"]
     assert not [n for n in SceneFile(str(path), model="oren_nayar").notes if "highlight" in n]
+
+
+@pytest.mark.parametrize("name", ["é", "aé", "1a", "a-b", ""])
+def test24_a_define_name_is_refused_the_same_from_the_cli_and_python(mi, tmp_path, capsys, name):
+    """One rule for -D names, the scene layer's (ASCII letters, digits and
+    '_', not a digit first): the command line only splits NAME=VALUE, so
+    the same name is refused with the same line from both (before: the
+    command line took str.isidentifier's, which lets 'é' through and
+    called '1a=2' bad syntax)."""
+    from mitsuba_phong import cli
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='<shape type="sphere"/>'))
+    with pytest.raises(ValueError) as error:
+        SceneFile(str(path), {name: "1"})
+    assert f"-D '{name}': a parameter name is letters, digits and '_'" in str(error.value)
+    assert cli.main(["render", str(path), "-D", f"{name}=1", "-o", str(tmp_path / "out.exr")]) != 0
+    assert str(error.value) in capsys.readouterr().err
+    assert not (tmp_path / "out.exr").exists()
+
+
+def test25_a_copy_of_the_tree_edited_by_traverse_key(mi, tmp_path):
+    """SceneFile.copy gives a tree that the scene layer's edits change
+    alone (the viewer's switches and saves): a property of the plugin that
+    holds a key, one plugin's choice (a model's keeps what the new model
+    takes), the integrator's property; the file's own tree stays."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.format(body='''
+        <shape type="sphere" id="a"><bsdf type="shading_model"><string name="model" value="course_phong"/>
+            <float name="shininess" value="32"/><rgb name="diffuse_reflectance" value="0.5"/></bsdf></shape>
+        <bsdf type="diffuse" id="mat"/><shape type="sphere" id="b"><ref id="mat"/></shape>'''))
+    scene_file = SceneFile(str(path))
+    before = scene_file.xml()
+    tree = scene_file.copy()
+    assert tree.holder("a.bsdf.shininess") == ("bsdf", "shininess") and tree.holder("nowhere.x") is None
+    assert tree.sensor_id() == "sensor_0"
+    assert (tree.bsdf_prefix("a", "x"), tree.bsdf_prefix("b", "mat"), tree.bsdf_prefix("c", "x")) == \
+        ("a.bsdf", "mat", None)
+    tree.set_property("a.bsdf.shininess", "float", 8.000000001)
+    tree.set_property("a.bsdf.diffuse_reflectance", "rgb", [0.25, 0.5, 1 / 3])
+    tree.set_property("sensor_0.x_fov", "float", 40, name="fov")
+    tree.set_property("sensor_0.to_world", "transform", [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 5, 0, 0, 0, 1])
+    tree.set_integrator_property("string", "aovs", "diffuse")
+    text = tree.xml()
+    assert '<float name="shininess" value="8" />' in text
+    assert '<rgb name="diffuse_reflectance" value="0.25, 0.5, 0.333333333" />' in text
+    assert '<float name="fov" value="40" />' in text and 'value="1 0 0 0 0 1 0 0 0 0 1 5 0 0 0 1"' in text
+    assert '<string name="aovs" value="diffuse" />' in text
+    with pytest.raises(ValueError, match="no plugin of the scene holds 'nowhere.x'"):
+        tree.set_property("nowhere.x", "float", 1)
+    tree.set_choice("a.bsdf", "model", "oren_nayar")
+    text = tree.xml()
+    assert 'name="shininess"' not in text and '<string name="model" value="oren_nayar" />' in text
+    assert 'name="diffuse_reflectance"' in text
+    tree.load()
+    assert scene_file.xml() == before
+    assert tree.load_integrator(aovs="diffuse").class_name() == scene_file.load().integrator().class_name()
+    assert scene_file.xml() == before

@@ -602,9 +602,7 @@ def mitsuba_phong_scenes():
 
 
 def io_text(session):
-    import xml.etree.ElementTree as ElementTree
-
-    return ElementTree.tostring(session.saved_xml(), encoding="unicode")
+    return session.saved_file().xml()
 
 
 def test17_addresses_for_every_family_and_port(monkeypatch):

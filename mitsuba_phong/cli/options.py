@@ -1,6 +1,7 @@
 """The option groups the commands share (each a parent parser: a command
 names the groups it takes) and what their values mean before a scene
-loads: --spp and --seed checked, -D parsed, --spp rounded for the sampler."""
+loads: --spp and --seed checked, -D split into names and values (the scene
+layer checks them), --spp rounded for the sampler."""
 
 from __future__ import annotations
 
@@ -96,11 +97,13 @@ def sample_count(args, loaded) -> int | None:
 
 
 def defines_of(args) -> dict[str, str]:
-    """The -D values, name -> value."""
+    """The -D values, name -> value: each split at its first '='. What a
+    name and a value may be is the scene layer's rule, the same from Python
+    (:class:`mitsuba_phong.scene.SceneFile`)."""
     defines = {}
     for text in args.defines:
         name, sep, value = text.partition("=")
-        if not sep or not name.isidentifier():
+        if not sep:
             raise CLIError(f"-D expects name=value, got '{text}'")
         defines[name] = value
     return defines

@@ -1,10 +1,12 @@
 """The edits the lab makes to a scene's XML tree, in one place: a shading
 model on every BSDF (``--model``), a sampler in every sensor (``--sampler``,
 the accuracy study), sample counts rounded as the sampler takes them, a
-model option or an integrator property set (the viewer's switches, the
-accuracy study's settings). Each takes the tree's root element and edits
-it in place; :class:`mitsuba_phong.scene.SceneFile` calls them, and the
-faces call its methods, never the XML.
+model option or an integrator property set (the accuracy study's
+settings, a term view's AOV), the property of the plugin that holds a
+traverse key (the viewer's values, for Save) and a plugin's choice (the
+viewer's switches). Each takes the tree's root element and edits it in
+place; :class:`mitsuba_phong.scene.SceneFile` calls them, and the faces
+call its methods, never the XML.
 
 A BSDF is found as Mitsuba finds it: nested in its shape or wrapper, or by
 ``<ref id=…/>`` with or without a ``name`` (``<ref name="bsdf" id="mat"/>``
@@ -13,6 +15,7 @@ counts as a BSDF where its id is a BSDF's."""
 
 from __future__ import annotations
 
+import copy
 import re
 import xml.etree.ElementTree as ElementTree
 
@@ -34,6 +37,101 @@ def text(value) -> str:
     if isinstance(value, (list, tuple)):
         return ", ".join(text(v) for v in value)
     return str(value)
+
+
+def child(element, name: str):
+    """The child a traverse key's part names: by its name, or a nested plugin by its tag."""
+    for c in element:
+        if c.get("name") == name or (c.get("name") is None and c.tag == name):
+            return c
+    return None
+
+
+def replace_child(element, new) -> None:
+    """``new`` in place of ``element``'s child of its name (appended where there is none)."""
+    old = child(element, new.get("name"))
+    if old is None:
+        element.append(new)
+    else:
+        element[list(element).index(old)] = new
+
+
+def holder(root, key: str):
+    """(the element of the plugin that holds traverse key ``key``, the key's
+    leaf), or (None, None) where the key's plugin is not in the tree: the
+    element of the key's first part's id (not a ``<ref>``), then a child
+    for each further part (a texture's ``value``: the texture itself)."""
+    parts = key.split(".")
+    if parts[-1] == "value" and len(parts) > 2:
+        parts = parts[:-1]  # a texture's value: the texture element itself
+    element = next((e for e in root.iter() if e.get("id") == parts[0] and e.tag != "ref"), None)
+    for part in parts[1:-1]:
+        element = None if element is None else child(element, part)
+    return (element, parts[-1]) if element is not None else (None, None)
+
+
+def _number(x) -> str:
+    return f"{float(x):.9g}"  # a float32 exactly
+
+
+def set_property(root, key: str, tag: str, value, name: str | None = None) -> None:
+    """The plugin holding traverse key ``key`` (:func:`holder`) gets the
+    property ``name`` (default: the key's leaf) as ``<tag value=…>``, in
+    place of one of that name: a string as it is, numbers with 9
+    significant digits (a float32 exactly), a sequence's separated by
+    commas; a ``transform``'s ``value`` is the 16 numbers of its matrix,
+    row by row. ValueError where the tree has no such plugin."""
+    element, leaf = holder(root, key)
+    if element is None:
+        raise ValueError(f"no plugin of the scene holds '{key}'")
+    new = ElementTree.Element(tag, name=name or leaf)
+    if tag == "transform":
+        ElementTree.SubElement(new, "matrix", value=" ".join(map(_number, value)))
+    elif isinstance(value, str):
+        new.set("value", value)
+    else:
+        new.set("value", ", ".join(map(_number, value if isinstance(value, (list, tuple)) else [value])))
+    replace_child(element, new)
+
+
+def set_choice(root, prefix: str, option: str, choice: str) -> None:
+    """The string property ``option`` of one plugin set to ``choice``: the
+    integrator's (``prefix`` "integrator") or that of the plugin whose
+    traverse keys start with ``prefix`` (``sphere.bsdf``). A shading_model's
+    ``model`` keeps only the reflectances and the parameters the new model
+    declares."""
+    from ..models import MODELS
+    from ..models.parameters import parameters_of
+
+    element = root.find("integrator") if prefix == "integrator" else holder(root, f"{prefix}.x")[0]
+    if option == "model":  # only what the new model takes stays
+        keep = {"diffuse_reflectance", "specular_reflectance", *parameters_of(MODELS[choice])}
+        for c in list(element):
+            if c.get("name") and c.get("name") not in keep:
+                element.remove(c)
+    replace_child(element, ElementTree.Element("string", name=option, value=choice))
+
+
+def integrator_alone(root, strings: dict):
+    """A copy of the integrator's element as a scene of its own (the tree's
+    version), with the string properties ``strings`` set (a term view's
+    ``aovs``)."""
+    element = copy.deepcopy(root.find("integrator"))
+    for name, value in strings.items():
+        replace_child(element, ElementTree.Element("string", name=name, value=value))
+    element.set("version", root.get("version", "3.0.0"))
+    return element
+
+
+def bsdf_prefix(root, shape_id: str, bsdf_id: str) -> str | None:
+    """The prefix of the traverse keys of shape ``shape_id``'s BSDF
+    (``bsdf_id``: its id as Mitsuba gives it): ``SHAPE.bsdf`` where the
+    shape nests it, ``bsdf_id`` where it refers to it; None where the tree
+    has no shape of that id."""
+    element = next((e for e in root.iter("shape") if e.get("id") == shape_id), None)
+    if element is None:
+        return None
+    return f"{shape_id}.bsdf" if element.find("bsdf") is not None else bsdf_id
 
 
 def _bsdf_ids(root) -> set[str]:

@@ -1,14 +1,14 @@
 """The viewer's controls: one class per kind of parameter a user would move,
 each knowing which traverse keys it takes, how the page's value becomes the
-traversed one, what the page draws and how Save writes it into the scene
-file. :data:`KINDS` is the registry the session derives its controls from
-(the first kind that takes a key wins); a new kind of control is a class
-here and its entry there (and, for a new widget, its drawing in
-``static/viewer.js``, which draws by ``kind``)."""
+traversed one, what the page draws and what Save writes into the scene
+file (by traverse key, through the scene layer:
+:meth:`mitsuba_phong.scene.SceneFile.set_property`). :data:`KINDS` is the
+registry the session derives its controls from (the first kind that takes
+a key wins); a new kind of control is a class here and its entry there
+(and, for a new widget, its drawing in ``static/viewer.js``, which draws by
+``kind``)."""
 
 from __future__ import annotations
-
-import xml.etree.ElementTree as ElementTree
 
 import drjit as dr
 import mitsuba as mi
@@ -16,31 +16,10 @@ import numpy as np
 
 from ..models.parameters import Float
 
-#: XML element for each traversed value type (the leaf of a key).
+#: The scene file's tag for each traversed value type (the leaf of a key).
 TAGS = {mi.Float: "float", mi.Color3f: "rgb", mi.Point3f: "point", mi.Vector3f: "vector"}
 #: A slider's range for a float the scene's plugin declares nothing about.
 UNDECLARED = Float(0.0, bounds=(0.0, float("inf")))
-
-
-def _number(x) -> str:
-    return f"{float(x):.9g}"
-
-
-def child(element, name: str):
-    """The child a traverse key's part names: by its name, or a nested plugin by its tag."""
-    for c in element:
-        if c.get("name") == name or (c.get("name") is None and c.tag == name):
-            return c
-    return None
-
-
-def replace_child(element, new) -> None:
-    """``new`` in place of ``element``'s child of its name (appended where there is none)."""
-    old = child(element, new.get("name"))
-    if old is None:
-        element.append(new)
-    else:
-        element[list(element).index(old)] = new
 
 
 def numbers(value, what: str, count: int) -> list[float]:
@@ -70,9 +49,10 @@ class Control:
         self.key, self.layout = key, layout
 
     @classmethod
-    def match(cls, session, key: str, value, element, leaf: str):
+    def match(cls, session, key: str, value, tag: str, leaf: str):
         """The control of this kind for ``key`` (``value`` traversed, held by
-        the XML ``element`` as ``leaf``), or None where it is not of this kind."""
+        a plugin of the scene file's ``tag``, as ``leaf``), or None where it is
+        not of this kind."""
         raise NotImplementedError
 
     def convert(self, value, params):
@@ -87,10 +67,9 @@ class Control:
     def describe(self, params) -> dict:
         return {"key": self.key, "kind": self.kind, "value": self.shown(params[self.key]), **self.layout}
 
-    def write(self, element, leaf: str, value) -> None:
-        """The value into the XML ``element`` (Save)."""
-        replace_child(element, ElementTree.Element(TAGS[type(value)], name=leaf,
-                                                   value=", ".join(map(_number, np.array(value).ravel()))))
+    def write(self, tree, key: str, value) -> None:
+        """The traversed ``value`` into the scene file ``tree`` (Save, a switch)."""
+        tree.set_property(key, TAGS[type(value)], np.array(value).ravel().tolist())
 
 
 class Camera(Control):
@@ -100,9 +79,8 @@ class Camera(Control):
     kind = "camera"
 
     @classmethod
-    def match(cls, session, key, value, element, leaf):
-        if element.tag == "sensor" and key == f"{element.get('id')}.to_world" and \
-                element is session.root.find("sensor"):
+    def match(cls, session, key, value, tag, leaf):
+        if tag == "sensor" and key == f"{session.tree.sensor_id()}.to_world":
             return cls(key, **session.orbit)
         return None
 
@@ -114,10 +92,8 @@ class Camera(Control):
     def shown(self, value):
         return np.array(value.matrix)[:3, 3, 0].tolist()
 
-    def write(self, element, leaf, value):
-        new = ElementTree.Element("transform", name=leaf)
-        ElementTree.SubElement(new, "matrix", value=" ".join(map(_number, np.array(value.matrix)[..., 0].ravel())))
-        replace_child(element, new)
+    def write(self, tree, key, value):
+        tree.set_property(key, "transform", np.array(value.matrix)[..., 0].ravel().tolist())
 
 
 class FieldOfView(Control):
@@ -126,17 +102,17 @@ class FieldOfView(Control):
     kind, count = "float", 1
 
     @classmethod
-    def match(cls, session, key, value, element, leaf):
-        if element.tag == "sensor" and leaf == "x_fov":
+    def match(cls, session, key, value, tag, leaf):
+        if tag == "sensor" and leaf == "x_fov":
             return cls(key, minimum=1.0, maximum=179.0, log=False)
         return None
 
     def convert(self, value, params):
         return numbers(value, self.key, 1)[0]
 
-    def write(self, element, leaf, value):  # written as fov along x
-        replace_child(element, ElementTree.Element("string", name="fov_axis", value="x"))
-        replace_child(element, ElementTree.Element("float", name="fov", value=_number(np.array(value).ravel()[0])))
+    def write(self, tree, key, value):  # written as fov along x
+        tree.set_property(key, "string", "x", name="fov_axis")
+        tree.set_property(key, "float", np.array(value).ravel()[0], name="fov")
 
 
 class Colour(Control):
@@ -146,8 +122,8 @@ class Colour(Control):
     kind = "colour"
 
     @classmethod
-    def match(cls, session, key, value, element, leaf):
-        if isinstance(value, mi.Color3f) and element.tag in ("bsdf", "texture", "emitter"):
+    def match(cls, session, key, value, tag, leaf):
+        if isinstance(value, mi.Color3f) and tag in ("bsdf", "texture", "emitter"):
             return cls(key, scale=max(1.0, float(dr.max(value)[0])))
         return None
 
@@ -158,8 +134,8 @@ class Position(Control):
     kind = "position"
 
     @classmethod
-    def match(cls, session, key, value, element, leaf):
-        if isinstance(value, mi.Point3f) and element.tag == "emitter" and leaf == "position":
+    def match(cls, session, key, value, tag, leaf):
+        if isinstance(value, mi.Point3f) and tag == "emitter" and leaf == "position":
             return cls(key)
         return None
 
@@ -172,8 +148,8 @@ class Number(Control):
     kind, count = "float", 1
 
     @classmethod
-    def match(cls, session, key, value, element, leaf):
-        if isinstance(value, mi.Float) and dr.width(value) == 1 and element.tag in ("bsdf", "texture"):
+    def match(cls, session, key, value, tag, leaf):
+        if isinstance(value, mi.Float) and dr.width(value) == 1 and tag in ("bsdf", "texture"):
             declared = session.declared_parameter(key, leaf) or UNDECLARED
             return cls(key, **declared.slider(float(value[0])))
         return None

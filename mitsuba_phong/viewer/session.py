@@ -7,31 +7,24 @@ The scene is a :class:`mitsuba_phong.scene.SceneFile` (parsed, substituted,
 checked; its plugins named, so that traverse keys stay the same across
 reloads). A switch (a choice that changes the kernel: a shading model's
 options, the model of a ``shading_model``, the integrator's options) is
-written into a copy of its tree, which is loaded again with the current
-values. Moving a control is a ``params.update()``, through the validation
-gate."""
+set in a copy of the file (:meth:`~mitsuba_phong.scene.SceneFile.copy`),
+which is loaded again with the current values; the session edits the
+tree only through the scene layer's methods, by traverse key. Moving a
+control is a ``params.update()``, through the validation gate."""
 
 from __future__ import annotations
 
-import copy
 import os
-import xml.etree.ElementTree as ElementTree
 
 import drjit as dr
 import mitsuba as mi
 import numpy as np
 
 from .. import frozen, io, rendering, samplers, validate
-from ..models import base
-from ..models.parameters import parameters_of
-from .controls import KINDS, Control, child, replace_child
+from .controls import KINDS, Control
 
 #: Encoded frames: JPEG is faster to encode than PNG at 512² (quality 90).
 JPEG_QUALITY = 90
-
-
-def _set_string(element, name: str, value: str) -> None:
-    replace_child(element, ElementTree.Element("string", name=name, value=value))
 
 
 class Session:
@@ -40,29 +33,17 @@ class Session:
 
     def __init__(self, file, display, output: str):
         self.file, self.display, self.output = file, display, output
-        self.root = file.root  # the tree of what is shown: a switch replaces it
-        self.view, self.split, self.split_root, self.split_scene = "colour", None, None, None
+        self.tree = file  # the scene file of what is shown: a switch replaces it by a copy
+        self.view, self.split, self.split_tree, self.split_scene = "colour", None, None, None
         self.saved = []  # the scene files of the views saved so far
         self.renderers = {}  # scene -> its frozen render
         self.term_integrators = {}  # (the view's scene?, term) -> the integrator with that AOV
         self._controls = None  # derived when first asked
-        self.scene = self.file.load(self.root)
+        self.scene = self.tree.load()
         self.orbit = self.camera()  # kept while the camera moves
         self.restart()
 
     # ---------------------------------------------------------------- the scene
-
-    def element(self, key: str, root=None):
-        """(the XML element holding traverse key ``key``'s plugin, the name of
-        its leaf) or (None, None) where the key's plugin is not in the tree."""
-        parts = key.split(".")
-        if parts[-1] == "value" and len(parts) > 2:
-            parts = parts[:-1]  # a texture's value: the texture element itself
-        element = next((e for e in (self.root if root is None else root).iter()
-                        if e.get("id") == parts[0] and e.tag != "ref"), None)
-        for part in parts[1:-1]:
-            element = None if element is None else child(element, part)
-        return (element, parts[-1]) if element is not None else (None, None)
 
     def controls(self) -> dict[str, Control]:
         """The controls a user would move, by traverse key: the first of
@@ -70,11 +51,11 @@ class Session:
         if self._controls is None:
             params, self._controls = mi.traverse(self.scene), {}
             for key in params.keys():
-                element, leaf = self.element(key)
-                if element is None:
+                held = self.tree.holder(key)
+                if held is None:
                     continue
                 for kind in KINDS:
-                    control = kind.match(self, key, params[key], element, leaf)
+                    control = kind.match(self, key, params[key], *held)
                     if control is not None:
                         self._controls[key] = control
                         break
@@ -93,9 +74,9 @@ class Session:
         found = {}
         for shape in self.scene.shapes():
             bsdf = shape.bsdf()
-            element = next((e for e in self.root.iter("shape") if e.get("id") == shape.id()), None)
-            if callable(getattr(bsdf, "switches", None)) and element is not None:
-                found[f"{shape.id()}.bsdf" if element.find("bsdf") is not None else bsdf.id()] = bsdf
+            prefix = self.tree.bsdf_prefix(shape.id(), bsdf.id())
+            if callable(getattr(bsdf, "switches", None)) and prefix is not None:
+                found[prefix] = bsdf
         return found
 
     def camera(self) -> dict:
@@ -162,39 +143,33 @@ class Session:
         self.restart()
         return errors
 
-    def write_values(self, root) -> None:
-        """The current values of the controls into the XML tree ``root``."""
-        params = mi.traverse(self.scene)
+    def with_values(self):
+        """A copy of the shown scene file with the controls' current values
+        written in."""
+        tree, params = self.tree.copy(), mi.traverse(self.scene)
         for key, control in self.controls().items():
-            element, leaf = self.element(key, root)
-            control.write(element, leaf, params[key])
+            control.write(tree, key, params[key])
+        return tree
 
     def switched(self, name: str, choice: str):
-        """A copy of the XML tree, current values written in, with the switch
-        ``name`` set to ``choice``; ValueError names the allowed choices."""
+        """A copy of the shown scene file, current values written in, with the
+        switch ``name`` set to ``choice``; ValueError names the allowed
+        choices."""
         switches = self.switches()
         if name not in switches:
             raise ValueError(f"unknown switch '{name}'; the scene's switches: {', '.join(switches)}")
         if choice not in switches[name]["choices"]:
             raise ValueError(f"switch '{name}' must be one of {', '.join(switches[name]['choices'])}, "
                              f"got {str(choice)[:80]!r}")
-        root = copy.deepcopy(self.root)
-        self.write_values(root)
-        prefix, option = name.rsplit(".", 1)
-        element = root.find("integrator") if prefix == "integrator" else self.element(f"{prefix}.x", root)[0]
-        if option == "model":  # only what the new model takes stays
-            keep = {"diffuse_reflectance", "specular_reflectance", *parameters_of(base.MODELS[choice])}
-            for c in list(element):
-                if c.get("name") and c.get("name") not in keep:
-                    element.remove(c)
-        _set_string(element, option, choice)
-        return root
+        tree = self.with_values()
+        tree.set_choice(*name.rsplit(".", 1), choice)
+        return tree
 
-    def load_checked(self, root):
-        """The scene of a tree, with the checks of the command line and what
-        its integrator refuses (vertex shading without meshes): a switch's
-        and the split view's alike."""
-        scene = self.file.load(root)
+    def load_checked(self, tree):
+        """The scene of a scene file, with the checks of the command line and
+        what its integrator refuses (vertex shading without meshes): a
+        switch's and the split view's alike."""
+        scene = tree.load()
         check = getattr(scene.integrator(), "check", None)
         if check is not None:
             check(scene)
@@ -203,16 +178,16 @@ class Session:
     def switch(self, name: str, choice: str) -> None:
         """Set a switch: the scene is loaded again, and the split view's with
         it; a refusal of either leaves everything as it was."""
-        kept = (self.root, self.scene, self._controls, self.term_integrators, self.split, self.split_root,
+        kept = (self.tree, self.scene, self._controls, self.term_integrators, self.split, self.split_tree,
                 self.split_scene)
-        root = self.switched(name, choice)  # its refusals name the switch already
+        tree = self.switched(name, choice)  # its refusals name the switch already
         try:
-            self.root, self.scene = root, self.load_checked(root)
+            self.tree, self.scene = tree, self.load_checked(tree)
             self._controls = None  # derived again when asked
             self.term_integrators = {}  # the integrator's options may have changed
             self.set_split(self.split)
         except (RuntimeError, ValueError) as error:
-            (self.root, self.scene, self._controls, self.term_integrators, self.split, self.split_root,
+            (self.tree, self.scene, self._controls, self.term_integrators, self.split, self.split_tree,
              self.split_scene) = kept
             self.restart()
             raise ValueError(f"switch '{name}' = '{choice}': {error}") from None
@@ -230,10 +205,10 @@ class Session:
             if not (isinstance(split, dict) and set(split) == {"switch", "choice"}
                     and all(isinstance(v, str) for v in split.values())):
                 raise ValueError('split must be null or {"switch": NAME, "choice": CHOICE}')
-            root = self.switched(split["switch"], split["choice"])
-            self.split_root, self.split_scene = root, self.load_checked(root)
+            tree = self.switched(split["switch"], split["choice"])
+            self.split_tree, self.split_scene = tree, self.load_checked(tree)
         else:
-            self.split_root = self.split_scene = None
+            self.split_tree = self.split_scene = None
         self.term_integrators = {k: v for k, v in self.term_integrators.items() if k[0]}  # the split's go
         self.split = split
         self.restart()
@@ -253,11 +228,8 @@ class Session:
         ``term``, its other options kept; loaded once per scene and term."""
         key = (scene is self.scene, term)
         if key not in self.term_integrators:
-            root = self.root if scene is self.scene else self.split_root
-            element = copy.deepcopy(root.find("integrator"))
-            _set_string(element, "aovs", term)
-            element.set("version", root.get("version", "3.0.0"))
-            self.term_integrators[key] = mi.load_string(ElementTree.tostring(element, encoding="unicode"))
+            tree = self.tree if scene is self.scene else self.split_tree
+            self.term_integrators[key] = tree.load_integrator(aovs=term)
         return self.term_integrators[key]
 
     def render_pass(self, scene, spp: int, seed: int):
@@ -303,14 +275,13 @@ class Session:
 
     # ---------------------------------------------------------------- saving
 
-    def saved_xml(self):
-        """The XML tree of the current view: values written in (file names are
-        absolute already), the term view's AOV asked of the integrator."""
-        root = copy.deepcopy(self.root)
-        self.write_values(root)
+    def saved_file(self):
+        """The scene file of the current view: values written in (file names
+        are absolute already), the term view's AOV asked of the integrator."""
+        tree = self.with_values()
         if self.view != "colour":
-            _set_string(root.find("integrator"), "aovs", self.view)
-        return root
+            tree.set_integrator_property("string", "aovs", self.view)
+        return tree
 
     def save(self) -> list[str]:
         """Write STEM_viewN.xml, the current view as a scene, and the EXR + PNG
@@ -322,9 +293,9 @@ class Session:
                   for ext in (".xml", ".exr", ".png")):
             number += 1
         path = os.path.join(self.output, f"{stem}_view{number}")
-        root = self.saved_xml()
-        text = self.file.xml(root)
-        scene = self.file.load(root)  # the scene the file describes
+        tree = self.saved_file()
+        text = tree.xml()
+        scene = tree.load()  # the scene the file describes
         image = rendering.render(scene, seed=0)
         film = scene.sensors()[0].film()
         # the checks of `mitsuba-phong render`: bad pixels are written for inspection only
