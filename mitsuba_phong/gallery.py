@@ -1,9 +1,13 @@
 """The lecture's figures: ``mitsuba-phong gallery OUT_DIR`` renders each into
-an EXR and all into one labelled contact sheet, ``OUT_DIR/gallery.png``."""
+an EXR and all into one labelled contact sheet, ``OUT_DIR/gallery.png``.
+
+The two rows on Jerry the Ogre (Keenan Crane's model, public domain; the
+bundled scene ``jerry``) take the bundled scene's camera, light and mesh."""
 
 from __future__ import annotations
 
 import os
+from xml.etree import ElementTree
 
 import mitsuba as mi
 import numpy as np
@@ -58,28 +62,78 @@ def _icosphere(name: str, subdivisions: int, M: np.ndarray | None = None, invers
     return {name: mesh_from_trimesh(mesh, name, bsdf)}
 
 
+#: Ambient alone on Jerry: the ambient scene's sky and ground, no point light;
+#: constant ambient is their mean (what the two-tone gives a level surface
+#: on average), so that the silhouette shows against the background.
+JERRY_AMBIENT = {"sky": "0.85, 0.9, 1.0", "ground": "0.15, 0.1, 0.0", "light": "0, 0, 0"}
+JERRY_FLAT = dict(JERRY_AMBIENT, sky="0.5, 0.5, 0.5", ground="0.5, 0.5, 0.5")
+#: Gold under a dimmer light and ambient than the scene's, so that it stays
+#: below 1 (the sRGB previews would clip it) and a white highlight shows.
+JERRY_GOLD = {"light": "0.6, 0.6, 0.6", "specular": "1, 1, 1", "sky": "0.22, 0.24, 0.28",
+              "ground": "0.07, 0.05, 0.03"}
+
+
+def jerry_scene(res: int, colour: list | str | None = GOLD, ambient_samples: int = 0, aovs: str = "",
+                raw: bool = False, **defines):
+    """The bundled scene ``jerry`` (loaded by :class:`SceneFile`) with
+    ``defines`` (its -D values). ``colour`` replaces the colour map: an RGB
+    (default: the lecture's gold), or an image file read as a bitmap texture
+    (``raw``: its values as they are, not sRGB-decoded); None keeps the map.
+    ``ambient_samples`` > 0: that many ambient-occlusion rays, ``aovs``: the
+    course integrator's extra channels."""
+    scene = SceneFile("jerry", {"res": res, **defines})
+    if colour is not None:
+        bsdf = scene.root.find(".//shape[@id='jerry']/bsdf")
+        texture = bsdf.find("texture[@name='diffuse_reflectance']")
+        if isinstance(colour, str):
+            texture.find("string[@name='filename']").set("value", os.path.abspath(colour))
+            ElementTree.SubElement(texture, "boolean", name="raw", value=str(raw).lower())
+        else:
+            bsdf.remove(texture)
+            ElementTree.SubElement(bsdf, "rgb", name="diffuse_reflectance", value=", ".join(map(str, colour)))
+    if ambient_samples:
+        scene.set_integrator_property("integer", "ambient_samples", ambient_samples)
+    if aovs:
+        scene.set_integrator_property("string", "aovs", aovs)
+    return scene.load()
+
+
+def jerry_figures(res: int):
+    """(title, file stem, scene) of the lecture's steps on Jerry: constant
+    against two-tone ambient (grey: 0.8), + diffuse, + the highlight on gold,
+    plastic against metal, exponents 4, 16, 64, and textured by its colour
+    map. The
+    highlight figures keep the stems of the sphere figures they replaced
+    (``gold_metal``, ``shininess_4``, …)."""
+    grey = [0.8, 0.8, 0.8]
+    yield "Jerry by Keenan Crane: constant ambient", "jerry_ambient_flat", lambda: jerry_scene(res, grey, **JERRY_FLAT)
+    yield "Jerry: two-tone ambient", "jerry_ambient_two_tone", lambda: jerry_scene(res, grey, **JERRY_AMBIENT)
+    yield "Jerry: + diffuse (gold)", "jerry_diffuse", lambda: jerry_scene(res, **dict(JERRY_GOLD, specular="0, 0, 0"))
+    for mode in ("plastic", "metal"):
+        yield f"Jerry: + {mode} highlight", f"gold_{mode}", lambda mode=mode: jerry_scene(
+            res, mode=mode, **JERRY_GOLD)
+    for s in (4, 16, 64):
+        yield f"Jerry: shininess {s}", f"shininess_{s}", lambda s=s: jerry_scene(res, shininess=s, **JERRY_GOLD)
+    yield "Jerry: textured", "jerry_textured", lambda: jerry_scene(res, None)
+
+
 def inputs() -> list[str]:
-    """The files the figures read (the bundled scenes and their meshes)."""
-    return [path for name in ("ambient", "sphere") for path in SceneFile(name).inputs]
+    """The files the figures read (the bundled scenes and their meshes and textures)."""
+    return [path for name in ("ambient", "sphere", "jerry") for path in SceneFile(name).inputs]
 
 
 def figures(res: int):
     """(title, file stem, scene) for each figure, built lazily, in rows of
-    :data:`COLUMNS`: ambient, diffuse and the two highlight colours; the
-    exponent and the normalization; normals and where the model is
-    evaluated; every shipped shading model on the default scene."""
+    :data:`COLUMNS`: flat against two-tone ambient on the bumpy sphere; the
+    lecture's steps on Jerry (:func:`jerry_figures`: ambient, diffuse, the
+    two highlight colours, the exponent, the colour map); the normalization
+    of the highlight; normals and where the model is evaluated; every shipped
+    shading model on the default scene."""
     ambient = scene_path("ambient")
     yield "flat ambient", "ambient_flat", lambda: SceneFile(
         ambient, {"res": res, "ground": "0.85, 0.9, 1.0"}).load()
     yield "two-tone ambient", "ambient_two_tone", lambda: SceneFile(ambient, {"res": res}).load()
-    yield "diffuse only", "diffuse_only", lambda: _scene(
-        res, _sphere(specular_reflectance={"type": "rgb", "value": [0, 0, 0]}), ambient=False)
-    for mode in ("plastic", "metal"):
-        yield f"{mode} highlight, gold", f"gold_{mode}", lambda mode=mode: _scene(res, _sphere(
-            specular_mode=mode, diffuse_reflectance={"type": "rgb", "value": GOLD},
-            specular_reflectance={"type": "rgb", "value": [0.5, 0.5, 0.5]}))
-    for s in (4, 16, 64):
-        yield f"shininess {s}", f"shininess_{s}", lambda s=s: _scene(res, _sphere(shininess=float(s)))
+    yield from jerry_figures(res)
     for norm in ("course", "energy"):
         yield f"{norm} normalization, s = 64", f"normalization_{norm}", lambda norm=norm: _scene(
             res, _sphere(normalization=norm, shininess=64.0))

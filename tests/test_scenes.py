@@ -19,7 +19,7 @@ def test01_scene_renders_finite(mi, path):
 
 def test02_expected_scenes_exist():
     names = {p.stem for p in SCENES.glob("*.xml")}
-    assert {"sphere", "plane", "shininess", "metal_vs_plastic", "ambient"} <= names
+    assert {"sphere", "plane", "shininess", "metal_vs_plastic", "ambient", "jerry"} <= names
 
 
 def test03_ambient_mesh_uses_its_vertex_normals(mi):
