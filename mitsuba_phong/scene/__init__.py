@@ -9,7 +9,9 @@ tree that Mitsuba then loads as it is (``mi.load_string``):
 
 - ``$name`` is substituted from the ``-D`` values and the file's
   ``<default>`` elements; an undefined ``$name``, a ``-D`` the file does not use
-  and an empty ``-D`` value are refused;
+  and an empty ``-D`` value are refused, and so is a ``-D`` name that is not
+  ASCII letters, digits and '_' (not a digit first): the one rule, from
+  Python and the command line alike;
 - ``res`` keeps the image's aspect: where the file declares ``<default>`` elements
   for ``res`` and for ``width`` or ``height``, a ``res`` given without them
   scales them by the defaults' ratio (shininess: 768×256, ``res=128`` gives
@@ -26,7 +28,10 @@ tree that Mitsuba then loads as it is (``mi.load_string``):
 - a ``model`` puts that shading model on every BSDF of the scene (the BSDFs
   a shape or wrapper holds by reference too), a ``sampler`` that sampler in
   every sensor (keeping its count and seed): these and every other edit of
-  the tree are :mod:`mitsuba_phong.scene.edits`;
+  the tree are :mod:`mitsuba_phong.scene.edits`, which the faces and the
+  accuracy study reach through :class:`SceneFile`'s methods, by traverse
+  key or by name, on a :meth:`SceneFile.copy` where the file's own tree
+  must stay (the viewer's switches and saves, a study's settings);
 - a sample count the sampler cannot take is rounded up here, as Mitsuba
   would round it with a warning, and noted (:mod:`mitsuba_phong.samplers`);
 - before Mitsuba's loaders run, what they misreport or crash on is refused:
