@@ -162,12 +162,15 @@ def put_model(root, name: str, notes: list[str]) -> None:
     bsdf_ids = _bsdf_ids(root)
     shiny = "specular" in model.components()
     gained = []  # diffuse-only BSDFs that gain the model's highlight
+    parents = {child: parent for parent in root.iter() for child in parent}
     for bsdf in root.iter("bsdf"):
         if holds_bsdf(bsdf, bsdf_ids):
             continue
         children = [c for c in bsdf if c.get("name") in kept]
         if shiny and bsdf.get("type") == "diffuse":
-            gained.append(f"'{bsdf.get('id')}'" if bsdf.get("id") else "a diffuse")
+            holder = parents.get(bsdf)  # an unnamed one by what holds it
+            gained.append(f"'{bsdf.get('id')}'" if bsdf.get("id") else
+                          f"the one in '{holder.get('id') or holder.get('type')}'")
         for child in list(bsdf):
             bsdf.remove(child)
         bsdf.set("type", "shading_model")

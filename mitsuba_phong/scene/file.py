@@ -76,7 +76,13 @@ class SceneFile:
         self.repaired: dict[str, int] = {}  # by load(): mesh -> vertex normals replaced
         self.notes: list[str] = []  # what is allowed, but likely not meant; and what was rounded
         self._budget = Budget(self.name)  # what the files read, and where each id is
+        # where a relative file name is looked for, as Mitsuba's resolver does: each
+        # <path> (the last first), the scene file's folder, the working folder
+        self._search = [os.path.dirname(self.path), os.getcwd()]
         self.root = self._expand(self.path, dict(self.defines), set(), 0)
+        for element in self.root.iter():  # once every <path> is known, as Mitsuba resolves them
+            for attribute, name in _file_names(element):
+                element.set(attribute, self._resolved(name))
         self.parameters = sorted(self.parameters)
         unused = {k: v for k, v in self.defines.items() if k not in self._used}
         if unused:
@@ -108,7 +114,8 @@ class SceneFile:
 
     def _expand(self, path: str, params: dict, chain: set, depth: int):
         """The tree of ``path`` with its defaults applied, each ``$name``
-        substituted, file names made absolute and includes inlined."""
+        substituted, its ``<path>`` folders added to the search and includes
+        inlined (found as Mitsuba finds them: :meth:`_resolved`)."""
         if path in chain:
             raise ValueError(f"scene '{self.name}': <include> of '{path}' runs in a circle")
         if depth:
@@ -126,7 +133,6 @@ class SceneFile:
             self._keep_aspect(params, defaults)
         for name, value in defaults.items():
             params.setdefault(name, value)
-        folder = os.path.dirname(path)
         for parent in list(root.iter()):
             for child in list(parent):
                 if child.tag == "default":
@@ -138,17 +144,22 @@ class SceneFile:
                     raise ValueError(f"scene '{path}': '{text}' holds a '$' that is not a parameter "
                                      f"($name, name letters, digits and '_')")
                 element.set(key, value)
-            for attribute, name in _file_names(element):
-                element.set(attribute, self._resolved(name, folder))
+        for parent in list(root.iter()):
+            for child in list(parent):
+                if child.tag == "path":  # a folder to search, itself found by the search
+                    folder = self._resolved(child.get("value", ""), folder=True)
+                    self._search.insert(0, os.path.abspath(folder))
+                    parent.remove(child)
         for parent in list(root.iter()):
             for child in list(parent):
                 if child.tag == "include":
-                    included_path = child.get("filename", "")
+                    included_path = self._resolved(child.get("filename", ""))
                     if not os.path.isfile(included_path):
                         what = not_a_file(included_path)
                         raise ValueError(f"scene '{path}': <include> of '{included_path}': " + (
                             f"{what}, not a scene file" if what else
-                            "no such file (a name is read from the including file's folder)"))
+                            "no such file (a name is looked for in the <path> folders, the scene "
+                            "file's folder and the working folder)"))
                     included = self._expand(included_path, params, chain | {path}, depth + 1)
                     position = list(parent).index(child)
                     parent.remove(child)
@@ -179,18 +190,19 @@ class SceneFile:
             return params[name]
         return _PARAMETER.sub(value, text)
 
-    def _resolved(self, name: str, folder: str) -> str:
-        """``name`` as an absolute path where such a file exists (the naming
-        file's folder, then the working folder), else as it is (for Mitsuba's
-        own resolver, and its message if it is missing); an existing file is an
-        input."""
+    def _resolved(self, name: str, folder: bool = False) -> str:
+        """``name`` as an absolute path where such a file (or ``folder``)
+        exists, looked for as Mitsuba's resolver looks: in each ``<path>``
+        folder (the last first), the scene file's folder, the working folder
+        (not an included file's folder); else as it is (for Mitsuba's message
+        if it is missing). An existing file is an input."""
         if not name:
             return name
-        for base in dict.fromkeys([folder, os.getcwd()]):
+        for base in dict.fromkeys(self._search):
             candidate = os.path.join(base, name)
-            if os.path.isfile(candidate):
+            if os.path.isdir(candidate) if folder else os.path.isfile(candidate):
                 candidate = os.path.abspath(candidate)
-                if candidate not in self.inputs:
+                if not folder and candidate not in self.inputs:
                     self.inputs.append(candidate)
                 return candidate
         return name
