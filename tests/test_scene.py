@@ -131,7 +131,8 @@ def mitsuba_loaded_film(scene_file):
 def test06_includes_inlined_and_file_names_absolute(mi, tmp_path, monkeypatch):
     """An <include> in another folder, whose mesh is named relative to it:
     the tree holds both, with absolute names, loads from any working folder,
-    and lists every file it reads; a file that includes itself is refused."""
+    lists every file it reads, and notes the mesh found where Mitsuba does
+    not look; a file that includes itself is refused."""
     from mitsuba_phong.meshes import bumpy_sphere, write_obj
     from mitsuba_phong.scene import SceneFile
 
@@ -149,6 +150,8 @@ def test06_includes_inlined_and_file_names_absolute(mi, tmp_path, monkeypatch):
     assert scene_file.inputs == [str(main), str(tmp_path / "parts" / "ball.xml"),
                                  str(tmp_path / "parts" / "meshes" / "ball.obj")]
     assert 'value="' + str(tmp_path / "parts" / "meshes" / "ball.obj") + '"' in scene_file.xml()
+    # found beside its include, where Mitsuba does not look (its scene would not load there): said so
+    assert [n for n in scene_file.notes if "beside the file that includes it" in n]
     scene = scene_file.load()
     assert mi.traverse(scene)["ball.bsdf.shininess"][0] == 20.0
     (tmp_path / "loop.xml").write_text('<scene version="3.0.0"><include filename="loop.xml"/></scene>')

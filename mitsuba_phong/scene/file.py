@@ -79,10 +79,11 @@ class SceneFile:
         # where a relative file name is looked for, as Mitsuba's resolver does: each
         # <path> (the last first), the scene file's folder, the working folder
         self._search = [os.path.dirname(self.path), os.getcwd()]
+        self._beside = {}  # element -> the folder of the included file that names its file
         self.root = self._expand(self.path, dict(self.defines), set(), 0)
         for element in self.root.iter():  # once every <path> is known, as Mitsuba resolves them
             for attribute, name in _file_names(element):
-                element.set(attribute, self._resolved(name))
+                element.set(attribute, self._resolved(name, beside=self._beside.get(element)))
         self.parameters = sorted(self.parameters)
         unused = {k: v for k, v in self.defines.items() if k not in self._used}
         if unused:
@@ -144,6 +145,8 @@ class SceneFile:
                     raise ValueError(f"scene '{path}': '{text}' holds a '$' that is not a parameter "
                                      f"($name, name letters, digits and '_')")
                 element.set(key, value)
+            if depth and any(_file_names(element)):
+                self._beside[element] = os.path.dirname(path)
         for parent in list(root.iter()):
             for child in list(parent):
                 if child.tag == "path":  # a folder to search, itself found by the search
@@ -190,22 +193,33 @@ class SceneFile:
             return params[name]
         return _PARAMETER.sub(value, text)
 
-    def _resolved(self, name: str, folder: bool = False) -> str:
+    def _resolved(self, name: str, folder: bool = False, beside: str | None = None) -> str:
         """``name`` as an absolute path where such a file (or ``folder``)
         exists, looked for as Mitsuba's resolver looks: in each ``<path>``
-        folder (the last first), the scene file's folder, the working folder
-        (not an included file's folder); else as it is (for Mitsuba's message
-        if it is missing). An existing file is an input."""
+        folder (the last first), the scene file's folder, the working folder;
+        then ``beside`` (an included file's folder, where Mitsuba does not
+        look: noted); else as it is (for Mitsuba's message if it is
+        missing). An existing file is an input."""
         if not name:
             return name
-        for base in dict.fromkeys(self._search):
+        found = self._resolved_in(name, folder, self._search)
+        if found is None and beside is not None:
+            found = self._resolved_in(name, folder, [beside])
+            if found is not None:
+                self.notes.append(f"'{name}' is found beside the file that includes it only ({found}): "
+                                  f"Mitsuba itself looks in its <path> folders, the scene file's folder "
+                                  f"and the working folder, and would not load this scene")
+        return name if found is None else found
+
+    def _resolved_in(self, name: str, folder: bool, bases) -> str | None:
+        for base in dict.fromkeys(bases):
             candidate = os.path.join(base, name)
             if os.path.isdir(candidate) if folder else os.path.isfile(candidate):
                 candidate = os.path.abspath(candidate)
                 if not folder and candidate not in self.inputs:
                     self.inputs.append(candidate)
                 return candidate
-        return name
+        return None
 
     def _name_plugins(self) -> None:
         """An id for each top-level shape, emitter and sensor without one."""
