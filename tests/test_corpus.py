@@ -23,7 +23,9 @@ CORPUS = pathlib.Path(__file__).parent / "corpus"
 SCENES = sorted(p.name for p in CORPUS.glob("*.xml"))
 MODELS = ["course_phong", "cool_warm", "oren_nayar", "toon", "ward"]
 #: What the lab refuses, and the words of its one line.
-REFUSED = {"course_spot.xml": "course: emitter 'spot' of type SpotLight is not supported"}
+REFUSED = {"course_spot.xml": "course: emitter 'spot' of type SpotLight is not supported",
+           # a nested emitter has no id: named by its shape (before: emitter '')
+           "course_area_light.xml": "course: the emitter of shape 'shape_1' of type AreaLight is not supported"}
 RENDERED = [name for name in SCENES if name not in REFUSED]
 FILTERS = ["box", "tent", "gaussian", "mitchell", "catmullrom", "lanczos"]
 SAMPLERS = ["independent", "stratified", "multijitter", "orthogonal", "ldsampler"]

@@ -547,3 +547,27 @@ def test25_a_copy_of_the_tree_edited_by_traverse_key(mi, tmp_path):
     assert scene_file.xml() == before
     assert tree.load_integrator(aovs="diffuse").class_name() == scene_file.load().integrator().class_name()
     assert scene_file.xml() == before
+
+
+@pytest.mark.parametrize("falloff,intensity,noted", [("none", 30.0, True), ("none", 1.5, False),
+                                                     ("inverse_square", 30.0, False)])
+def test26_a_point_light_written_for_one_over_d_squared_is_noted(mi, tmp_path, falloff, intensity, noted):
+    """Porting: a Mitsuba scene's point light (intensity 30 for 1/d²) under
+    the course's falloff "none" whites out what it faces: noted, with the
+    fix; a light near 1, or the inverse-square falloff, is not."""
+    from mitsuba_phong.scene import SceneFile
+
+    path = tmp_path / "s.xml"
+    path.write_text(MINIMAL.replace('<integrator type="course"/>',
+                                    f'<integrator type="course"><string name="falloff" value="{falloff}"/>'
+                                    '</integrator>').replace(
+        '<point name="position" x="2" y="3" z="4"/>',
+        f'<point name="position" x="2" y="3" z="4"/><rgb name="intensity" value="{intensity}"/>').format(
+        body='<shape type="sphere"/>'))
+    file = SceneFile(str(path))
+    file.load()
+    said = [n for n in file.notes if "falloff" in n]
+    assert said == (["point light 'emitter_0' has intensity 30 and the course integrator's falloff is \"none\" "
+                     "(no 1/d²): surfaces it faces come out white; for a scene written for Mitsuba's point "
+                     "lights set <string name=\"falloff\" value=\"inverse_square\"/>, or an intensity near 1"]
+                    if noted else [])

@@ -127,6 +127,19 @@ class CourseIntegrator(mi.SamplingIntegrator):
         self.shading.check(scene)
         return lights
 
+    def notes(self, scene: mi.Scene) -> list[str]:
+        """What a scene written for Mitsuba's own lights shows under this
+        integrator that its author may not expect: point lights brighter
+        than 2 under ``falloff="none"`` (no 1/d², so a Lambertian surface of
+        reflectance 0.5 facing one shows more than 1: white)."""
+        if self.falloff != "none":
+            return []
+        bright = [(emitter.id(), float(dr.max(self.colour(emitter))[0])) for emitter in self.lights(scene)[1]]
+        return [f"point light '{name}' has intensity {value:g} and the course integrator's falloff is \"none\" "
+                f"(no 1/d²): surfaces it faces come out white; for a scene written for Mitsuba's point lights "
+                f"set <string name=\"falloff\" value=\"inverse_square\"/>, or an intensity near 1"
+                for name, value in bright if value > 2.0]
+
     def switches(self) -> dict[str, tuple[list[str], str]]:
         """The choices that change the kernel, name -> (choices, the current
         one): what a viewer offers as switches."""

@@ -336,7 +336,8 @@ class SceneFile:
                 file = re.search(r'name = "(.*)"', str(shape))
                 check_faces(params["faces"], shape.vertex_count(), file[1] if file else shape.id())
         self.repaired = repair_normals(scene)
-        for note in mesh_notes(scene):  # what renders black or faceted without an error
+        integrator_notes = getattr(scene.integrator(), "notes", None)  # course's: lights for 1/d²
+        for note in [*mesh_notes(scene), *(integrator_notes(scene) if callable(integrator_notes) else [])]:
             if note not in self.notes:
                 self.notes.append(note)
 
