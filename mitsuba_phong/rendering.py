@@ -46,7 +46,8 @@ def render_pixel_centers(scene: mi.Scene, seed: int = 0, integrator: mi.Integrat
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed, width * height)
     radiance, _, _ = integrator.sample(scene, sampler, ray)
-    rgb = mi.Color3f(radiance * weight)
+    # one value a pixel also where the integrator returns a constant (aov's "dd:depth" alone: 0)
+    rgb = mi.Color3f(radiance * weight) + dr.zeros(mi.Color3f, width * height)
     image = mi.TensorXf(dr.ravel(rgb), shape=(height, width, 3))
     dr.eval(image)  # now, while the scene it was traced from is alive
     return image

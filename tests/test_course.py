@@ -579,3 +579,21 @@ def test20_inverted_winding_follows_the_vertex_normals(mi, tmp_path):
     assert len(noted(True, False)) == 1 and "shape 'm' faces inward" in noted(True, False)[0]
     assert noted(True, True) == noted(False, False) == noted(False, True) == []
     assert noted(True, False, {"type": "twosided", "bsdf": RED}) == []
+
+
+def test21_no_covered_pixel_of_the_ambient_scene_is_black(mi):
+    """docs/reliability.md's silhouettes row: at 512², pixel centres, every
+    pixel whose ray hits the bumpy sphere of scenes/ambient.xml is lit (the
+    model shades turned-away normals in the lecture's view): 0 of the about
+    104,000 (the page's figure: this test fails when it no longer holds; the
+    count of hits itself moves by a few pixels between CPUs' ray tests)."""
+    import mitsuba_phong
+    from mitsuba_phong import rendering
+
+    scene = mitsuba_phong.load("ambient", res=512)
+    image = np.array(rendering.render(scene, pixel_centers=True))
+    ray, _ = rendering.pixel_center_rays(scene.sensors()[0])
+    hit = np.array(scene.ray_test(ray)).reshape(image.shape[:2])
+    assert 103_000 < hit.sum() < 105_000 and int((hit & (image.max(axis=-1) <= 0)).sum()) == 0
+    text = (h.SCENES.parent / "docs" / "reliability.md").read_text()
+    assert "0 of the about 104,000 hit pixels of `scenes/ambient.xml` at 512²" in text

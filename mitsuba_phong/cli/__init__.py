@@ -1,6 +1,8 @@
 """Command line: ``mitsuba-phong render SCENE [-o OUT.exr] [options]``,
 ``mitsuba-phong sweep SCENE --param P --values A,B,... -o DIR``,
 ``mitsuba-phong gallery DIR``, ``mitsuba-phong view SCENE``,
+``mitsuba-phong accuracy SCENE -o DIR`` (render time against RMS error for
+the knobs the scene calls for),
 ``mitsuba-phong scenes`` (the bundled scenes), ``mitsuba-phong models`` (the
 registered shading models, with what they declare), ``mitsuba-phong llvm``
 (the libLLVM drjit will use). SCENE is a scene file or, where no such file
