@@ -335,6 +335,11 @@ def test16_what_is_no_regular_file_is_named_as_what_it_is(mi, tmp_path):
         with pytest.raises(ValueError, match=None) as error:
             SceneFile(str(path))
         assert str(error.value) == f"scene '{path}': <include> of '{source}': {what}, not a scene file"
+        # a mesh or texture file name alike (before: Mitsuba opened the FIFO and waited for ever)
+        path.write_text(MINIMAL.format(body=f'<shape type="obj"><string name="filename" value="{source}"/></shape>'))
+        with pytest.raises(ValueError, match=None) as error:
+            SceneFile(str(path))
+        assert str(error.value) == f"scene '{path}': '{source}' is {what}, not a file"
 
 
 def test17_what_a_scene_may_make_the_lab_read_is_bounded(tmp_path):

@@ -156,7 +156,7 @@ class SceneFile:
         for parent in list(root.iter()):
             for child in list(parent):
                 if child.tag == "include":
-                    included_path = self._resolved(child.get("filename", ""))
+                    included_path = self._resolved(child.get("filename", ""), include=True)
                     if not os.path.isfile(included_path):
                         what = not_a_file(included_path)
                         raise ValueError(f"scene '{path}': <include> of '{included_path}': " + (
@@ -193,27 +193,32 @@ class SceneFile:
             return params[name]
         return _PARAMETER.sub(value, text)
 
-    def _resolved(self, name: str, folder: bool = False, beside: str | None = None) -> str:
+    def _resolved(self, name: str, folder: bool = False, beside: str | None = None, include: bool = False) -> str:
         """``name`` as an absolute path where such a file (or ``folder``)
         exists, looked for as Mitsuba's resolver looks: in each ``<path>``
         folder (the last first), the scene file's folder, the working folder;
         then ``beside`` (an included file's folder, where Mitsuba does not
         look: noted); else as it is (for Mitsuba's message if it is
-        missing). An existing file is an input."""
+        missing). An existing file is an input; one that is no regular file
+        (a FIFO Mitsuba would wait on for ever) is refused, but for an
+        ``include``, which says so itself."""
         if not name:
             return name
-        found = self._resolved_in(name, folder, self._search)
+        found = self._resolved_in(name, folder, self._search, refuse=not (folder or include))
         if found is None and beside is not None:
-            found = self._resolved_in(name, folder, [beside])
+            found = self._resolved_in(name, folder, [beside], refuse=not folder)
             if found is not None:
                 self.notes.append(f"'{name}' is found beside the file that includes it only ({found}): "
                                   f"Mitsuba itself looks in its <path> folders, the scene file's folder "
                                   f"and the working folder, and would not load this scene")
         return name if found is None else found
 
-    def _resolved_in(self, name: str, folder: bool, bases) -> str | None:
+    def _resolved_in(self, name: str, folder: bool, bases, refuse: bool) -> str | None:
         for base in dict.fromkeys(bases):
             candidate = os.path.join(base, name)
+            what = not_a_file(candidate) if refuse else None
+            if what:  # Mitsuba would open it, and wait on a FIFO for ever
+                raise ValueError(f"scene '{self.name}': '{name}' is {what}, not a file")
             if os.path.isdir(candidate) if folder else os.path.isfile(candidate):
                 candidate = os.path.abspath(candidate)
                 if not folder and candidate not in self.inputs:
