@@ -1,112 +1,117 @@
-"""Renders to a target error that spend the samples where the error is:
-adaptive sampling per pixel, as Cycles' noise threshold and Arnold's
-adaptive antialiasing do (neither Mitsuba nor pbrt-v4 has it).
+"""The adaptive strategy of a render to a target error
+(:func:`mitsuba_phong.target.render_to_error` with ``adaptive=True``, the
+loop and the rule that vouches): the samples are spent per pixel where the
+error is, as Cycles' noise threshold and Arnold's adaptive antialiasing do
+(neither Mitsuba nor pbrt-v4 has it).
 
-The error of an image (:mod:`mitsuba_phong.error`) is the RMS over its
-pixels and colour channels; with n_p samples at pixel p, pixel p adds
-σ_p²/n_p to the mean squared error, σ_p² the variance of one of its
-samples. For a given total of samples that sum is least where n_p ∝ σ_p
-(a Lagrange multiplier), and a uniform count spends P·Σσ_p²/(Σσ_p)² times
-as many samples for the same error: measured from 32 renders of 16 spp at
-128², 21× on the sphere, 9× on shininess, 30× on ambient, 24× on
-textured — their error sits at silhouettes and texture edges — and 1.2×
-on sphere_on_plane under the path tracer, whose noise is everywhere.
+With n_p samples at pixel p, pixel p adds σ_p²/n_p to the mean squared
+error (σ_p² the variance of one of its samples); for a given total that sum
+is least where n_p ∝ σ_p (a Lagrange multiplier). Each round renders
+BATCHES fresh batches at counts chosen from every earlier round's samples
+(the first round: a uniform MIN_SPP), so that the batches' spread estimates
+the image's error as a uniform render's does (estimating from the samples
+that chose the counts reads too low: in a first version the true error
+exceeded E in 44% of 200 runs). σ_p² is each pixel's pooled estimate
+(degrees of freedom of every round) shrunk towards a prior, the image's
+mean σ² with one round's weight, then averaged over the 3×3 neighbourhood:
+a pixel whose samples all landed on one side of an edge (zero variance)
+keeps the prior's share, and no pixel takes fewer than FLOOR times the
+mean count, so no pixel is frozen at its pilot's count (before issue 27 such
+pixels kept 1 sample a half and held 91% of the true error of a
+path-traced scene). Every pixel is in every batch, so the estimate covers
+every pixel's error.
 
-:func:`render_to_error` first renders a pilot: two independent uniform
-half images with the scene's sampler (2 samples each). Each pixel's σ_p is
-estimated from ((A − B)/2)² times its count, averaged over its 3×3
-neighbourhood (one pixel's estimate has one degree of freedom a channel),
-and the counts are set to n_p = σ_p·Σσ/(3·P·(0.9·E)²) per half (at least
-1, at most MAX_GROWTH times the samples known there). Then a round renders
-two fresh half images at those counts and estimates the image's error by
-RMS((A − B)/2), as a uniform render's: honest because the halves are drawn
-after their counts are chosen (estimating from samples that chose the
-counts reads too low: in a first version, which added samples to the
-pilot's, the true error exceeded E in 44% of 200 runs, and 3.1·E at worst).
-It stops at the first round whose estimate is at most E; otherwise that
-round's samples join what the next counts are chosen from. A round's
-samples are one launch of the integrator over every pixel's lanes: camera
-rays through a jittered grid of the pixel's samples, added up per pixel on
-the host in float64, in lane order (bitwise reproducible). Box filters
-only (each sample in one pixel), RGB films: the colour channels are the
-last round's halves, alpha and AOVs the pilot's."""
+A round's samples are one launch of the integrator over every pixel's
+lanes: camera rays through a jittered grid of the pixel's samples (counts
+per batch are powers of two), the sampler ``independent`` for the rest (a
+stratifying sampler's stratification of the light or occlusion rays is
+lost: where noise is everywhere, as under the path tracer, adaptive takes
+more samples than a uniform multijitter render), added up per pixel on the
+host in float64, in lane order (bitwise reproducible). Box filters only
+(each sample in one pixel), RGB films: alpha is a uniform render's.
+Where it pays: ``benchmarks/target_error.py`` measures it."""
 
 from __future__ import annotations
 
 import math
-import time
 
 import drjit as dr
 import mitsuba as mi
 import numpy as np
-from tqdm import tqdm
 
-from . import arguments, error, interrupts, io, memory, rendering, samplers
-from .rendering import Estimate
+from . import error, interrupts, io, memory, rendering, samplers, target
 
-__all__ = ["MAX_GROWTH", "render_to_error"]
+__all__ = ["Adaptive", "FLOOR", "MAX_GROWTH", "render_to_error"]
 
 #: A pixel's count is at most this many times the samples known there (the
 #: reach of a prediction from them).
 MAX_GROWTH = 16
-#: Most lanes of one launch (a half's pixel samples).
+#: No pixel's count is below this share of the mean count.
+FLOOR = 0.25
+#: Most lanes of one launch (a batch's pixel samples).
 MAX_LANES = 1 << 22
 
 
-def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
-                    integrator: mi.Integrator | None = None) -> Estimate:
-    """The scene rendered until its estimated RMS error is at most
-    ``target_error``, with the samples spent per pixel (module docstring).
-    Returns an :class:`mitsuba_phong.rendering.Estimate` whose ``spp`` is
-    the mean count a pixel took in the image (both halves). Passes as
-    :func:`mitsuba_phong.rendering.render`."""
-    target = error.check_target(target_error)
-    scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
-    sensor = scene.sensors()[0]
-    film = sensor.film()
-    _check_film(film)
-    integrator = arguments.check_integrator(scene, integrator)
-    start = time.perf_counter()
-    # ------------------------------------------------ the pilot: where the noise is
-    kind = samplers.of(sensor.sampler())
-    first = kind.rounded(rendering.FIRST_SPP)
-    pilot = [rendering.render(scene, spp=first, integrator=integrator, seed=rendering.pass_seed(seed, f"pilot{j}"))
-             for j in (0, 1)]
-    known = [error.colour_channels(half, film) * first for half in pilot]  # sums of the samples so far
-    height, width = known[0].shape[:2]
-    known_counts = np.full((height, width), first, dtype=np.int64)
-    # ------------------------------------------------ rounds: fresh halves at the counts the noise asks for
-    counts = np.zeros((height, width), dtype=np.int64)
-    rounds = 0
-    bar = tqdm(desc="render to error", unit=" round", disable=not progress)
-    try:
-        while True:
-            interrupts.check()  # a safe point: between rounds
-            counts = _counts(_squared_difference(known, known_counts), known_counts, rendering.AIM * target, counts)
-            # the image's halves are drawn after their counts are chosen, so
-            # their difference estimates its error as a uniform render's does
-            sums = [_pixel_sums(scene, sensor, integrator, counts,
-                                rendering.pass_seed(seed, f"half{j}/round{rounds}")) for j in (0, 1)]
-            rounds += 1
-            estimate = math.sqrt(_squared_difference(sums, counts).mean() / 3)
-            bar.update(1)
-            bar.set_postfix(spp=f"{2 * counts.mean():.1f}", error=f"{estimate:.3g}")
-            if estimate <= target or counts.max() * 2 >= rendering.MAX_SPP:
-                break
-            known = [k + s for k, s in zip(known, sums)]  # what the next counts are chosen from
-            known_counts = known_counts + counts
-    finally:
-        bar.close()
-    image = np.array((pilot[0] + pilot[1]) * 0.5, dtype=np.float32)  # alpha and AOVs: the pilot's
-    image[..., :3] = ((sums[0] + sums[1]) / (2 * counts[..., None])).astype(np.float32)
-    return Estimate(mi.TensorXf(image), float(2 * counts.mean()), estimate, target, f"adaptive {kind.name}",
-                    rounds, time.perf_counter() - start)
+def render_to_error(scene: mi.Scene, target_error: float, **options) -> target.Estimate:
+    """:func:`mitsuba_phong.target.render_to_error` with ``adaptive=True``."""
+    return target.render_to_error(scene, target_error, adaptive=True, **options)
 
 
-def _squared_difference(sums, counts) -> np.ndarray:
-    """((A − B)/2)² per pixel, summed over the colour channels, of two halves
-    given as sums of ``counts`` samples."""
-    return (((sums[0] - sums[1]) / (2 * counts[..., None])) ** 2).sum(axis=-1)
+class Adaptive:
+    """The per-pixel strategy of :func:`mitsuba_phong.target.render_to_error`."""
+
+    def __init__(self, scene, integrator, seed: int, max_spp: int):
+        self.scene, self.integrator, self.seed = scene, integrator, seed
+        self.sensor = scene.sensors()[0]
+        self.film = self.sensor.film()
+        _check_film(self.film)
+        self.kind = samplers.of(self.sensor.sampler())
+        self.name = f"adaptive {self.kind.name}"
+        width, height = (int(v) for v in self.film.crop_size())
+        self.shape = (height, width)
+        self.cap = 1 << max(max_spp // target.BATCHES, 1).bit_length() - 1  # a power of two
+        self.counts = np.zeros(self.shape, np.int64)  # per batch, this round
+        self.variance = np.zeros(self.shape)  # pooled per-sample variance (over channels) ...
+        self.dof = np.zeros(self.shape)  # ... and its degrees of freedom
+        self.known = np.zeros(self.shape, np.int64)  # samples rendered at each pixel
+        self.colours = None
+
+    @property
+    def count(self) -> float:
+        return float(self.counts.mean())
+
+    def first(self, min_spp: int) -> np.ndarray:
+        per_batch = 1 << max(-(-min_spp // target.BATCHES) - 1, 0).bit_length()
+        return np.full(self.shape, min(per_batch, self.cap), np.int64)
+
+    def render(self, rnd: int, counts: np.ndarray) -> float:
+        """Fresh batches at ``counts`` per batch; their spread joins the
+        pooled variance the next counts are chosen from."""
+        self.counts = counts
+        sums = [_pixel_sums(self.scene, self.sensor, self.integrator, counts,
+                            rendering.pass_seed(self.seed, f"batch{j}/round{rnd}")) for j in range(target.BATCHES)]
+        self.colours = np.array(sums) / counts[None, ..., None]
+        k = target.BATCHES
+        spread = ((self.colours - self.colours.mean(axis=0)) ** 2).sum(axis=(0, -1)) / (k - 1)
+        self.variance = (self.variance * self.dof + spread * counts * (k - 1)) / (self.dof + k - 1)
+        self.dof += k - 1
+        self.known += k * counts
+        return float(k * counts.mean())
+
+    def next_count(self, history, aim: float, spikes: bool) -> np.ndarray:
+        counts = _counts(self.variance, self.dof, self.known, aim, self.counts, self.cap, spikes)
+        if np.array_equal(counts, self.counts):  # the bound is over its aim: more than the same
+            counts = np.minimum(2 * counts, self.cap)
+        return counts
+
+    def at_most(self) -> bool:
+        return bool(self.counts.min() >= self.cap)
+
+    def image(self):
+        image = np.array(rendering.render(self.scene, spp=self.kind.rounded(4), integrator=self.integrator,
+                                          seed=rendering.pass_seed(self.seed, "alpha")), dtype=np.float32)
+        image[..., :3] = self.colours.mean(axis=0).astype(np.float32)
+        return mi.TensorXf(image)
 
 
 def _check_film(film) -> None:
@@ -119,23 +124,26 @@ def _check_film(film) -> None:
         raise ValueError(f"adaptive sampling needs an RGB film (pixel_format rgb or rgba); this one's is {found}")
 
 
-def _counts(squared: np.ndarray, known: np.ndarray, aim: float, before: np.ndarray) -> np.ndarray:
-    """Per half, the samples each pixel takes in the next round: n_p ∝ σ_p
-    for an error of ``aim``, σ_p² estimated from ``squared`` (the per-pixel
-    ((A − B)/2)² of halves of ``known`` samples, summed over channels) times
-    ``known``, averaged over the 3×3 neighbourhood; at least 1 and at least
-    what it took ``before``, at most MAX_GROWTH times ``known`` (the
-    prediction's reach), powers of two (jittered grids), at most MAX_SPP/2."""
-    variance = squared * known
-    padded = np.pad(variance, 1, mode="edge")
+def _counts(variance, dof, known, aim: float, before, cap: int, spikes: bool = False) -> np.ndarray:
+    """Per batch, the samples each pixel takes in the next round: n_p ∝ σ_p
+    for an error of ``aim`` over all the batches, σ_p² the pooled
+    ``variance`` (``dof`` degrees of freedom) shrunk towards the image's
+    mean with BATCHES − 1 degrees of freedom, averaged over the 3×3
+    neighbourhood; at least FLOOR times the mean, what it took ``before``
+    and (``spikes``) twice that, at most MAX_GROWTH times the ``known``
+    samples, powers of two up to ``cap``."""
+    prior = target.BATCHES - 1
+    shrunk = (variance * dof + variance.mean() * prior) / (dof + prior)
+    padded = np.pad(shrunk, 1, mode="edge")
     smooth = sum(padded[1 + dy: padded.shape[0] - 1 + dy, 1 + dx: padded.shape[1] - 1 + dx]
                  for dy in (-1, 0, 1) for dx in (-1, 0, 1)) / 9
     sigma = np.sqrt(smooth)
-    wanted = sigma * sigma.sum() / (3 * sigma.size * aim ** 2)
-    floor = np.maximum(before, 1)
-    wanted = np.clip(np.ceil(wanted), floor, np.maximum(MAX_GROWTH * known, floor))
+    wanted = sigma * sigma.sum() / (3 * sigma.size * aim ** 2) / target.BATCHES
+    wanted = np.maximum(wanted, FLOOR * wanted.mean())
+    floor = np.maximum(before * (2 if spikes else 1), 1)
+    wanted = np.clip(np.ceil(wanted), floor, np.maximum(MAX_GROWTH * known // target.BATCHES, floor))
     counts = 2 ** np.ceil(np.log2(wanted))
-    return np.minimum(counts, rendering.MAX_SPP // 2).astype(np.int64)
+    return np.minimum(counts, cap).astype(np.int64)
 
 
 def _pixel_sums(scene, sensor, integrator, extra: np.ndarray, seed: int) -> np.ndarray:

@@ -174,13 +174,16 @@ def _plan(kind: samplers.Sampler, total: int, width: int, height: int, max_lanes
 def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False, seed: int = 0,
            progress: bool = False, max_lanes: int = MAX_LANES,
            integrator: mi.Integrator | None = None,
-           pass_seconds: float | None = PASS_SECONDS, target_error: float | None = None) -> mi.TensorXf:
+           pass_seconds: float | None = PASS_SECONDS, target_error: float | None = None,
+           adaptive: bool = False) -> mi.TensorXf:
     """Render the scene's first sensor (``spp`` overrides its sampler's count,
     rounded up as the sampler rounds it: :func:`sample_count`;
     ``pixel_centers`` takes one sample at each pixel centre instead;
-    ``target_error`` renders until the image's estimated RMS error is at most
-    that, with as many samples as that takes:
-    :func:`render_to_error`, which also says what it did).
+    ``target_error`` renders until the lab vouches that the image's RMS
+    error is at most that, with as many samples as that takes, or says it
+    cannot; ``adaptive`` then spends them per pixel:
+    :func:`mitsuba_phong.target.render_to_error`, which also says what it
+    did).
 
     Passes keep what the sampler gives: the ``independent`` sampler's
     samples are split into passes of fewer samples (10 = 8 + 2), those of a
@@ -189,7 +192,14 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     the samples (:attr:`mitsuba_phong.samplers.Sampler.stratified`). Each pass
     has its own seed (:func:`pass_seed`; the first, ``seed`` itself, so a
     render of one pass is ``mi.render``'s), and the passes are combined in a
-    fixed order.
+    fixed order. A split render is the unsplit one in expectation for every
+    reconstruction filter: a band is rendered with the filter's reach
+    (⌈radius − ½⌉ rows) of margin on either side and only its own rows
+    kept, so each of its pixels gets every sample the filter reaches; passes
+    by samples with a filter other than the box add their sums of weighted
+    samples and of weights and are developed once (a box filter's weights
+    per pixel are its sample count, so its passes are a weighted mean of
+    developed images, as before).
 
     Reproducible: with a box filter the result is bitwise the same on every
     run and from any thread (on the CPU) where each pass's count is a power
@@ -229,7 +239,9 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     if target_error is not None:
         if spp is not None or pixel_centers:
             raise ValueError("target_error chooses the samples itself: give it without spp and pixel_centers")
-        return render_to_error(scene, target_error, seed, progress, integrator).image
+        return render_to_error(scene, target_error, seed, progress, integrator, adaptive=adaptive).image
+    if adaptive:
+        raise ValueError("adaptive chooses where the samples of a target_error render go: give target_error")
     if pixel_centers:
         sample_count(sensor, spp)  # checked all the same
         return render_pixel_centers(scene, seed, integrator)
@@ -244,6 +256,10 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
         pending = []  # halves of a pass split by time, the next last; then the planned passes
         crop = mi.traverse(sensor)
         offset, size = mi.ScalarPoint2u(film.crop_offset()), mi.ScalarVector2u(film.crop_size())
+        box = film.rfilter().class_name() == "BoxFilter"
+        # rows beyond a band that a sample can reach with the filter (box: none)
+        margin = 0 if box else math.ceil(film.rfilter().radius() - 0.5)
+        raw_sums = False  # whether image holds sums of weighted samples, to be developed
         seconds_per_lane = None  # of the pass before, once one ran
         image, cropped = None, False
         bar = tqdm(total=total * width * height, desc="render", unit=" samples", unit_scale=True,
@@ -260,29 +276,45 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
                         pending.append(rest)  # the other half, right after
                 start = time.perf_counter()
                 banded = step.rows != height
-                if banded:  # the band as the film's crop window
-                    crop["film.crop_offset"] = mi.ScalarPoint2u(offset[0], offset[1] + step.row)
-                    crop["film.crop_size"] = mi.ScalarVector2u(width, step.rows)
+                if banded:  # the band and a filter's reach of margin as the film's crop window
+                    top, bottom = max(0, step.row - margin), min(height, step.row + step.rows + margin)
+                    crop["film.crop_offset"] = mi.ScalarPoint2u(offset[0], offset[1] + top)
+                    crop["film.crop_size"] = mi.ScalarVector2u(width, bottom - top)
                     crop.update()
                     cropped = True
-                pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=step.spp,
-                                       seed=pass_seed(seed, k))
-                if banded:  # its rows of the whole image
+                seed_k = pass_seed(seed, k)
+                whole = not banded and step.spp == total  # the render in one pass
+                if banded or whole or box:
+                    pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=step.spp, seed=seed_k)
+                if banded:  # the band's own rows of the whole image
                     channels = pass_image.shape[2]
                     if image is None:
                         image = mi.TensorXf(dr.zeros(mi.Float, height * width * channels),
                                             shape=(height, width, channels))
-                    band = dr.arange(mi.UInt32, step.rows * width * channels) + step.row * width * channels
-                    dr.scatter(image.array, pass_image.array, band)  # in place: .array is the tensor's
-                else:
+                    values = dr.arange(mi.UInt32, step.rows * width * channels)
+                    own = dr.gather(mi.Float, pass_image.array, values + (step.row - top) * width * channels)
+                    band = values + step.row * width * channels
+                    dr.scatter(image.array, own, band)  # in place: .array is the tensor's
+                elif whole:
+                    image = pass_image
+                elif box:  # each pixel's weights sum to its samples: a weighted mean of the passes
                     weighted = pass_image * (step.spp / total) if step.spp != total else pass_image
                     image = weighted if image is None else image + weighted
+                else:  # any other filter: the passes' sums of weighted samples and of weights, added
+                    integrator.render(scene, sensor, seed=seed_k, spp=step.spp, develop=False)
+                    raw = film.develop(raw=True)
+                    image = raw if image is None else image + raw
+                    raw_sums = True
                 # evaluate now: a lazy sum would keep every pass's image alive
                 # (3840×2160 in 32 passes: 6.5 GB peak instead of ~2)
                 dr.eval(image)
                 seconds_per_lane = (time.perf_counter() - start) / (step.rows * step.spp * width)
                 bar.update(step.rows * step.spp * width)
                 k += 1
+            if raw_sums and image is not None:  # developed once, as one render of all the samples
+                film.prepare(integrator.aov_names())
+                film.put_block(mi.ImageBlock(image, film.crop_offset(), film.rfilter(), border=False))
+                image = film.develop()
         finally:
             bar.close()
             sampler.set_sample_count(scene_spp)
@@ -292,113 +324,10 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
     return image
 
 
-# ---------------------------------------------------------------- renders to a target error
-
-#: Samples per half image of the first round of a render to a target error.
-FIRST_SPP = 2
-#: Most samples per pixel a render to a target error takes (both halves).
-MAX_SPP = 1 << 16
-#: Largest growth of the sample count from one round to the next; before a
-#: stratified sampler's decay is fitted (it may be as steep as n^-1, and a
-#: prediction by n^-1/2 would overshoot), the smaller one.
-MAX_GROWTH, FIRST_GROWTH = 16, 4
-#: Rounds aim this far below the target: an estimate just under it is
-#: accepted, one just over it would cost a whole further round.
-AIM = 0.9
-
-
-@dataclass
-class Estimate:
-    """A render to a target error: the ``image``, the ``spp`` it took (both
-    halves; per pixel on average where :mod:`mitsuba_phong.adaptive` chose
-    them), its ``error`` as estimated
-    (:func:`mitsuba_phong.error.estimated_error`), the ``target``, the
-    ``sampler``'s name, the ``rounds`` rendered and the
-    ``seconds`` they took; ``reached`` is False where MAX_SPP stopped it."""
-
-    image: mi.TensorXf
-    spp: float
-    error: float
-    target: float
-    sampler: str
-    rounds: int
-    seconds: float
-
-    @property
-    def reached(self) -> bool:
-        return self.error <= self.target
-
-    def __str__(self):
-        outcome = "" if self.reached else f" (the target {self.target:.3g} not reached at {MAX_SPP} spp)"
-        return (f"estimated RMS error {self.error:.3g} (target {self.target:.3g}) with the {self.sampler} "
-                f"sampler, {self.spp:.4g} samples per pixel in {self.rounds} round"
-                f"{'s' if self.rounds != 1 else ''}, {self.seconds:.2f} s{outcome}")
-
-
 def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
-                    integrator: mi.Integrator | None = None) -> Estimate:
-    """The scene rendered until its estimated RMS error is at most
-    ``target_error``: rounds of two half images (:func:`mitsuba_phong.error.estimated_error`),
-    each round's count predicted from the last estimates by the error's
-    decay, n^−α (α = ½ for the independent sampler; fitted between 0.5 and 1
-    for the stratified ones once two rounds ran, growing at most
-    FIRST_GROWTH-fold before), aiming at AIM·target.
-    The independent sampler's rounds add samples to the halves; a
-    stratified sampler's render the halves anew at the new count (its
-    stratification spans one render). Stops at MAX_SPP (``reached`` is then
-    False). Passes as :func:`mitsuba_phong.rendering.render`."""
-    target = error.check_target(target_error)
-    scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
-    integrator = arguments.check_integrator(scene, integrator)
-    sensor = scene.sensors()[0]
-    kind = samplers.of(sensor.sampler())
-    film = sensor.film()
-    start = time.perf_counter()
-    half = kind.rounded(FIRST_SPP)
-    halves, counts = [None, None], [0, 0]  # the half images and their samples
-    history = []  # (samples per half, estimated error) of each round
-    bar = tqdm(desc="render to error", unit=" round", disable=not progress)
-    try:
-        while True:
-            interrupts.check()
-            for j in (0, 1):  # seeds of their own for each half and round
-                image = render(scene, spp=half, integrator=integrator,
-                               seed=pass_seed(seed, f"half{j}/round{len(history)}"))
-                if kind.stratified or halves[j] is None:
-                    halves[j], counts[j] = image, half
-                else:  # the independent sampler: more samples of the same half
-                    total = counts[j] + half
-                    halves[j] = halves[j] * (counts[j] / total) + image * (half / total)
-                    counts[j] = total
-                dr.eval(halves[j])
-            estimate = error.estimated_error(error.colour_channels(halves[0], film),
-                                              error.colour_channels(halves[1], film))
-            history.append((counts[0], estimate))
-            bar.update(1)
-            bar.set_postfix(spp=2 * counts[0], error=f"{estimate:.3g}")
-            if estimate <= target or 2 * counts[0] >= MAX_SPP:
-                break
-            needed = _needed(history, target * AIM, fitted=kind.stratified)
-            growth = FIRST_GROWTH if kind.stratified and len(history) == 1 else MAX_GROWTH
-            needed = min(needed, growth * counts[0], MAX_SPP // 2)
-            half = kind.rounded(max(needed, counts[0] + 1) if kind.stratified else max(needed - counts[0], 1))
-    finally:
-        bar.close()
-    image = (halves[0] + halves[1]) * 0.5
-    dr.eval(image)
-    return Estimate(image, 2 * counts[0], estimate, target, kind.name, len(history), time.perf_counter() - start)
+                    integrator: mi.Integrator | None = None, **options):
+    """:func:`mitsuba_phong.target.render_to_error` (renders to a target
+    error live there; ``adaptive=True`` spends the samples per pixel)."""
+    from . import target
 
-
-def _needed(history, aim: float, fitted: bool) -> int:
-    """Samples per half at which the error should fall to ``aim``, by
-    error ∝ n^−α through the last round: α = ½, or (``fitted``) the slope
-    between the last two rounds, kept within [0.5, 1]."""
-    n, error = history[-1]
-    alpha = 0.5
-    if fitted and len(history) > 1 and history[-2][1] > 0 and error > 0 and history[-2][0] != n:
-        slope = -math.log(error / history[-2][1]) / math.log(n / history[-2][0])
-        alpha = min(max(slope, 0.5), 1.0)
-    if error <= 0:
-        return n
-    # in logarithms: (error/aim)^(1/α) overflows a float for the smallest aims
-    return math.ceil(n * math.exp(min(math.log(error / aim) / alpha, math.log(MAX_SPP))))
+    return target.render_to_error(scene, target_error, seed, progress, integrator, **options)

@@ -127,3 +127,74 @@ def test05_split_keeps_the_stratification(mi):
     independent, e3 = variance("independent")
     assert abs(split - unsplit) < h.Z * np.hypot(e1, e2)
     assert independent - unsplit > h.Z * np.hypot(e1, e3)
+
+
+FILTERS = ["box", "tent", "gaussian", "mitchell", "catmullrom", "lanczos"]
+STRATIFYING = ["stratified", "multijitter", "orthogonal", "ldsampler"]
+
+
+def filtered_scene(mi, rfilter, sampler, spp, res=32):
+    """A diffuse sphere against a constant sky (edges everywhere a filter
+    reaches), ``rfilter`` and ``sampler`` on the film."""
+    return mi.load_dict({
+        "type": "scene", "integrator": {"type": "direct"},
+        "sensor": {"type": "perspective", "fov": 30,
+                   "to_world": mi.ScalarTransform4f().look_at([0, 0, 4], [0, 0, 0], [0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": rfilter}},
+                   "sampler": {"type": sampler, "sample_count": spp}},
+        "sphere": {"type": "sphere", "bsdf": {"type": "diffuse"}}, "sky": {"type": "constant"}})
+
+
+def first_band_is_the_unsplit_renders(mi, rfilter, sampler):
+    """Band 0 of a render split into bands of 8 rows is the unsplit render's
+    first 8 rows: the same seed, lanes and pixels, and (with the filter's
+    radius of margin) every sample the filter reaches. Equal up to the
+    order of the filter's float32 sums (values ~1: 1e-5 is ~100 ulp); a
+    band cropped at its edges (before issue 27) was off by up to 0.03."""
+    from mitsuba_phong import rendering, samplers
+
+    spp = samplers.named(sampler).rounded(16)
+    scene = filtered_scene(mi, rfilter, sampler, spp)
+    split = np.array(rendering.render(scene, seed=3, max_lanes=32 * 8 * spp, pass_seconds=None))
+    unsplit = np.array(rendering.render(scene, seed=3, pass_seconds=None))
+    np.testing.assert_allclose(split[:8], unsplit[:8], rtol=0, atol=1e-5, err_msg=f"{rfilter} {sampler}")
+    return split, unsplit
+
+
+@pytest.mark.parametrize("rfilter", ["gaussian", "lanczos"])
+def test06_a_split_render_is_the_unsplit_render(mi, rfilter):
+    """Issue 27 §3, the default run's share (test07: every filter and
+    sampler): a stratifying sampler's bands carry the filter's margin."""
+    first_band_is_the_unsplit_renders(mi, rfilter, "multijitter")
+
+
+def expectation_statistic(split, unsplit):
+    """Mean over pixels and channels of t², t the difference of the two
+    means over seeds in standard errors (sample variances of each side)."""
+    se2 = split.var(0, ddof=1) / len(split) + unsplit.var(0, ddof=1) / len(unsplit)
+    difference = split.mean(0) - unsplit.mean(0)
+    return float(np.mean(difference ** 2 / np.maximum(se2, 1e-20)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rfilter", FILTERS)
+@pytest.mark.parametrize("sampler", ["independent", *STRATIFYING])
+def test07_split_equals_unsplit_for_every_filter_and_sampler(mi, rfilter, sampler):
+    """Every filter × every sampler: split into passes (independent: 12 =
+    8 + 4, added as sums of weighted samples and of weights, developed once)
+    or bands of 8 rows (the stratifying ones, band 0 also held as test06
+    does), a split render equals the unsplit one in expectation: over 12
+    seeds a side, the mean of t² over the pixels (t of 22 degrees of
+    freedom: E[t²] = 22/20 = 1.1, Var[t²] ≈ 2.9) stays below 1.1 + 5
+    standard errors, counting the 3 channels and a filter's ~4 neighbours as
+    one (3072 values, ~256 independent: 1.1 + 5·√(2.9/256) = 1.63)."""
+    from mitsuba_phong import rendering, samplers
+
+    if sampler != "independent":
+        first_band_is_the_unsplit_renders(mi, rfilter, sampler)
+    spp = 12 if sampler == "independent" else samplers.named(sampler).rounded(16)
+    scene = filtered_scene(mi, rfilter, sampler, spp)
+    split = np.array([np.array(rendering.render(scene, seed=s, max_lanes=32 * 8 * spp if sampler != "independent"
+                                                else 1 << 23, pass_seconds=None)) for s in range(12)], np.float64)
+    unsplit = np.array([np.array(mi.render(scene, seed=100 + s)) for s in range(12)], np.float64)
+    assert expectation_statistic(split, unsplit) < 1.63

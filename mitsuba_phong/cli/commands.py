@@ -111,6 +111,8 @@ class Command:
 
 class Render(Command):
     name, help = "render", "render a Mitsuba XML scene to EXR and a PNG preview"
+    #: The exit status of a --target-error render the lab cannot vouch for.
+    CANNOT_VOUCH = 3
     parents = (scene_options, sampling_options, lab_options, display_options)
 
     def arguments(self, parser):
@@ -119,12 +121,17 @@ class Render(Command):
         parser.add_argument("--pixel-centers", action="store_true",
                             help="one sample at each pixel centre, box filter (rasterizer parity)")
         parser.add_argument("--target-error", type=float, metavar="E",
-                            help="render until the image's estimated RMS error (over pixels and "
-                                 "colour channels, in its linear units) is at most E, e.g. 0.01; "
-                                 "chooses the samples itself")
+                            help="render until the lab vouches that the image's RMS error (over pixels "
+                                 "and colour channels, in its linear units) is at most E, e.g. 0.01: a 95%% "
+                                 "bound from 8 independent batches, at least 32 spp, no estimate resting "
+                                 "on a few samples far above their pixel's mean; chooses the samples "
+                                 "itself. Where it cannot vouch (65,536 spp) it says why and exits with "
+                                 "status 3, the image written")
         parser.add_argument("--adaptive", action="store_true",
                             help="with --target-error: spend the samples per pixel where the error is "
-                                 "(box filters, RGB films)")
+                                 "(box filters, RGB films). It pays only where the error sits in few "
+                                 "pixels of a large image (see the guide): on small images and under the "
+                                 "path tracer it takes more time than a uniform render")
 
     def run(self, args):
         check_sampling(args)
@@ -144,7 +151,7 @@ class Render(Command):
         output = args.output or outputs.default_output(scene_path(args))
         outputs.check_output(output)
         scene, loaded = load(args)  # first: mitsuba loads only once the libLLVM is checked
-        from mitsuba_phong import adaptive, io, rendering
+        from mitsuba_phong import io, rendering, target
 
         outputs.check_not_inputs(outputs.outputs_of(output), scene.inputs)
         outputs.make_folder(os.path.dirname(output))
@@ -155,9 +162,10 @@ class Render(Command):
                 pixel_format = io.pixel_format(loaded.sensors()[0].film())
         note(f"rendering {scene.name}")
         with plugin_errors():
+            estimate = None
             if args.target_error is not None:
-                render_to_error = adaptive.render_to_error if args.adaptive else rendering.render_to_error
-                estimate = render_to_error(loaded, args.target_error, seed=args.seed, progress=True)
+                estimate = target.render_to_error(loaded, args.target_error, seed=args.seed, progress=True,
+                                                  adaptive=args.adaptive)
                 note(str(estimate))
                 image = estimate.image
             else:
@@ -165,6 +173,8 @@ class Render(Command):
                                          pixel_centers=args.pixel_centers, seed=args.seed, progress=True)
         aovs = [] if args.pixel_centers else loaded.integrator().aov_names()
         outputs.write_render(image, output, aovs, pixel_format, display=args.display)
+        if estimate is not None and not estimate.vouched:
+            raise SystemExit(self.CANNOT_VOUCH)  # the image is written; the line above said why
 
 
 class Sweep(Command):
