@@ -11,7 +11,7 @@ import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
 SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "target_error", "startup", "memory",
-           "opengl", "viewer_latency", "sweeps", "scaling"]
+           "opengl", "viewer_latency", "sweeps", "scaling", "jerry"]
 
 
 @pytest.mark.slow  # about a minute in all: in CI's slow run (.ci/run), not the default one
