@@ -18,9 +18,10 @@ SINGLE_PASS = """
 import sys, mitsuba_phong
 mi = mitsuba_phong.init()
 from mitsuba_phong.rendering import render
+from mitsuba_phong.memory import MAX_ELEMENTS
 import drjit as dr
 scene = mi.load_file(sys.argv[1], res=sys.argv[2])
-dr.eval(render(scene, spp=int(sys.argv[3]), max_lanes=1 << 40))
+dr.eval(render(scene, spp=int(sys.argv[3]), max_lanes=MAX_ELEMENTS))  # one pass, however large
 """
 
 

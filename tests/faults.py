@@ -19,6 +19,8 @@ import sys
 import textwrap
 import time
 
+from helpers import DIAGNOSTICS  # what runs, notes: stderr lines of their own
+
 #: The writer child: writes pairs k = 1, 2, … and after each interrupted
 #: write checks what is on disk; reports JSON counts on stdout at the end.
 WRITER = textwrap.dedent("""
@@ -218,7 +220,7 @@ def classify(result: dict, signum: int) -> str:
     signal came after the work was done, and the process ended within 0.2 s
     of it), or what went wrong."""
     lines = [line for line in result["stderr"].splitlines() if line.strip() and "\r" not in line
-             and not line.startswith(("render:", "sweep", "gallery"))]
+             and not line.startswith(("render:", "sweep", "gallery", *DIAGNOSTICS))]
     if any(name.startswith(".") for name in result["files"]):
         return "hidden file left"
     if "Traceback" in result["stderr"] or "Fatal Python" in result["stderr"] or "terminate called" in \

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from helpers import DIAGNOSTICS  # what runs, notes: lines of their own before the error
 
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"
 #: Each bundled scene made small (16 pixels high, 2 samples): the mutants
@@ -145,7 +146,7 @@ def check_mutant(worker, folder, mutant, mi):
     status, stderr = result["status"], result["stderr"]
     # what a terminal shows: a progress bar redraws its line after each '\r'
     lines = [line.split("\r")[-1] for line in stderr.split("\n")]
-    lines = [line for line in lines if line.strip()]
+    lines = [line for line in lines if line.strip() and not line.startswith(DIAGNOSTICS)]
     assert status in (0, 1), (status, stderr, text)
     assert "Traceback" not in stderr, (stderr, text)
     after = digest(folder)
