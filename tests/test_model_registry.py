@@ -227,7 +227,8 @@ def test05_models_lists_every_shipped_model(mi):
     assert "energy conserving:  with normalization=energy" in course
     assert "reciprocal:         with normalization=energy" in course
     assert "shininess  16       [0, 1e+06]" in course
-    assert "energy conserving:  yes" in sections["oren_nayar"]
+    assert "energy conserving:  yes" in sections["ward"]
+    assert "energy conserving:  no" in sections["oren_nayar"]  # false near grazing (issue 26)
     assert "energy conserving:  no" in sections["toon"]
 
 

@@ -6,14 +6,10 @@ import pytest
 
 from mitsuba_phong.models import MODELS
 
-#: Every model shipped (registered on import: ward and the others that join),
-#: at its defaults, and course_phong's options: each normalization and lobe,
-#: the metal tint and cosine-only sampling, without their full product.
-SHIPPED = [(name, {}) for name in sorted(MODELS)] + [
-    ("course_phong", {"normalization": "energy"}),
-    ("course_phong", {"normalization": "energy", "lobe": "blinn_phong", "specular_mode": "metal"}),
-    ("course_phong", {"lobe": "blinn_phong", "sampling": "cosine"}),
-]
+#: Every model shipped, over its whole declared space: check_model draws the
+#: option rows (for course_phong every pair of choices), the corners, branch
+#: values and random interior points of the parameters, incidences to 89°.
+SHIPPED = ["course_phong", "toon", "oren_nayar", "ward", "cool_warm"]
 
 
 def wrap_model():
@@ -38,7 +34,7 @@ def white(model, **extra):
                  "specular_reflectance": {"type": "rgb", "value": [0.5, 0.5, 0.5]}}, **extra)
 
 
-@pytest.mark.parametrize("model, extra, conserving", [("oren_nayar", {"roughness": 0.8}, True),
+@pytest.mark.parametrize("model, extra, conserving", [("oren_nayar", {"roughness": 0.8}, False),
                                                       ("toon", {"bands": 4.0}, False)])
 def test01_shipped_models_pass_the_harness(lab, model, extra, conserving):
     from mitsuba_phong import testing
@@ -160,15 +156,21 @@ def test06_declarations_are_checked_when_registering(lab):
         register_model("reserved", Reserved)
 
 
-@pytest.mark.parametrize("model, options", SHIPPED,
-                         ids=[f"{m}-{'-'.join(o.values()) or 'defaults'}" for m, o in SHIPPED])
-def test07_check_model_passes_every_shipped_model(lab, model, options):
+@pytest.mark.parametrize("model", SHIPPED)
+def test07_check_model_passes_every_shipped_model(lab, model):
+    """At every setting it draws; every χ² test's quadrature converges (only
+    a cosine sampler's albedo of a sharp lobe and a declared jump's gradient
+    may be left unchecked, and are said)."""
     from mitsuba_phong import testing
+    from mitsuba_phong.testing import space
 
-    checks = testing.check_model(model, **options)
-    claims = lab.load_dict({"type": "shading_model", "model": model, **options}).m_model
-    assert checks == ["sampling", "energy"] + (["reciprocity"] if claims.reciprocal else []) + \
+    checks = testing.check_model(model)
+    reciprocal = any(lab.load_dict({"type": "shading_model", "model": model, **row}).m_model.reciprocal
+                     for row in space.option_rows(MODELS[model]))
+    assert checks == ["sampling", "energy"] + (["reciprocity"] if reciprocal else []) + \
         ["stability", "terminator", "turned away", "gradient"]
+    assert all(u.startswith(("the sampled albedo", "the gradient of shininess = 0")) for u in checks.unchecked), \
+        checks.unchecked
 
 
 def test08_check_model_takes_a_class_and_leaves_the_registry_alone(lab):
@@ -234,14 +236,14 @@ def broken_models():
         def diffuse(self, wi, wo, p):  # finite, and overflows float32 once a light multiplies it
             return 1e30 * super().diffuse(wi, wo, p)
 
-    return [(WrongPdf, "sampling: sampling does not match pdf at 0° incidence"),
+    return [(WrongPdf, "sampling: χ² rejects the sampler against the pdf .* at defaults at θi = 0°"),
             (SubtractsLight, "stability: eval is negative"),
-            (Enormous, "stability: eval reaches 3.\\d+e\\+29, above 1e\\+06, the largest a BSDF may be"),
+            (Enormous, "stability: eval exceeds 1e\\+06, the largest a BSDF may be \\(\\d.\\d+e\\+2\\d\\)"),
             (NanAtGrazing, "stability: eval is not finite"),
-            (NanAtABound, "stability: eval is not finite .* at k = 1$"),
+            (NanAtABound, "stability: eval is not finite .* at .*k = 1,"),
             (Brightener, "energy: albedo .* > 1 for a model that claims to conserve energy"),
             (FalselyReciprocal, "reciprocity: f\\(wi, wo\\)/cos θo = .* for a model that claims reciprocity"),
-            (DetachedGradient, "gradient: d/d k of the mean of eval is 0 by AD but 0.2")]
+            (DetachedGradient, "gradient: d/d k of the mean of eval is 0 by AD but 0.\\d")]
 
 
 def test09_check_model_names_the_failed_check(lab, tmp_path, monkeypatch, capsys):

@@ -121,17 +121,14 @@ class Render(Command):
         parser.add_argument("--pixel-centers", action="store_true",
                             help="one sample at each pixel centre, box filter (rasterizer parity)")
         parser.add_argument("--target-error", type=float, metavar="E",
-                            help="render until the lab vouches that the image's RMS error (over pixels "
-                                 "and colour channels, in its linear units) is at most E, e.g. 0.01: a 95%% "
-                                 "bound from 8 independent batches, at least 32 spp, no estimate resting "
-                                 "on a few samples far above their pixel's mean; chooses the samples "
-                                 "itself. Where it cannot vouch (65,536 spp) it says why and exits with "
-                                 "status 3, the image written")
+                            help="render until the lab vouches that the image's RMS error (pixels and colour "
+                                 "channels, linear units) is at most E, e.g. 0.01 (a 95%% bound from 8 batches, "
+                                 "at least 32 spp, no estimate resting on a few samples far above their pixel's "
+                                 "mean); else it says why and exits with status 3, the image written")
         parser.add_argument("--adaptive", action="store_true",
-                            help="with --target-error: spend the samples per pixel where the error is "
-                                 "(box filters, RGB films). It pays only where the error sits in few "
-                                 "pixels of a large image (see the guide): on small images and under the "
-                                 "path tracer it takes more time than a uniform render")
+                            help="with --target-error: spend the samples per pixel where the error is (box "
+                                 "filters, RGB films); on the scenes measured it took more time than a uniform "
+                                 "render (benchmarks/target_error.py, the guide)")
 
     def run(self, args):
         check_sampling(args)
@@ -151,7 +148,7 @@ class Render(Command):
         output = args.output or outputs.default_output(scene_path(args))
         outputs.check_output(output)
         scene, loaded = load(args)  # first: mitsuba loads only once the libLLVM is checked
-        from mitsuba_phong import io, rendering, target
+        from mitsuba_phong import io, rendering
 
         outputs.check_not_inputs(outputs.outputs_of(output), scene.inputs)
         outputs.make_folder(os.path.dirname(output))
@@ -164,8 +161,8 @@ class Render(Command):
         with plugin_errors():
             estimate = None
             if args.target_error is not None:
-                estimate = target.render_to_error(loaded, args.target_error, seed=args.seed, progress=True,
-                                                  adaptive=args.adaptive)
+                estimate = rendering.render_to_error(loaded, args.target_error, seed=args.seed, progress=True,
+                                                     adaptive=args.adaptive)
                 note(str(estimate))
                 image = estimate.image
             else:
@@ -393,6 +390,41 @@ class View(Command):
             raise CLIError(f"cannot listen on {args.host}:{args.port}: {error.strerror or error}") from None
 
 
+class Check(Command):
+    name, help = "check", "hold a file's shading models to their claims (mitsuba_phong.testing.check_model): " \
+                          "each check, its budget and its verdict; exit status 1 if one fails"
+    parents = (lab_options,)
+
+    def arguments(self, parser):
+        parser.add_argument("file", metavar="FILE.py", help="a Python file (or module) that registers models")
+        parser.add_argument("model", nargs="?", help="the model to check (default: every one the file registers)")
+        parser.add_argument("--full", action="store_true", help="the exhaustive sweep (every option "
+                                                                "combination, more settings and samples)")
+
+    def run(self, args):
+        init_lab(args)
+        from mitsuba_phong.models import import_models
+        from mitsuba_phong.testing import check_model
+        from mitsuba_phong.validate import one_line
+
+        try:
+            names = import_models(args.file)
+        except ImportError as error:
+            raise CLIError(one_line(str(error))) from None
+        if args.model and args.model not in names:
+            raise CLIError(f"'{args.file}' registers {', '.join(names)}, not '{args.model}'")
+        for model in [args.model] if args.model else names:
+            show(f"{model}:")
+            try:
+                report = check_model(model, "full" if args.full else "quick",
+                                     lambda check, plan, verdict: show(f"  {check}: {verdict} — {plan}"))
+            except AssertionError as error:
+                raise CLIError(one_line(str(error))) from None
+            for what in report.unchecked:
+                show(f"  not checked: {what}")
+            show(f"  all checks pass ({report.seconds:.1f} s)")
+
+
 #: The commands by name, in the order --help lists them.
 COMMANDS = {command.name: command for command in (Render(), Sweep(), Accuracy(), Gallery(), Scenes(), Models(),
-                                                  LLVM(), View())}
+                                                  Check(), LLVM(), View())}

@@ -90,6 +90,12 @@ class ShadingModel:
       integrator then computes the UV tangent frame at its hits.
     - ``nondifferentiable``: the parameters eval is piecewise constant in (or
       jumps with), whose gradients check_model does not compare.
+    - ``discontinuities``: name -> the values of a parameter at which eval
+      jumps (course_phong's s = 0): check_model draws them, and compares the
+      gradient there one-sided (from above where the bounds allow), with no
+      difference stencil across one.
+    - ``branches``: name -> values where the model's code branches (a
+      ``dr.select`` on the parameter): check_model draws them too.
 
     A specular component is assumed to scale with ``specular_reflectance``: a
     constant black one leaves the component out of the kernel."""
@@ -103,6 +109,8 @@ class ShadingModel:
     shades_turned_away = False
     anisotropic = False
     nondifferentiable: tuple = ()
+    discontinuities: dict = {}
+    branches: dict = {}
 
     def __init__(self, **options):
         unknown = set(options) - set(self.options)
@@ -131,6 +139,29 @@ class ShadingModel:
         if value is None:
             return dr.zeros(mi.Spectrum, dr.width(wo))
         return dr.select(self.shaded(wi, wo, turned_away), value, 0.0)
+
+    @classmethod
+    def offers_world(cls) -> bool:
+        """Whether every component has a world-space form (``diffuse_world``,
+        ``specular_world``: the same value from :class:`WorldDirections`), so
+        that :meth:`value_world` needs no shading frame; never for an
+        anisotropic model (its tangent is the frame's)."""
+        return not cls.anisotropic and all(callable(getattr(cls, f"{name}_world", None))
+                                           for name in cls.components())
+
+    def value_world(self, d, p, diffuse: bool = True, specular: bool = True, turned_away: bool = False):
+        """:meth:`value` from world-space directions ``d`` (a
+        :class:`WorldDirections`) by the ``*_world`` components (only where
+        :meth:`offers_world`), zero outside :meth:`shaded` (whose wi.z and
+        wo.z are N·V and N·L). The caller applies its own mask where the
+        light is seen."""
+        terms = [getattr(self, f"{name}_world")(d, p) for name, wanted in (("diffuse", diffuse), ("specular", specular))
+                 if wanted and name in self.components()]
+        if not terms:
+            return dr.zeros(mi.Spectrum, dr.width(d.wo))
+        value = returned(self, "value_world", terms[0] if len(terms) == 1 else terms[0] + terms[1])
+        return dr.select(self.shaded(mi.Vector3f(0.0, 0.0, d.cos_i), mi.Vector3f(0.0, 0.0, d.cos_o), turned_away),
+                         value, 0.0)
 
     def density(self, wi, wo, p, diffuse: bool = True, specular: bool = True):
         """The density of :meth:`sample`, zero outside :meth:`shaded` (and
@@ -165,6 +196,16 @@ class ShadingModel:
     def components(cls) -> list[str]:
         """The components the model defines: "diffuse", "specular" or both."""
         return [name for name in ("diffuse", "specular") if callable(getattr(cls, name, None))]
+
+
+class WorldDirections:
+    """The directions of a world-space evaluation: the shading normal ``n``,
+    ``wi`` to the eye (V), ``wo`` to the light (L), all unit world vectors,
+    and their cosines ``cos_i`` = N·V and ``cos_o`` = N·L, formed once."""
+
+    def __init__(self, n, wi, wo):
+        self.n, self.wi, self.wo = n, wi, wo
+        self.cos_i, self.cos_o = dr.dot(n, wi), dr.dot(n, wo)
 
 
 # ---------------------------------------------------------------- lobe mixtures

@@ -15,7 +15,7 @@ import mitsuba as mi
 
 from .. import validate
 from .base import ShadingModel, mixture_pdf, mixture_sample
-from .lobes import LOBES, POWERS
+from .lobes import LOBES, POWERS, lean_power
 from .parameters import Float
 
 
@@ -82,6 +82,9 @@ class CoursePhong(ShadingModel):
                "normalization": tuple(NORMALIZATIONS), "sampling": ("mixture", "cosine"),
                "highlight": tuple(POWERS)}
     shades_turned_away = True  # V·R and N·H hold for any eye, as in the lecture's shader
+    #: x^0 = 1 also where x <= 0 (the whole lit hemisphere), x^s = 0 there for
+    #: every s > 0: eval jumps at s = 0, whose gradient is the one from above
+    discontinuities = {"shininess": (0.0,)}
 
     def __init__(self, specular_mode="plastic", lobe="phong", normalization="course",
                  sampling="mixture", highlight="exact"):
@@ -103,6 +106,19 @@ class CoursePhong(ShadingModel):
         """tint · k · max(1 − versine, 0)^s."""
         s = p.shininess
         highlight = self.power(self.lobe.versine(wi, wo), s) * self.normalization.factor(self.lobe, s, wo.z)
+        return self.mode.tint(p) * highlight
+
+    def diffuse_world(self, d, p):
+        """:meth:`diffuse` from world-space directions (N·L = ``d.cos_o``)."""
+        return p.diffuse_reflectance * (dr.inv_pi * d.cos_o)
+
+    def specular_world(self, d, p):
+        """:meth:`specular` from world-space directions, the lobe's versine
+        by ``versine_world``; ``highlight="exact"`` by
+        :func:`~.lobes.lean_power` (the same x^s in fewer operations)."""
+        s = p.shininess
+        power = lean_power if self.power is POWERS["exact"] else self.power
+        highlight = power(self.lobe.versine_world(d), s) * self.normalization.factor(self.lobe, s, d.cos_o)
         return self.mode.tint(p) * highlight
 
     # ---------------------------------------------------------------- sampling

@@ -10,11 +10,12 @@ from .base import ShadingModel
 class OrenNayar(ShadingModel):
     """tex/π·(A + B·max(0, cos(φi − φo))·sin α·tan β)·cos θo with α = max(θi, θo),
     β = min(θi, θo), A = 1 − σ²/(2(σ² + 0.33)), B = 0.45σ²/(σ² + 0.09).
-    Reciprocal, and reflects at most what arrives (tex ≤ 1)."""
+    Reciprocal. Not energy conserving: near grazing incidence the B term
+    adds about B/2 while A loses less (σ = 0.11 at 80°: albedo 1.0057 with
+    tex = 1, found by check_model's sweep of σ), so it makes no such claim."""
 
     parameters = {"roughness": 0.5}
     bounds = {"roughness": (0.0, 1.6)}
-    energy_conserving = True
     reciprocal = True
 
     def diffuse(self, wi, wo, p):

@@ -45,6 +45,14 @@ from .base import ShadingModel, mixture_pdf, mixture_sample
 #: denormal cosines) finite, so that no inf·0 reaches a value or, through a
 #: masked lane, a gradient: with it every factor below stays within float32.
 MIN_HZ = 1e-15
+#: The least h_z that eval's cos θo/h_z² divides by. At the mirror direction
+#: eval is 1/(4π αx αy cos θ), without bound at grazing for every α; with
+#: h_z >= 2^-7 it stays <= 1/(2^-7 π αx αy) <= 2^21/π = 6.7e5 for α >= 2^-7,
+#: inside the gate's 1e6 (validate.MAX_EVAL). It changes eval only where
+#: cos θi + cos θo < 2^-7 (both within 0.45° of the horizon), lowering it
+#: there: still reciprocal (h_z is symmetric), still albedo <= spec. The pdf
+#: keeps the true h_z: it is the sampler's density.
+EVAL_MIN_HZ = 2.0 ** -7
 
 
 class WardLobe:
@@ -65,10 +73,11 @@ class WardLobe:
     def value(self, wi, wo, ax, ay):
         """f_s·cos θo per unit spec: (h·h)/h_z⁴ · exp(−e) · cos θo / (π αx αy),
         grouped as (h·h/h_z²)·exp(−e) — at most 1, as 1 + tan²θh <= 1 + e for
-        α <= 1 — times cos θo/h_z² (cos θo <= h_z): no overflow, no inf·0."""
+        α <= 1 — times cos θo/max(h_z, EVAL_MIN_HZ)² (cos θo <= h_z): no
+        overflow, no inf·0, at most 1/(EVAL_MIN_HZ π αx αy)."""
         h, hz2, ratio = self.half(wi, wo)
         e = self.exponent(h, hz2, ax, ay)
-        return (ratio * dr.exp(-e)) * (wo.z / hz2) * dr.inv_pi / (ax * ay)
+        return (ratio * dr.exp(-e)) * (wo.z / dr.maximum(hz2, EVAL_MIN_HZ ** 2)) * dr.inv_pi / (ax * ay)
 
     def pdf(self, wi, wo, ax, ay):
         """The solid-angle density of wo = reflect(−wi, ĥ) for ĥ drawn with

@@ -25,6 +25,19 @@ class _Unfrozen:
         self.value = None
 
 
+class _PerLane:
+    """A texture's stand-in holding one value per lane (:meth:`ShadingModelBSDF.lanes`)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def eval(self, si, active=True):
+        return self.value
+
+    def eval_1(self, si, active=True):
+        return self.value
+
+
 class ShadingModelBSDF(mi.BSDF):
     r"""
     .. _bsdf-shading_model:
@@ -164,6 +177,32 @@ class ShadingModelBSDF(mi.BSDF):
         for option, choices in type(self.m_model).options.items():
             found[option] = (list(choices), self.m_options[option])
         return found
+
+    @contextlib.contextmanager
+    def lanes(self, values: dict):
+        """Evaluate with one value per lane (the harness's sweeps of a model's
+        declared space): ``values`` maps ``diffuse_reflectance``,
+        ``specular_reflectance`` (mi.Color3f) and declared parameters (mi.Float,
+        or mi.Color3f for an RGB one) to arrays as wide as the queries that
+        follow; the specular component stays in the kernel. Restored on exit."""
+        saved = (dict(self.m_parameters), self.m_diffuse_reflectance, self.m_specular_reflectance,
+                 self.m_has_specular)
+        try:
+            for key, value in values.items():
+                lane = value if isinstance(value, mi.Float) else _PerLane(value)
+                if key == "diffuse_reflectance":
+                    self.m_diffuse_reflectance = lane
+                elif key == "specular_reflectance":
+                    self.m_specular_reflectance = lane
+                elif key in self.m_parameters:
+                    self.m_parameters[key] = lane
+                else:
+                    raise KeyError(f"{self.m_label}: no parameter '{key}'")
+            self.m_has_specular = "specular" in self.m_index
+            yield self
+        finally:
+            (self.m_parameters, self.m_diffuse_reflectance, self.m_specular_reflectance,
+             self.m_has_specular) = saved
 
     def declared_parameters(self) -> dict:
         """The model's parameters by name (:class:`mitsuba_phong.models.base.Parameter`)."""

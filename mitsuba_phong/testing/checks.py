@@ -138,6 +138,31 @@ def check_energy(bsdf: mi.BSDF, claims_conservation: bool,
     return sampled
 
 
+def hard_pairs(rng, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` (wi, wo) pairs of unit directions, random mixed with the hard
+    ones, in a cycle of ten: the normal (0, 5), exactly grazing (1), below the
+    horizon (2, 7), wo = wi (3, 8), wo the mirror of wi (4), just above the
+    horizon (6: z = 1e-5), near grazing and mirrored (9: z log-uniform in
+    [1e-7, 1e-2], where a lobe at the mirror direction peaks)."""
+    def directions():
+        v = rng.normal(size=(count, 3))
+        v /= np.linalg.norm(v, axis=1, keepdims=True)
+        v[::5] = [0, 0, 1]
+        v[1::10] = [1, 0, 0]  # exactly grazing
+        v[6::10] = [0.99999999995, 0, 1e-5]  # just above the horizon
+        v[2::5, 2] = -np.abs(v[2::5, 2])
+        z = np.exp(rng.uniform(np.log(1e-7), np.log(1e-2), len(v[9::10])))
+        azimuth = rng.uniform(0, 2 * np.pi, len(z))
+        r = np.sqrt(1 - z * z)
+        v[9::10] = np.stack([r * np.cos(azimuth), r * np.sin(azimuth), z], axis=1)
+        return v
+
+    wi, wo = directions(), directions()
+    wo[3::5] = wi[3::5]
+    wo[4::5] = wi[4::5] * [-1, -1, 1]
+    return wi, wo
+
+
 def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0, largest: float | None = None) -> None:
     """eval, pdf and sample give finite values for random directions mixed
     with the hard ones: the normal, grazing (z = 0 and z = 1e-5), below the
@@ -148,20 +173,7 @@ def check_stability(bsdf: mi.BSDF, sample_count: int = 1 << 14, seed: int = 0, l
     from ..validate import MAX_EVAL
 
     largest = MAX_EVAL if largest is None else largest
-    rng = np.random.default_rng(seed)
-
-    def directions():
-        v = rng.normal(size=(sample_count, 3))
-        v /= np.linalg.norm(v, axis=1, keepdims=True)
-        v[::5] = [0, 0, 1]
-        v[1::10] = [1, 0, 0]  # exactly grazing
-        v[6::10] = [0.99999999995, 0, 1e-5]  # just above the horizon
-        v[2::5, 2] = -np.abs(v[2::5, 2])
-        return v
-
-    wi, wo = directions(), directions()
-    wo[3::5] = wi[3::5]
-    wo[4::5] = wi[4::5] * [-1, -1, 1]
+    wi, wo = hard_pairs(np.random.default_rng(seed), sample_count)
     si = _interaction(wi)
     ctx = mi.BSDFContext()
     wo_jit = mi.Vector3f(wo.T.astype(np.float32))

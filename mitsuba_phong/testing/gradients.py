@@ -27,7 +27,7 @@ GRADIENT_RTOL = 1e-2
 GRADIENT_ATOL = 2.0 ** -10
 
 
-def _float32_within(value: float, lo: float = -np.inf, hi: float = np.inf) -> float:
+def float32_within(value: float, lo: float = -np.inf, hi: float = np.inf) -> float:
     """The float32 nearest ``value`` that lies in [lo, hi]: a parameter is
     stored as a float32, and the plugin's gate compares that to the bounds
     (float32(1.6) > 1.6)."""
@@ -44,15 +44,21 @@ def _scale(theta: float) -> float:
     return abs(theta) or 1.0
 
 
-def _derivative(quantity, theta: float, bounds):
+def _derivative(quantity, theta: float, bounds, jumps=()):
     """d quantity/dθ by central differences (one-sided, second order, where a
-    bound leaves no room on one side); the step as in :data:`GRADIENT_STEP`."""
+    bound leaves no room on one side); the step as in :data:`GRADIENT_STEP`.
+    ``jumps``: values where the quantity is declared to jump: no stencil
+    reaches across one (it counts as a bound). (At a jump itself the
+    derivative is not defined: check_model does not compare it there.)"""
     lo, hi = bounds
     h = GRADIENT_STEP * _scale(theta)
 
     def at(t):  # the parameter is a float32: difference the values it takes
-        t = _float32_within(t, lo, hi)
+        t = float32_within(t, lo, hi)
         return t, quantity(t)
+
+    lo = max([lo] + [j for j in jumps if j < theta])
+    hi = min([hi] + [j for j in jumps if j > theta])
 
     if theta - h >= lo and theta + h <= hi:
         (a, qa), (b, qb) = at(theta - h), at(theta + h)
@@ -67,13 +73,14 @@ def _derivative(quantity, theta: float, bounds):
 
 
 def check_gradients(bsdf: mi.BSDF, keys: Sequence[str], bounds: dict | None = None,
-                    count: int = PAIR_COUNT, seed: int = 5) -> dict:
+                    count: int = PAIR_COUNT, seed: int = 5, jumps: dict | None = None) -> dict:
     """For each traversed parameter in ``keys`` (a float or a constant
     colour, moved along (1, 1, 1)), the AD derivative of Q = mean over fixed
     random direction pairs of the sum of eval's channels against central
     differences (:data:`GRADIENT_STEP`, :data:`GRADIENT_RTOL`,
     :data:`GRADIENT_ATOL`). ``bounds``: key -> (min, max) the steps stay
-    within. Returns key -> (AD, FD)."""
+    within; ``jumps``: key -> values where eval is declared to jump (see
+    :func:`_derivative`). Returns key -> (AD, FD)."""
     bounds = bounds or {}
     params = mi.traverse(bsdf)
     wi, wo = _pairs(count, seed)
@@ -91,7 +98,7 @@ def check_gradients(bsdf: mi.BSDF, keys: Sequence[str], bounds: dict | None = No
 
         try:
             q = quantity(theta)
-            fd = _derivative(quantity, theta, bounds.get(key, (-np.inf, np.inf)))
+            fd = _derivative(quantity, theta, bounds.get(key, (-np.inf, np.inf)), (jumps or {}).get(key, ()))
             value = type(original)(original)
             dr.enable_grad(value)
             params[key] = value

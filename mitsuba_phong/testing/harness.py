@@ -1,19 +1,23 @@
-"""The whole harness on a shading model: :func:`check_model`."""
+"""The whole harness on a shading model: :func:`check_model`, over the
+space the model declares (:mod:`.space`), with a stated budget
+(:mod:`.budget`) and a :class:`Report` of each check, its budget and its
+verdict."""
 
 from __future__ import annotations
+
+import time
 
 import mitsuba as mi
 import numpy as np
 
-from .checks import (
-    check_energy,
-    check_reciprocity,
-    check_sampling,
-    check_stability,
-    check_terminator,
-    check_turned_away,
-)
-from .gradients import _float32_within, check_gradients
+from . import budget, sampling, space, sweeps
+from .checks import PAIR_COUNT
+from .gradients import check_gradients
+
+#: What each level draws: χ² samples and cells per test, lanes of random
+#: settings for stability and the claims, settings × pairs for reciprocity.
+EFFORT = {"quick": {"count": 1 << 16, "cells": 512, "lanes": 1 << 16, "settings": 64, "pairs": 256},
+          "full": {"count": 1 << 18, "cells": 2048, "lanes": 1 << 19, "settings": 1024, "pairs": 512}}
 
 
 def _model_of(model):
@@ -48,41 +52,76 @@ def _rgb(value):
 
     return RGB((value,) * 3).property(value)
 
-def check_model(model: str | type, /, **parameters) -> list[str]:
+
+
+class Report(list):
+    """The names of the checks run (a list, as check_model has always
+    returned), with ``lines``: (check, budget, verdict) each, and
+    ``unchecked``: what the harness could not check, in words."""
+
+    def __init__(self, label: str):
+        super().__init__()
+        self.label, self.lines, self.unchecked, self.seconds = label, [], [], 0.0
+
+    def text(self) -> str:
+        """Each check, its budget and its verdict, a line each, and what was not checked."""
+        lines = [f"{self.label}:"] + [f"  {check}: {verdict} — {plan}" for check, plan, verdict in self.lines]
+        lines += [f"  not checked: {what}" for what in self.unchecked]
+        return "\n".join(lines)
+
+
+def _lab():
+    """mitsuba with a variant set and the lab's plugins registered (init() where none is)."""
+    import mitsuba_phong
+
+    if mi.variant() is None:
+        return mitsuba_phong.init()
+    try:
+        mi.load_dict({"type": "shading_model", "model": "course_phong"})
+    except Exception:  # a variant set by the user, the lab not registered for it
+        mitsuba_phong.register()
+    return mi
+
+
+def check_model(model: str | type, level: str = "quick", show=None, /, **parameters) -> Report:
     """The whole harness on a shading model (a registered name or a
     ShadingModel subclass, registered for the checks under a private name if
-    it is not). ``parameters``: plugin properties — the model's parameters
-    (floats, RGB triples or texture dicts) and options — at which to check it.
+    it is not), over the space it declares itself valid in: every option row
+    (:func:`.space.option_rows`), at each setting of :func:`.space.settings`
+    (defaults, corners, branch values, random interior points) and random
+    settings per lane, incidences up to 89°. ``parameters`` (floats, RGB
+    triples or texture dicts, and options) pin those parameters and options
+    to the values given. ``level``: "quick" (the default suite) or "full"
+    (the slow sweep: every option combination, more settings, incidences and
+    samples). ``show``: called with each (check, budget, verdict) as it
+    finishes. Calls ``mitsuba_phong.init()`` where no variant is set.
 
-    Checks, in order, each raising AssertionError whose message starts with
-    ``check_model('name'): <check>:``
+    Checks, each raising AssertionError whose message starts with
+    ``check_model('name'): <check>:`` and names the parameters and directions:
 
-    - ``sampling``: χ² of ``sample`` against ``pdf`` at 0°, 45°, 80° incidence;
-    - ``energy``: sampled and uniform white-furnace albedos agree and, where
-      the model claims ``energy_conserving``, stay <= 1 — with white diffuse
-      0.5 + specular 0.5, and each component alone at 1, where both exist;
-    - ``reciprocity``: where the model claims ``reciprocal`` (nothing where it
-      does not): :func:`check_reciprocity`;
-    - ``stability``: finite, non-negative eval, pdf and sample weights, eval
-      within the gate's float32 budget (``validate.MAX_EVAL``), at grazing,
-      near-grazing, normal, mirrored and below-horizon directions, at the
-      given values, with black reflectances, each term alone, and with each
-      float or RGB parameter at its lower and upper bound (and 0 where
-      allowed);
-    - ``terminator``: :func:`check_terminator`, held to the model's
-      ``shades_past_terminator`` claim;
-    - ``turned away``: :func:`check_turned_away`, held to the model's
-      ``shades_turned_away`` claim (the lecture's view of silhouettes);
-    - ``gradient``: AD against central differences (:func:`check_gradients`)
-      for both reflectances and every declared parameter not in the model's
-      ``nondifferentiable`` (those traversed as one value, not textures).
+    - ``sampling``: χ² of ``sample`` against ``pdf`` on cells adapted to the
+      lobe (:mod:`.sampling`), and the pdf's integral against the share of
+      valid samples; Mitsuba's significance, Šidák-corrected over every test;
+    - ``energy``: the sampled albedo against the quadrature's, and <= 1 where
+      the model claims ``energy_conserving`` (reflectances summing to <= 1);
+    - ``reciprocity`` where the model claims it;
+    - ``stability``: finite, non-negative eval, pdf and weights, eval <= the
+      gate's ``MAX_EVAL``, at random settings and hard directions;
+    - ``terminator``, ``turned away``: held to the model's claims;
+    - ``gradient``: AD against central differences at each setting, one-sided
+      not compared at the model's declared ``discontinuities`` (listed in
+      ``unchecked``), no stencil across one.
 
-    Returns the names of the checks run, e.g. ``["sampling", "energy",
-    "stability", "terminator", "turned away", "gradient"]``."""
+    A test whose quadrature does not converge is not checked: it is listed in
+    the report's ``unchecked``, neither passed nor failed. Returns the
+    :class:`Report`."""
+    _lab()
     name, cls, registered_here = _model_of(model)
     label = f"check_model({model!r})" if isinstance(model, str) else f"check_model({cls.__name__})"
+    if level not in EFFORT:
+        raise ValueError(f"check_model: level must be one of {', '.join(EFFORT)}, got {level!r}")
     try:
-        return _check_model(name, cls, label, {k: _property(v) for k, v in parameters.items()})
+        return _check_model(name, cls, label, parameters, level, show)
     finally:
         if registered_here:
             from ..models import MODELS
@@ -90,8 +129,29 @@ def check_model(model: str | type, /, **parameters) -> list[str]:
             MODELS.pop(name, None)
 
 
-def _check_model(name, cls, label, properties):
+def _check_model(name, cls, label, given, level, show):
     from ..models.parameters import parameters_of
+
+    started = time.perf_counter()
+    effort = EFFORT[level]
+    report = Report(label)
+    options = {k: v for k, v in given.items() if k in cls.options}
+    fixed = {k: v for k, v in given.items() if k not in cls.options}
+    declared = parameters_of(cls)
+    rows = [row for row in space.option_rows(cls, level) if all(row[k] == v for k, v in options.items())] \
+        or [dict(space.option_rows(cls, "full")[0], **options)]
+    drawn = []
+    for setting in space.settings(cls, level):
+        values = dict(setting.values)
+        for key, value in fixed.items():
+            if key in declared and isinstance(value, (int, float, tuple, list)):
+                values[key] = tuple(map(float, value)) if isinstance(value, (tuple, list)) else float(value)
+        setting.values = values
+        if all(str(s.values) != str(values) for s in drawn):
+            drawn.append(setting)
+    lane_fixed = {k: setting_value for k, setting_value in drawn[0].values.items() if k in fixed}
+    textured = {k: v for k, v in fixed.items() if k not in lane_fixed}  # texture dicts: loaded, not swept
+    incidences = space.incidences(cls, level)
 
     def failing(check, run):
         try:
@@ -101,81 +161,126 @@ def _check_model(name, cls, label, properties):
         except Exception as error:  # a model that raises, or rejects a value within its bounds
             raise AssertionError(f"{label}: {check}: {type(error).__name__}: {error}") from error
 
-    def bsdf_dict(diffuse, specular, **extra):
-        return dict({"type": "shading_model", "model": name, "diffuse_reflectance": _rgb(diffuse),
-                     "specular_reflectance": _rgb(specular)}, **dict(properties, **extra))
+    def bsdf_for(row, values=None):
+        properties = {"type": "shading_model", "model": name, **row, **{k: _property(v) for k, v in textured.items()}}
+        for key, value in (values or {}).items():
+            properties[key] = declared[key].property(value) if not isinstance(value, tuple) else \
+                {"type": "uniform", "value": value[0]} if len(set(value)) == 1 else {"type": "rgb", "value": list(value)}
+        return mi.load_dict(properties)
 
-    nondifferentiable = tuple(getattr(cls, "nondifferentiable", ()))
-    undeclared = set(nondifferentiable) - set(cls.parameters)
-    if undeclared:
-        raise AssertionError(f"{label}: declaration: nondifferentiable names undeclared "
-                             f"parameters {sorted(undeclared)}")
+    bsdfs = [failing("load", lambda row=row: bsdf_for(row)) for row in rows]
     both = len(cls.components()) == 2
-    white = bsdf_dict(0.5, 0.5) if both else bsdf_dict(1.0, 1.0)
-    bsdf = failing("load", lambda: mi.load_dict(white))
-    claims = bsdf.m_model  # per instance: CoursePhong's claims follow its options
-    run = []
+    # white furnaces of total reflectance 1: both terms, each alone (the one term a model has)
+    reflectances = [(0.5, 0.5), (1.0, 0.0), (0.0, 1.0)] if both else \
+        [(1.0, 0.0)] if "diffuse" in cls.components() else [(0.0, 1.0)]
+    plans = []
+    for row, bsdf in zip(rows, bsdfs):
+        tests = [sampling.Test(dict(s.values), reflectances[(j + k) % len(reflectances)], space.direction(*inc),
+                               f"{s.label()}{', ' if row else ''}{', '.join(f'{a} = {b}' for a, b in row.items())}"
+                               f" at θi = {inc[0]:g}°" + (f", φi = {inc[1]:g}°" if inc[1] else ""), s)
+                 for j, s in enumerate(drawn) for k, inc in enumerate(incidences)]
+        plans.append((row, bsdf, tests))
+    total = sum(len(tests) for _, _, tests in plans)
+    alpha = budget.sidak(total)
+    z = budget.normal_bound(alpha)
+    outcomes = []
+    for row, bsdf, tests in plans:
+        claims = bsdf.m_model
+        outcomes += failing("sampling", lambda: sampling.run(
+            bsdf, tests, effort["count"], effort["cells"], alpha, z, seed=0,
+            past_terminator=bool(claims.shades_past_terminator), conserving=bool(claims.energy_conserving)))
+    unchecked = [o for o in outcomes if o.verdict == "unchecked"]
+    report.unchecked += [f"sampling and energy at {o.test.label}, {o.test.reflectance}: {o.reasons[0]}"
+                         for o in unchecked]
+    report.unchecked += [f"the sampled albedo at {o.test.label}, {o.test.reflectance}: {o.unchecked_albedo}"
+                         for o in outcomes if o.unchecked_albedo]
 
-    failing("sampling", lambda: check_sampling(white))
-    run.append("sampling")
+    def verdict(check, plan, kinds):
+        bad = [o for o in outcomes if o.verdict == "fail" and any(any(w in r for w in kinds) for r in o.reasons)]
+        checked = len(outcomes) - len(unchecked)
+        result = f"pass ({checked} of {len(outcomes)} tests; {len(unchecked)} not checked)"
+        report.lines.append((check, plan, "fail" if bad else result))
+        report.append(check)
+        if show:
+            show(*report.lines[-1])
+        if bad:
+            o = bad[0]
+            reasons = "; ".join(r for r in o.reasons if any(w in r for w in kinds))
+            raise AssertionError(f"{label}: {check}: {reasons}, at {o.test.label} (diffuse, specular "
+                                 f"{o.test.reflectance}), {len(bad)} of {len(outcomes)} tests fail")
 
-    def energy():
-        for diffuse, specular in [(0.5, 0.5), (1.0, 0.0), (0.0, 1.0)] if both else [(1.0, 1.0)]:
-            try:
-                check_energy(mi.load_dict(bsdf_dict(diffuse, specular)), bool(claims.energy_conserving),
-                             past_terminator=bool(claims.shades_past_terminator))
-            except AssertionError as error:
-                raise AssertionError(f"{error} (diffuse {diffuse:g}, specular {specular:g})") from None
+    plan = budget.sampling_line(total, effort["count"], effort["cells"]) + \
+        f"; {len(rows)} option rows × {len(drawn)} settings × {len(incidences)} incidences"
+    verdict("sampling", plan, ("χ²", "pdf", "samples fell"))
+    verdict("energy", f"the same {total} tests: the sampled albedo within z = {z:.2f} standard errors of the "
+            f"quadrature's (converged to 1e-4)" + (", and <= 1 (the claim)" if any(b.m_model.energy_conserving for b in bsdfs)
+                                                  else ""), ("albedo", "never reaches"))
 
-    failing("energy", energy)
-    run.append("energy")
+    def step(check, plan, run):
+        failing(check, run)
+        report.lines.append((check, plan, "pass"))
+        report.append(check)
+        if show:
+            show(*report.lines[-1])
 
-    if claims.reciprocal:
-        failing("reciprocity", lambda: check_reciprocity(bsdf))
-        run.append("reciprocity")
+    if any(b.m_model.reciprocal for b in bsdfs):
+        step("reciprocity", budget.draws_line(effort["settings"] * effort["pairs"], "(setting, direction pair)s "
+                                               f"per option row ({effort['settings']} settings)"),
+             lambda: [sweeps.reciprocity(b, cls, effort["settings"], effort["pairs"], 3, lane_fixed)
+                      for b in bsdfs if b.m_model.reciprocal])
+    step("stability", budget.draws_line(effort["lanes"], "(setting, direction pair)s per option row, a tenth "
+                                        "of them hard (grazing, normal, below the horizon, mirrored)"),
+         lambda: [sweeps.stability(b, cls, effort["lanes"], 0, lane_fixed) for b in bsdfs])
 
-    def stability():
-        cases = [("the given values", {}),
-                 ("black reflectances", {"diffuse_reflectance": _rgb(0.0), "specular_reflectance": _rgb(0.0)}),
-                 # each term alone: one below 0 can hide under the other in the sum
-                 ("the diffuse term alone", {"diffuse_reflectance": _rgb(1.0), "specular_reflectance": _rgb(0.0)}),
-                 ("the specular term alone", {"diffuse_reflectance": _rgb(0.0), "specular_reflectance": _rgb(1.0)})]
-        for key, parameter in parameters_of(cls).items():
-            lo, hi = parameter.bounds
-            for v in [v for v in (lo, hi) if np.isfinite(v)] + ([0.0] if lo < 0.0 < hi else []):
-                v = _float32_within(v, lo, hi)  # the bound, as a float32 parameter holds it
-                cases.append((f"{key} = {v:g}", {key: parameter.property(v)}))
-        for what, extra in cases:
-            try:
-                check_stability(mi.load_dict(dict(white, **extra)))
-            except AssertionError as error:
-                raise AssertionError(f"{error}, at {what}") from None
+    def claim_checks():
+        for b in bsdfs:
+            sweeps.claims(b, cls, effort["lanes"] // 4, 1, lane_fixed, bool(b.m_model.shades_past_terminator),
+                          bool(b.m_model.shades_turned_away))
 
-    failing("stability", stability)
-    run.append("stability")
+    try:
+        claim_checks()
+    except AssertionError as error:
+        check, _, message = str(error).partition(": ")
+        raise AssertionError(f"{label}: {check}: {message}") from None
+    for check in ("terminator", "turned away"):
+        report.lines.append((check, budget.draws_line(effort["lanes"] // 4, "random settings and direction pairs"),
+                             "pass"))
+        report.append(check)
+        if show:
+            show(*report.lines[-1])
 
-    failing("terminator", lambda: check_terminator(bsdf, bool(claims.shades_past_terminator)))
-    run.append("terminator")
-
-    failing("turned away", lambda: check_turned_away(bsdf, bool(claims.shades_turned_away)))
-    run.append("turned away")
+    jumps = {k: tuple(v) for k, v in getattr(cls, "discontinuities", {}).items()}
+    nondifferentiable = tuple(getattr(cls, "nondifferentiable", ()))
+    one_sided = []
 
     def gradients():
-        params = mi.traverse(bsdf)
-        keys, key_bounds = [], {}
-        candidates = [("diffuse_reflectance", (0.0, np.inf)), ("specular_reflectance", (0.0, np.inf))] + \
-            [(k, p.bounds) for k, p in parameters_of(cls).items() if k not in nondifferentiable]
-        for key, key_range in candidates:
-            # a float parameter is traversed as `key`, a constant colour as
-            # `key.value`; a texture with several values has no one value to step
-            for traversed in (key, f"{key}.value"):
-                if traversed in params.keys() and \
-                        len(set(np.array(params[traversed]).ravel().tolist())) == 1:
-                    keys.append(traversed)
-                    key_bounds[traversed] = key_range
-                    break
-        return check_gradients(bsdf, keys, key_bounds)
+        for row in rows[:1] if level == "quick" else rows:
+            for setting in drawn:
+                bsdf = bsdf_for(row, setting.values)
+                params = mi.traverse(bsdf)
+                keys, key_bounds = [], {}
+                candidates = [("diffuse_reflectance", (0.0, np.inf)), ("specular_reflectance", (0.0, np.inf))] + \
+                    [(k, p.bounds) for k, p in declared.items() if k not in nondifferentiable]
+                for key, key_range in candidates:
+                    if key in setting.at_jump:  # no derivative there to compare: said, not skipped silently
+                        one_sided.append(f"{key} = {setting.at_jump[key]:g}")
+                        continue
+                    for traversed in (key, f"{key}.value"):
+                        if traversed in params.keys() and len(set(np.array(params[traversed]).ravel().tolist())) == 1:
+                            keys.append(traversed)
+                            key_bounds[traversed] = key_range
+                            break
+                try:
+                    check_gradients(bsdf, keys, key_bounds, jumps=jumps)
+                except AssertionError as error:
+                    raise AssertionError(f"{error}, at {setting.label()}") from None
 
-    failing("gradient", gradients)
-    run.append("gradient")
-    return run
+    step("gradient", f"AD against central differences at {len(drawn)} settings × {PAIR_COUNT} direction pairs",
+         gradients)
+    if one_sided:
+        report.lines[-1] = report.lines[-1][:2] + (f"pass (not compared at the declared discontinuities "
+                                                   f"{', '.join(sorted(set(one_sided)))})",)
+        report.unchecked += [f"the gradient of {jump}: the model declares a discontinuity there (stencils "
+                             f"nearby stay on one side of it)" for jump in sorted(set(one_sided))]
+    report.seconds = time.perf_counter() - started
+    return report
