@@ -1,26 +1,23 @@
 """What accuracy costs in time, for any scene (``mitsuba-phong accuracy``):
 wall time against RMS error (:mod:`mitsuba_phong.error`) for the knobs the
-scene calls for, each against a converged reference it computes, with the
-cheapest settings (the Pareto front) marked.
-
-The knobs (:data:`KNOBS`), each shown only where the scene uses what it
-turns:
-
-- ``samples``: every Mitsuba sampler × samples per pixel, against the scene
-  converged (two halves of ``reference_spp`` samples, multijitter);
-- ``pixel centres``: one sample at each pixel centre (the rasterizer's
-  image), against the same reference: its error is aliasing;
-- ``ambient rays``: the course integrator's analytic ambient against N
-  ambient-occlusion rays (where the scene has a ``hemisphere`` under the
-  ``course`` integrator), against the ambient converged with occlusion;
-- ``highlight``: ``course_phong``'s exact and fast x^s (where a BSDF has
-  that option), at the pixel centres (no noise) against the exact one.
+scene calls for (:data:`KNOBS`), each against a converged reference it
+computes: ``samples`` (every Mitsuba sampler × samples per pixel, against
+the scene converged: two halves of ``reference_spp``, multijitter); ``pixel
+centres`` (one sample at each, against the same: its error is aliasing);
+``ambient rays`` (the course integrator's analytic ambient against N
+occlusion rays at the scene's samples per pixel, where a ``hemisphere``
+lights it, against *another* reference: the ambient converged with
+occlusion); ``highlight`` (``course_phong``'s exact and fast x^s at the pixel
+centres, against the exact one).
 
 Errors are RMS over pixels and colour channels, averaged over ``seeds`` as
-the root of the mean squared error, the reference's own (estimated from its
-halves) taken out in quadrature; times are medians of ``repeats`` renders
-after one untimed (``rendering.render``, tracing included, as a script
-calls it)."""
+the root of the mean squared error, the reference's own taken out in
+quadrature; times are medians of ``repeats`` renders after one untimed,
+never less along a sampler's counts than at fewer samples. The summary
+picks from each sampler's fitted curve, error ∝ spp^−k (:func:`fit`, with
+its spread), not from the ladder's points, says how confident the pick is
+(:func:`pick`), and says when the image is too small for an answer
+(:func:`too_small`)."""
 
 from __future__ import annotations
 
@@ -34,7 +31,8 @@ import numpy as np
 from . import error, rendering, samplers
 from .scene import SceneFile
 
-__all__ = ["KNOBS", "Point", "Study", "cheapest", "pareto", "plot", "report", "summary"]
+__all__ = ["KNOBS", "Fit", "Point", "Study", "cheapest", "fit", "pareto", "pick", "plot", "report", "summary",
+           "too_small"]
 
 
 @dataclass
@@ -71,10 +69,12 @@ class Samples(Knob):
         found = []
         for kind in samplers.SAMPLERS.values():
             scene = study.load(sampler=kind.name)
+            slowest = 0.0  # more samples never cost less time: timing noise would send the curve back
             for spp in sorted({kind.rounded(n) for n in study.counts}):
                 seconds, err = study.measure(scene, "scene", spp=spp)
-                found.append(Point(self.name, f"{kind.name} {spp} spp", seconds, err, "scene",
-                                   {"sampler": kind.name, "spp": spp}))
+                slowest = max(slowest, seconds)
+                found.append(Point(self.name, f"{kind.name} {spp} spp", slowest, err, "scene",
+                                   {"sampler": kind.name, "spp": spp, "measured_seconds": seconds}))
         return found
 
 
@@ -236,26 +236,118 @@ def pareto(points: list[Point]) -> list[Point]:
 
 
 def cheapest(points: list[Point], target: float) -> Point | None:
-    """The fastest point whose error is at most ``target``."""
+    """The fastest measured point whose error is at most ``target`` (the
+    table's mark; the summary picks from :func:`fit` instead)."""
     meeting = [p for p in points if p.error <= target]
     return min(meeting, key=lambda p: p.seconds) if meeting else None
 
 
-def summary(points: list[Point], targets=(3e-2, 1e-2, 3e-3)) -> list[str]:
-    """The cheapest setting for each target RMS error, beside the
-    independent sampler's, in words."""
-    comparable = [p for p in points if p.reference == "scene"]
-    independent = [p for p in comparable if p.setting.get("sampler") == "independent"]
-    lines = []
-    for target in targets:
-        best, plain = cheapest(comparable, target), cheapest(independent, target)
-        if best is None:
-            lines.append(f"RMS error {target:g}: no setting reached it")
+@dataclass
+class Fit:
+    """A sampler's error against samples, log error = a − k·log spp by
+    least squares over its points with error > 0, with the residuals'
+    ``spread`` (in log error) and its points (by spp, times monotone)."""
+
+    sampler: str
+    a: float
+    k: float
+    spread: float
+    points: list
+
+    def spp(self, target: float, z: float = 0.0) -> float:
+        """Samples for ``target``, the fit's log error moved by ``z`` spreads."""
+        return math.exp((self.a + z * self.spread - math.log(target)) / self.k)
+
+    def seconds(self, spp: float) -> float | None:
+        """Time at ``spp``, log-log between the measured counts; None past them."""
+        for before, after in zip([None] + self.points, self.points):
+            if spp <= after.setting["spp"] * 1.0001:
+                if before is None:
+                    return after.seconds
+                t = math.log(spp / before.setting["spp"]) / math.log(after.setting["spp"] / before.setting["spp"])
+                return math.exp((1 - t) * math.log(before.seconds) + t * math.log(after.seconds))
+        return None
+
+
+def fit(points: list[Point]) -> list[Fit]:
+    """One :class:`Fit` a sampler with at least 3 counts of error > 0."""
+    fits = []
+    for name in dict.fromkeys(p.setting["sampler"] for p in points if "sampler" in p.setting):
+        mine = sorted((p for p in points if p.setting.get("sampler") == name), key=lambda p: p.setting["spp"])
+        usable = [p for p in mine if p.error > 0]
+        if len(usable) < 3:
             continue
-        line = f"RMS error {target:g}: {best.label}, {best.seconds * 1e3:.1f} ms"
-        if plain is not None and plain is not best:
-            line += f" (independent sampler: {plain.label}, {plain.seconds * 1e3:.1f} ms, " \
-                    f"{plain.seconds / best.seconds:.1f}× the time)"
+        x = np.log([p.setting["spp"] for p in usable])
+        y = np.log([p.error for p in usable])
+        slope, a = np.polyfit(x, y, 1)
+        spread = float(np.sqrt(((y - (a + slope * x)) ** 2).sum() / (len(x) - 2)))
+        if slope < 0:
+            fits.append(Fit(name, float(a), float(-slope), spread, mine))
+    return fits
+
+
+def too_small(points: list[Point]) -> str | None:
+    """Why the image is too small for the study to rank settings, or None:
+    every error 0 (nothing to converge: e.g. one pixel), or times that are
+    launch overhead: for every sampler, t = t0 + c·spp fitted by least
+    squares gives the samples' time at the most samples, c·spp, below t0."""
+    sampled, shares = [p for p in points if "sampler" in p.setting], []
+    if sampled and all(p.error == 0 for p in sampled):
+        return "every error is 0: the image is too small for an accuracy study to mean anything"
+    for name in dict.fromkeys(p.setting["sampler"] for p in sampled):
+        mine = [p for p in sampled if p.setting["sampler"] == name]
+        spp, seconds = [p.setting["spp"] for p in mine], [p.setting.get("measured_seconds", p.seconds) for p in mine]
+        if len(set(spp)) > 1:
+            c, t0 = np.polyfit(spp, seconds, 1)
+            shares.append(max(c, 0.0) * max(spp) / max(t0, 1e-12))
+    if shares and max(shares) < 1:
+        return (f"at the most samples, the samples take at most {max(shares):.2f}× the launch's fixed time: "
+                f"the image is too small for the times to rank settings")
+    return None
+
+
+def pick(points: list[Point], target: float) -> tuple[Fit, float, float, str] | None:
+    """The sampler and count predicted cheapest for ``target`` from the
+    fits: (fit, spp, seconds, confidence in words), None where no fit
+    reaches it within the measured counts. Confident where the pick's time
+    at its fit's +2-spread count is below every other's at its −2-spread
+    count; else it names the one within that spread."""
+    found = []
+    for f in fit(points):
+        spp = samplers.named(f.sampler).rounded(max(1, math.ceil(f.spp(target))))
+        if (seconds := f.seconds(spp)) is not None:
+            high, low = f.seconds(f.spp(target, 2.0)), f.seconds(max(1.0, f.spp(target, -2.0)))
+            found.append((seconds, f, spp, math.inf if high is None else high, low))
+    if not found:
+        return None
+    seconds, best, spp, high, _ = (found := sorted(found, key=lambda entry: entry[0]))[0]
+    rivals = [entry[1].sampler for entry in found[1:] if entry[4] <= high]
+    confidence = ("confident: no other sampler's fit comes within 2 spreads" if not rivals else
+                  f"uncertain: {', '.join(rivals)} within the fits' 2-spread range")
+    return best, spp, seconds, confidence
+
+
+def summary(points: list[Point], targets=(3e-2, 1e-2, 3e-3)) -> list[str]:
+    """The cheapest sampler and count for each target RMS error predicted
+    from the fitted curves (:func:`pick`), with the fit (error ∝ spp^−k ±
+    its spread) and how confident, beside the independent sampler's; or
+    why the image is too small for an answer (:func:`too_small`)."""
+    comparable = [p for p in points if p.reference == "scene"]
+    reason = too_small(comparable)
+    if reason:
+        return [f"no pick: {reason}"]
+    independent, lines = [p for p in comparable if p.setting.get("sampler") == "independent"], []
+    for target in targets:
+        found, plain = pick(comparable, target), pick(independent, target)
+        if found is None:
+            lines.append(f"RMS error {target:g}: no fit reaches it within the measured counts")
+            continue
+        best, spp, seconds, confidence = found
+        line = (f"RMS error {target:g}: {best.sampler} {spp} spp, {seconds * 1e3:.1f} ms predicted (error ∝ "
+                f"spp^−{best.k:.2f}, spread ×{math.exp(best.spread):.2f}; {confidence})")
+        if plain is not None and plain[0].sampler != best.sampler:
+            line += f" (independent sampler: {plain[1]} spp, {plain[2] * 1e3:.1f} ms, " \
+                    f"{plain[2] / seconds:.1f}× the time)"
         lines.append(line)
     return lines
 
@@ -289,7 +381,7 @@ def figure(points: list[Point], front: set):
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6.5, 4.2))
+    fig = Figure(figsize=(9.5, 4.2))  # room for the legend beside the axes
     plot(fig.subplots(), points, front)
     fig.tight_layout()
     return fig
@@ -297,28 +389,32 @@ def figure(points: list[Point], front: set):
 
 def plot(ax, points: list[Point], front: set) -> None:
     """RMS error against time per render on the log-log axes ``ax``: a line
-    a sampler (or knob), the Pareto front (``front``: ids of points) dashed."""
-    # points far below the noisy ones (the fast highlight against the exact:
-    # ~1e-8) would squash the chart: their errors go into the legend instead
+    a sampler (or knob), the Pareto front (``front``: ids of points) dashed,
+    the legend beside the axes. A knob measured against another reference
+    says which in its label (the ambient rays: against the ambient converged
+    with occlusion rays, at the scene's samples per pixel); errors of 0 or
+    far below the noisy ones (the highlight against the exact one) are drawn
+    on the chart's floor as triangles, labelled with their values."""
     noisy = [p.error for p in points if p.reference == "scene" and p.error > 0]
-    floor = min(noisy) / 30 if noisy else 0.0
+    floor = min(noisy) / 30 if noisy else 1e-8
     series: dict[str, list[Point]] = {}
     for p in points:
         series.setdefault(p.setting.get("sampler", p.knob), []).append(p)
     for name, mine in series.items():
+        if mine[0].reference != "scene":
+            name += f" (against the {mine[0].reference} reference)"
         shown = [p for p in mine if p.error > floor]
-        below = [p for p in mine if 0 < p.error <= floor]
-        if below:
-            name += " (off the chart: " + ", ".join(f"{p.label} {p.error:.1e}" for p in below) + ")"
+        below = [p for p in mine if p.error <= floor]
         if shown:
             ax.plot([p.seconds * 1e3 for p in shown], [p.error for p in shown],
                     "o-" if len(shown) > 1 else "s", ms=4, label=name)
-        elif below:
-            ax.plot([], [], " ", label=name)
+        if below:
+            ax.plot([p.seconds * 1e3 for p in below], [floor] * len(below), "v", ms=6,
+                    label=f"{name}, on the floor: " + ", ".join(f"{p.label} {p.error:.1e}" for p in below))
     marked = sorted((p for p in points if id(p) in front and p.error > floor), key=lambda p: p.seconds)
     ax.plot([p.seconds * 1e3 for p in marked], [p.error for p in marked], "k--", lw=1, label="Pareto front")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time per render (ms)")
     ax.set_ylabel("RMS error")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)

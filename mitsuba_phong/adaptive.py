@@ -28,7 +28,7 @@ stratifying sampler's stratification of the light or occlusion rays is
 lost: where noise is everywhere, as under the path tracer, adaptive takes
 more samples than a uniform multijitter render), added up per pixel on the
 host in float64, in lane order (bitwise reproducible). Box filters only
-(each sample in one pixel), RGB films: alpha is a uniform render's.
+(each sample in one pixel), RGB films: alpha is a 4-spp ``mi.render``'s.
 Where it pays: ``benchmarks/target_error.py`` measures it."""
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from . import error, interrupts, io, memory, rendering, samplers, target
+from . import interrupts, io, memory, samplers, target
 
 __all__ = ["Adaptive", "FLOOR", "MAX_GROWTH", "render_to_error"]
 
@@ -52,9 +52,10 @@ FLOOR = 0.25
 MAX_LANES = 1 << 22
 
 
-def render_to_error(scene: mi.Scene, target_error: float, **options) -> target.Estimate:
-    """:func:`mitsuba_phong.target.render_to_error` with ``adaptive=True``."""
-    return target.render_to_error(scene, target_error, adaptive=True, **options)
+def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
+                    integrator: mi.Integrator | None = None, **limits) -> target.Estimate:
+    """:func:`mitsuba_phong.target.render_to_error` with this strategy."""
+    return target.render_to_error(scene, target_error, seed, progress, integrator, strategy=Adaptive, **limits)
 
 
 class Adaptive:
@@ -66,6 +67,7 @@ class Adaptive:
         self.film = self.sensor.film()
         _check_film(self.film)
         self.kind = samplers.of(self.sensor.sampler())
+        self.spp_before = self.sensor.sampler().sample_count()  # mi.render(spp=4) leaves 4
         self.name = f"adaptive {self.kind.name}"
         width, height = (int(v) for v in self.film.crop_size())
         self.shape = (height, width)
@@ -89,7 +91,7 @@ class Adaptive:
         pooled variance the next counts are chosen from."""
         self.counts = counts
         sums = [_pixel_sums(self.scene, self.sensor, self.integrator, counts,
-                            rendering.pass_seed(self.seed, f"batch{j}/round{rnd}")) for j in range(target.BATCHES)]
+                            samplers.pass_seed(self.seed, f"batch{j}/round{rnd}")) for j in range(target.BATCHES)]
         self.colours = np.array(sums) / counts[None, ..., None]
         k = target.BATCHES
         spread = ((self.colours - self.colours.mean(axis=0)) ** 2).sum(axis=(0, -1)) / (k - 1)
@@ -108,9 +110,14 @@ class Adaptive:
         return bool(self.counts.min() >= self.cap)
 
     def image(self):
-        image = np.array(rendering.render(self.scene, spp=self.kind.rounded(4), integrator=self.integrator,
-                                          seed=rendering.pass_seed(self.seed, "alpha")), dtype=np.float32)
-        image[..., :3] = self.colours.mean(axis=0).astype(np.float32)
+        colours = self.colours.mean(axis=0).astype(np.float32)
+        if self.film.base_channels_count() == 3:
+            return mi.TensorXf(colours)
+        # alpha: one 4-spp render of Mitsuba's (4 lanes a pixel)
+        image = np.array(mi.render(self.scene, sensor=self.sensor, integrator=self.integrator, spp=4,
+                                   seed=samplers.pass_seed(self.seed, "alpha")), dtype=np.float32)
+        self.sensor.sampler().set_sample_count(self.spp_before)
+        image[..., :3] = colours
         return mi.TensorXf(image)
 
 
@@ -165,7 +172,7 @@ def _pixel_sums(scene, sensor, integrator, extra: np.ndarray, seed: int) -> np.n
         lanes = int(counts.sum())
         memory.check_memory(width, height, block_channels=0, image_channels=3, images=1, lanes=lanes)
         colour = _samples(scene, sensor, integrator, chosen, counts, width, height, lanes,
-                          rendering.pass_seed(seed, begin))
+                          samplers.pass_seed(seed, begin))
         offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
         out[chosen] += np.add.reduceat(colour.astype(np.float64), offsets, axis=0)
         begin = stop

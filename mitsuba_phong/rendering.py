@@ -5,7 +5,6 @@ the memory a render needs checked before it starts. Writing the results:
 
 from __future__ import annotations
 
-import hashlib
 import math
 import threading
 import time
@@ -16,7 +15,8 @@ import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
-from . import arguments, error, interrupts, memory, samplers, validate
+from . import arguments, interrupts, memory, samplers, validate
+from .samplers import pass_seed  # noqa: F401  (also this module's: the seed of pass k)
 
 
 def pixel_center_rays(sensor: mi.Sensor):
@@ -68,16 +68,6 @@ def _scene_lock(scene) -> threading.Lock:
 def power_of_two_parts(n: int) -> list[int]:
     """``n`` as a sum of distinct powers of two, largest first (10 -> [8, 2])."""
     return [1 << bit for bit in reversed(range(n.bit_length())) if n >> bit & 1]
-
-
-def pass_seed(seed: int, k: int | str) -> int:
-    """Seed of pass k: the caller's for the first pass (k = 0), then a hash
-    of (seed, k), so that passes of different seeds do not share random
-    numbers."""
-    if k == 0:
-        return seed
-    digest = hashlib.blake2b(f"{seed}/{k}".encode(), digest_size=4).digest()
-    return int.from_bytes(digest, "little")
 
 
 #: Largest wavefront (pixels × samples) one pass renders. A single pass of
@@ -325,9 +315,12 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
 
 
 def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
-                    integrator: mi.Integrator | None = None, **options):
-    """:func:`mitsuba_phong.target.render_to_error` (renders to a target
-    error live there; ``adaptive=True`` spends the samples per pixel)."""
+                    integrator: mi.Integrator | None = None, adaptive: bool = False, **limits):
+    """:func:`mitsuba_phong.target.render_to_error` (the loop and the rule
+    that vouches live there) with the uniform strategy, whose batches are
+    :func:`render` calls, or (``adaptive``) :mod:`mitsuba_phong.adaptive`'s."""
+    from . import adaptive as per_pixel
     from . import target
 
-    return target.render_to_error(scene, target_error, seed, progress, integrator, **options)
+    strategy = per_pixel.Adaptive if adaptive else target.Uniform.of(render)
+    return target.render_to_error(scene, target_error, seed, progress, integrator, strategy=strategy, **limits)

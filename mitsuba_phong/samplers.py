@@ -16,11 +16,22 @@ round counts before the renderer loads."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 from .arguments import check_sample_count
 
-__all__ = ["SAMPLERS", "Sampler", "named", "of"]
+__all__ = ["SAMPLERS", "Sampler", "named", "of", "pass_seed"]
+
+
+def pass_seed(seed: int, k: int | str) -> int:
+    """Seed of pass (or batch) k of a render: the caller's for the first
+    pass (k = 0), then a hash of (seed, k), so that passes of different
+    seeds do not share random numbers."""
+    if k == 0:
+        return seed
+    digest = hashlib.blake2b(f"{seed}/{k}".encode(), digest_size=4).digest()
+    return int.from_bytes(digest, "little")
 
 
 class Sampler:

@@ -47,7 +47,7 @@ import mitsuba as mi
 import numpy as np
 from tqdm import tqdm
 
-from . import arguments, error, interrupts, rendering, samplers
+from . import arguments, error, interrupts, samplers
 
 __all__ = ["BATCHES", "Estimate", "MAX_SPP", "MIN_SPP", "assess", "render_to_error"]
 
@@ -99,9 +99,9 @@ class Estimate:
 
     def __str__(self):
         outcome = "" if self.vouched else f"; cannot vouch for RMS error {self.target:.3g}: {self.why}"
-        return (f"estimated RMS error {self.error:.3g} (95% bound {self.bound:.3g}, target {self.target:.3g}) "
-                f"with the {self.sampler} sampler, {self.spp:.6g} samples per pixel in {self.rounds} round"
-                f"{'s' if self.rounds != 1 else ''}, {self.seconds:.2f} s{outcome}")
+        return (f"estimated RMS error {self.error:.3g} (target {self.target:.3g}) with the {self.sampler} "
+                f"sampler, {self.spp:.6g} samples per pixel in {self.rounds} round"
+                f"{'s' if self.rounds != 1 else ''}, {self.seconds:.2f} s, 95% bound {self.bound:.3g}{outcome}")
 
 
 @dataclass
@@ -144,8 +144,16 @@ def assess(batches: np.ndarray) -> Assessment:
 
 
 class Uniform:
-    """Every pixel the same count per batch: batches are
-    :func:`mitsuba_phong.rendering.render` calls."""
+    """Every pixel the same count per batch: batches are calls of
+    ``render`` (:func:`mitsuba_phong.rendering.render`; :meth:`of` gives the
+    strategy for one)."""
+
+    render_image = None
+
+    @classmethod
+    def of(cls, render):
+        """The strategy whose batches ``render`` renders."""
+        return type(cls.__name__, (cls,), {"render_image": staticmethod(render)})
 
     def __init__(self, scene, integrator, seed: int, max_spp: int):
         self.scene, self.integrator, self.seed = scene, integrator, seed
@@ -163,8 +171,8 @@ class Uniform:
         many more). Returns the samples per pixel of the image."""
         add = self.kind.stratified or self.colours is None
         new = count if add else count - self.count
-        images = [rendering.render(self.scene, spp=new, integrator=self.integrator,
-                                   seed=rendering.pass_seed(self.seed, f"batch{j}/round{rnd}")) for j in range(BATCHES)]
+        images = [self.render_image(self.scene, spp=new, integrator=self.integrator,
+                                    seed=samplers.pass_seed(self.seed, f"batch{j}/round{rnd}")) for j in range(BATCHES)]
         colours = np.array([error.colour_channels(image, self.film) for image in images])
         weighted = sum(images[1:], images[0]) * new
         if add:
@@ -202,20 +210,21 @@ def largest_count(kind: samplers.Sampler, n: int, cap: int | None = None) -> int
 
 
 def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
-                    integrator: mi.Integrator | None = None, adaptive: bool = False,
+                    integrator: mi.Integrator | None = None, *, strategy,
                     min_spp: int = MIN_SPP, max_spp: int = MAX_SPP) -> Estimate:
     """The scene rendered until the lab vouches that its RMS error is at
     most ``target_error`` (module docstring), or until ``max_spp`` samples
-    per pixel, saying why it cannot; ``adaptive`` spends the samples per
-    pixel (:mod:`mitsuba_phong.adaptive`: box filters, RGB films)."""
-    from . import adaptive as per_pixel
-
+    per pixel, saying why it cannot. ``strategy`` spends the samples
+    (:meth:`Uniform.of`, :class:`mitsuba_phong.adaptive.Adaptive`: box
+    filters, RGB films); :func:`mitsuba_phong.rendering.render_to_error`
+    chooses it, as ``render(target_error=, adaptive=)`` and the command line
+    do."""
     target = error.check_target(target_error)
     scene, seed = arguments.check_scene(scene), arguments.check_seed(seed)
     integrator = arguments.check_integrator(scene, integrator)
     min_spp = arguments.whole(min_spp, "min_spp", "a positive integer", 1, MAX_SPP)
     max_spp = arguments.whole(max_spp, "max_spp", "a positive integer", BATCHES, 1 << 24)
-    strategy = (per_pixel.Adaptive if adaptive else Uniform)(scene, integrator, seed, max_spp)
+    strategy = strategy(scene, integrator, seed, max_spp)
     start = time.perf_counter()
     history, count, rnd = [], strategy.first(min_spp), 0
     bar = tqdm(desc="render to error", unit=" round", disable=not progress)

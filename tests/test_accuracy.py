@@ -34,10 +34,72 @@ def test02_pareto_front_and_cheapest():
     assert accuracy.cheapest([a, b, c, d], 0.05) is d or accuracy.cheapest([a, b, c, d], 0.05) is c
     assert accuracy.cheapest([a, b, c, d], 0.1) is a
     assert accuracy.cheapest([a, b, c, d], 1e-3) is None
-    lines = accuracy.summary([point("ind 8", 4.0, 0.01, sampler="independent"),
-                              point("mj 2", 1.0, 0.01, sampler="multijitter")], targets=(1e-2, 1e-3))
-    assert lines == ["RMS error 0.01: mj 2, 1000.0 ms (independent sampler: ind 8, 4000.0 ms, 4.0× the time)",
-                     "RMS error 0.001: no setting reached it"]
+    overhead = [point("ind 1", 4.0, 0.02, sampler="independent", spp=1),
+                point("ind 8", 4.1, 0.01, sampler="independent", spp=8)]  # 4 s of launch, 0.1 s of samples
+    assert accuracy.summary(overhead) == ["no pick: at the most samples, the samples take at most 0.03× the "
+                                          "launch's fixed time: the image is too small for the times to rank "
+                                          "settings"]
+
+
+def ladder(sampler, scale, k, ms_per_sample, counts=(1, 2, 4, 8, 16, 32, 64)):
+    """Points of a sampler whose error is exactly scale·spp^−k and whose
+    time is 1 ms + ms_per_sample·spp, at the counts it takes."""
+    from mitsuba_phong import samplers
+
+    kind = samplers.named(sampler)
+    return [point(f"{sampler} {n} spp", (1 + ms_per_sample * n) / 1e3, scale * n ** -k, sampler=sampler, spp=n)
+            for n in sorted({kind.rounded(c) for c in counts})]
+
+
+def test06_the_pick_comes_from_the_fitted_curves():
+    """Issue 27 §4: multijitter reaches 1e-2 at 17.8 spp (0.1·spp^−0.8,
+    taken as 20), between its ladder's 16 (0.0109) and 35; stratified
+    (0.1·spp^−0.7) at 26.8, taken as 36. The ladder's pick (before: the
+    cheapest point measured under the threshold) is stratified 36 spp, 3.9
+    ms; the fits pick multijitter 20 spp at 3.0 ms (log-log between its
+    measured times), with k and the spread, and say they are confident."""
+    points = ladder("multijitter", 0.1, 0.8, 0.1) + ladder("stratified", 0.1, 0.7, 0.08)
+    assert accuracy.cheapest(points, 1e-2).label == "stratified 36 spp"
+    best, spp, seconds, confidence = accuracy.pick(points, 1e-2)
+    assert (best.sampler, spp) == ("multijitter", 20) and seconds < 3.1e-3
+    assert best.k == pytest.approx(0.8) and best.spread == pytest.approx(0, abs=1e-9)
+    assert confidence.startswith("confident")
+    line = accuracy.summary(points, targets=(1e-2,))[0]
+    assert line.startswith("RMS error 0.01: multijitter 20 spp, 3.0 ms predicted (error ∝ spp^−0.80"), line
+    # two samplers alike within noise (±10%): the pick says it is uncertain
+    rng = np.random.default_rng(1)
+    twins = [point(p.label, p.seconds, p.error * rng.uniform(0.9, 1.1), sampler=p.setting["sampler"],
+                   spp=p.setting["spp"]) for p in ladder("multijitter", 0.1, 0.8, 0.1) + ladder("ldsampler", 0.1, 0.8, 0.1)]
+    assert "uncertain" in accuracy.pick(twins, 1e-2)[3]
+    assert accuracy.pick(points, 1e-4) is None  # past the measured counts: no extrapolation
+
+
+def test07_too_small_to_mean_anything(mi):
+    """A 1-pixel image: every error is 0 and the study names no cheapest
+    sampler; times are never less at more samples (timing noise sent the
+    curves back before); the chart's legend is beside the axes, the exact
+    highlight (error 0) is drawn on the floor and the ambient-rays line
+    names its other reference."""
+    study = accuracy.Study("sphere", {"res": "1"}, counts=(1, 2, 4), seeds=1, repeats=1, reference_spp=16,
+                           knobs=["samples"])
+    points = study.run()
+    # one pixel: its error is 0 once the reference's own is taken out, or its
+    # times are launch overhead (they do not double from 1 to 4 spp)
+    (line,) = accuracy.summary(points)
+    assert line.startswith("no pick: ") and line.endswith(("mean anything", "rank settings")), line
+    assert accuracy.too_small([point("a", 1e-3, 0.0, sampler="independent", spp=1)]).startswith("every error is 0")
+    for name in {p.setting["sampler"] for p in points}:
+        times = [p.seconds for p in sorted(points, key=lambda p: p.setting["spp"]) if p.setting["sampler"] == name]
+        assert times == sorted(times)
+    shown = [point("mj 1", 1e-3, 0.1, sampler="multijitter", spp=1), point("mj 4", 2e-3, 0.05, sampler="multijitter", spp=4),
+             accuracy.Point("highlight", "exact x^s", 1e-3, 0.0, "exact highlight", {}),
+             accuracy.Point("ambient rays", "4 AO rays", 1e-3, 0.02, "occlusion", {})]
+    figure = accuracy.figure(shown, set())
+    labels = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
+    assert any(label.endswith("on the floor: exact x^s 0.0e+00") for label in labels), labels
+    assert "ambient rays (against the occlusion reference)" in labels
+    legend = figure.axes[0].get_legend()
+    assert legend.get_bbox_to_anchor().x0 > figure.axes[0].bbox.x1 - 1  # beside the axes, not on the data
 
 
 def test03_a_small_study_and_its_report(mi):

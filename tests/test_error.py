@@ -55,7 +55,7 @@ def test01_estimate_is_unbiased(mi, reference, sampler):
 
 
 def test02_render_to_error_meets_its_target(mi, reference):
-    """target.render_to_error stops once its 95% bound is at most the
+    """rendering.render_to_error (mitsuba_phong.target's loop) stops once its 95% bound is at most the
     target, with a count per batch the sampler takes and at least MIN_SPP;
     the true error exceeds 1.2 times the target in at most 3 of 8 runs (if
     it did in 5% of all runs, as the issue allows at most, 4 or more of 8
@@ -67,7 +67,7 @@ def test02_render_to_error_meets_its_target(mi, reference):
     for goal in (1e-2, 3e-3):
         over = 0
         for seed in range(8):
-            estimate = target.render_to_error(scene, goal, seed=seed)
+            estimate = rendering.render_to_error(scene, goal, seed=seed)
             assert estimate.reached and estimate.error <= estimate.bound <= goal
             assert estimate.sampler == "multijitter" and estimate.spp >= target.MIN_SPP
             per_batch = estimate.spp // target.BATCHES
@@ -83,20 +83,20 @@ def test03_what_it_says(mi):
     target, the sampler, the samples, the rounds and the time; at max_spp
     it stops and says in one line that it cannot vouch, with the samples it
     took (65520 of a 65536 limit, not "65536" after 65,880: issue 27 §4)."""
-    from mitsuba_phong import target
+    from mitsuba_phong import rendering
 
     scene = mi.load_file(str(h.SCENES / "sphere.xml"), res="16", sampler="independent")
-    estimate = target.render_to_error(scene, 0.05)
-    assert str(estimate).startswith(f"estimated RMS error {estimate.error:.3g} (95% bound {estimate.bound:.3g}, "
-                                    f"target 0.05) with the independent sampler, 32 samples per pixel in 1 "
-                                    f"round, ")
-    estimate = target.render_to_error(scene, 1e-6, max_spp=64)
+    estimate = rendering.render_to_error(scene, 0.05)
+    assert str(estimate).startswith(f"estimated RMS error {estimate.error:.3g} (target 0.05) with the "
+                                    f"independent sampler, 32 samples per pixel in 1 round, ")
+    assert str(estimate).endswith(f" s, 95% bound {estimate.bound:.3g}")
+    estimate = rendering.render_to_error(scene, 1e-6, max_spp=64)
     assert not estimate.reached and not estimate.vouched and estimate.spp == 64
     assert str(estimate).endswith("; cannot vouch for RMS error 1e-06: its 95% bound "
                                   f"{estimate.bound:.3g} is above it after 64 samples per pixel, the limit")
     assert "\n" not in str(estimate)
     stratified = mi.load_file(str(h.SCENES / "sphere.xml"), res="16", sampler="multijitter")
-    estimate = target.render_to_error(stratified, 1e-6, max_spp=600)
+    estimate = rendering.render_to_error(stratified, 1e-6, max_spp=600)
     assert estimate.spp <= 600 and f"after {estimate.spp:.6g} samples per pixel" in str(estimate)
 
 
@@ -170,11 +170,10 @@ def test08_targets_below_the_lower_bound_are_refused_where_they_enter(mi, target
     """A target below MIN_TARGET (1e-12) is refused in one line, by both
     renders to an error (they overflowed, or warned then failed in numpy);
     numpy numbers are numbers."""
-    from mitsuba_phong import adaptive, error
-    from mitsuba_phong import target as home
+    from mitsuba_phong import adaptive, error, rendering
 
     scene = mi.load_file(str(h.SCENES / "sphere.xml"), res="8")
-    for render_to_error in (home.render_to_error, adaptive.render_to_error):
+    for render_to_error in (rendering.render_to_error, adaptive.render_to_error):
         for value in (target, np.float64(target)):
             with pytest.raises(ValueError, match=None) as refused:
                 render_to_error(scene, value)
@@ -217,7 +216,7 @@ def test09_a_spark_does_not_fool_it(mi):
     converged, noise = (halves[0] + halves[1]) / 2, error.estimated_error(*halves)
     fooled = 0
     for seed in range(4):
-        estimate = target.render_to_error(scene, 0.04, seed=seed)
+        estimate = rendering.render_to_error(scene, 0.04, seed=seed)
         true = true_error(estimate.image, (converged, noise))
         fooled += estimate.vouched and true > 2 * 0.04
     assert fooled == 0
