@@ -688,7 +688,7 @@ def test21_version_and_help_say_what_the_tool_is():
     result = run("--help")
     assert result.returncode == 0
     assert "The classic course lighting model" in result.stdout
-    assert "exit status: 0 success, 1 error, 2 usage, 130 interrupted" in result.stdout
+    assert "exit status: 0 success, 1 error, 2 usage, 3 a --target-error render" in result.stdout
 
 
 def test22_an_output_folder_that_refuses_files_is_found_before_rendering(mi, tmp_path):

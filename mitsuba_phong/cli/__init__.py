@@ -67,8 +67,8 @@ def parser() -> argparse.ArgumentParser:
         description="The classic course lighting model (two-tone ambient, Lambert, Phong) as "
                     "Mitsuba 3 plugins: render scenes, sweep a parameter, draw the lecture's "
                     "figures, view a scene live, list the bundled scenes and the shading models.",
-        epilog="exit status: 0 success, 1 error, 2 usage, 130 interrupted (128 + the signal), "
-               "141 the reader of stdout went away")
+        epilog="exit status: 0 success, 1 error, 2 usage, 3 a --target-error render the lab cannot vouch "
+               "for (the image written), 130 interrupted (128 + the signal), 141 the reader of stdout went away")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = p.add_subparsers(dest="command", required=True)
     for command in COMMANDS.values():
