@@ -48,28 +48,30 @@ def kernel_seconds() -> float:
     return sum(k.get("execution_time", 0.0) for k in dr.kernel_history()) * 1e-3
 
 
-def render_alone(mi, scene_dict, spp, integrator_dict=None):
+def render_alone(mi, scene_dict, spp, integrator_dict=None, render=None):
     """One timed render of a scene that has the process to itself: loaded,
     rendered once untimed (compiles the first time, else hits the kernel
     cache), timed once, dropped. A virtual call (shape, BSDF) is traced for
     every live instance of its type, so another scene alive would add its
     shapes and BSDFs to the kernel (`direct` + `diffuse` beside a
     `course_phong` scene: 766 operations instead of 488, 15% slower,
-    measured once). Returns {"seconds" (wall), "operations" and
+    measured once). ``render``: how (default ``mi.render``; e.g.
+    ``mitsuba_phong.film.render``, the lean film). Returns {"seconds" (wall), "operations" and
     "kernel_ms" (execution) of the largest kernel, "image" (numpy)}."""
     import drjit as dr
     import numpy as np
 
     scene = mi.load_dict(scene_dict)
     integrator = mi.load_dict(integrator_dict) if integrator_dict else None
-    dr.eval(mi.render(scene, integrator=integrator, spp=spp))
+    render = render or mi.render
+    dr.eval(render(scene, integrator=integrator, spp=spp))
     dr.sync_thread()
     history = dr.flag(dr.JitFlag.KernelHistory)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         dr.kernel_history()  # clear
         start = time.perf_counter()
-        image = mi.render(scene, integrator=integrator, spp=spp)
+        image = render(scene, integrator=integrator, spp=spp)
         dr.eval(image)
         dr.sync_thread()
         seconds = time.perf_counter() - start

@@ -244,6 +244,31 @@ def shipped_models() -> list[str]:
                   key=lambda name: (name != "course_phong", name))
 
 
+def _check_places(name: str, model: type) -> None:
+    """``nondifferentiable``, ``discontinuities`` and ``branches`` name
+    declared float parameters; the values are finite and within the bounds."""
+    import math
+
+    declared = parameters_of(model)
+    if not isinstance(model.nondifferentiable, (tuple, list)) or \
+            set(model.nondifferentiable) - set(declared):
+        raise TypeError(f"register_model: '{name}': nondifferentiable must name declared parameters, "
+                        f"got {model.nondifferentiable!r}")
+    for attribute in ("discontinuities", "branches"):
+        places = getattr(model, attribute)
+        if not isinstance(places, dict):
+            raise TypeError(f"register_model: '{name}': {attribute} must be a dict of parameter -> values, "
+                            f"got {places!r}")
+        for key, values in places.items():
+            parameter = declared.get(key)
+            ok = parameter is not None and len(parameter.values()) == 1 and isinstance(values, (tuple, list)) and \
+                all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and
+                    parameter.bounds[0] <= v <= parameter.bounds[1] for v in values)
+            if not ok:
+                raise TypeError(f"register_model: '{name}': {attribute}['{key}'] must be finite values within "
+                                f"the bounds of a declared float parameter, got {values!r}")
+
+
 def register_model(name: str, model: type) -> None:
     """Make ``model`` (a ShadingModel subclass) available as ``"model": name``;
     its declaration is checked here, with errors naming what is wrong. A name
@@ -271,6 +296,7 @@ def register_model(name: str, model: type) -> None:
                 not all(isinstance(c, str) and c for c in choices):
             raise TypeError(f"register_model: '{name}': option '{key}' must be a tuple of its choices "
                             f"(non-empty strings, the first the default), got {choices!r}")
+    _check_places(name, model)
     for claim in CLAIMS:
         if not isinstance(getattr(model, claim), bool):
             raise TypeError(f"register_model: '{name}': '{claim}' must be True or False, "

@@ -119,6 +119,62 @@ def _horner(x, coefficients):
 POWERS = {p.name: p for p in (ExactPower(), FastPower())}
 
 
+# ---------------------------------------------------------------- x^s with fewer operations
+
+#: Cephes' float32 log(1 + r) = r − r²/2 + r³·P(r) and e^t = 1 + t + t²·Q(t), the
+#: polynomials of drjit's own ``log`` and ``exp``, lowest degree first.
+_LOG1P = (3.3333331174e-1, -2.4999993993e-1, 2.0000714765e-1, -1.6668057665e-1, 1.4249322787e-1,
+          -1.2420140846e-1, 1.1676998740e-1, -1.1514610310e-1, 7.0376836292e-2)
+_EXP = (5.0000001201e-1, 1.6666665459e-1, 4.1665795894e-2, 8.3334519073e-3, 1.3981999507e-3,
+        1.9875691500e-4)
+
+
+def _estrin(x, coefficients):
+    """The polynomial by Estrin's scheme, in drjit's order of operations."""
+    c = list(coefficients)
+    while len(c) > 1:
+        pairs = [dr.fma(x, c[2 * i + 1], c[2 * i]) for i in range(len(c) // 2)]
+        c, x = pairs + c[len(pairs) * 2:], dr.square(x)
+    return c[0]
+
+
+def log1m(v):
+    """log(1 − v) for v in [0, 1) (anything at v >= 1: mask it), by the
+    polynomial of drjit's ``log`` without its special cases (no zero,
+    negative, infinite or NaN arguments here): at r = −v itself where
+    1 − v >= √½ (no rounding of 1 − v), else at r = x·2^−k − 1 with
+    x = 1 − v = (1 + r)·2^k, 1 + r in [√½, √2) (a product: derivatives pass)."""
+    x = 1.0 - v
+    near = v <= 1.0 - 0.7071067811865476
+    bits = dr.reinterpret_array(mi.UInt32, x)
+    k = mi.Int32(bits >> 23) - dr.select((bits & 0x007FFFFF) >= 0x003504F3, 126, 127)  # 1.m >= √2: one up
+    r = dr.select(near, -v, dr.fma(x, dr.reinterpret_array(mi.Float, mi.UInt32(127 - k) << 23), -1.0))
+    e = dr.select(near, 0.0, mi.Float(k))
+    z = dr.square(r)
+    y = dr.fma(e, -2.121944400546905827679e-4, _estrin(r, _LOG1P) * (r * z))
+    return dr.fma(e, 0.693359375, r + dr.fma(-0.5, z, y))
+
+
+def exp_nonpositive(y):
+    """e^y for y <= 0: drjit's ``exp`` (the same operations and bits) without
+    its overflow branch; 0 below −88.38."""
+    n = dr.floor(dr.fma(1.4426950408889634, y, 0.5))
+    t = dr.fma(n, 2.12194440e-4, dr.fma(n, -0.693359375, y))
+    z = dr.fma(_estrin(t, _EXP), dr.square(t), t + 1.0)
+    return dr.select(y < -88.3762588501, 0.0, z * dr.reinterpret_array(mi.Float, mi.UInt32(mi.Int32(n) + 127) << 23))
+
+
+def lean_power(versine, s):
+    """:func:`power` in fewer operations (96 against 115 in a kernel of its
+    own): exp(s·log1m(versine)) by :func:`log1m` and :func:`exp_nonpositive`,
+    within about 3 float32 ulps of x^s relative to 1 + |s·log x| (as
+    :func:`power`); the same limits. Where derivatives are asked for
+    (``dr.grad_enabled``) it is :func:`power`, whose derivatives are drjit's."""
+    if dr.grad_enabled(versine) or dr.grad_enabled(s):
+        return power(versine, s)
+    return dr.select(versine < 1.0, exp_nonpositive(s * log1m(versine)), dr.select(s == 0.0, 1.0, 0.0))
+
+
 # ---------------------------------------------------------------- cos^s about an axis
 
 def cosine_power_versine(u, s):
@@ -159,6 +215,12 @@ class PhongLobe:
         R = mi.Vector3f(-wo.x, -wo.y, wo.z)
         return 0.5 * dr.squared_norm(R - wi)
 
+    def versine_world(self, d):
+        """:meth:`versine` from world-space directions (``d``: a
+        :class:`~mitsuba_phong.models.base.WorldDirections`): R = 2(N·L)N − L,
+        ½‖R − V‖², no shading frame."""
+        return 0.5 * dr.squared_norm(dr.fma(2.0 * d.cos_o, d.n, -d.wo) - d.wi)
+
     def energy_normalization(self, s, cos_theta_o):
         """(s+2)/(2π)·cos θo (Lafortune & Willems 1994): albedo 1 at normal
         incidence, below 1 elsewhere."""
@@ -193,6 +255,17 @@ class BlinnPhongLobe:
         H = h * dr.rsqrt(dr.select(length2 > 0.0, length2, 1.0))
         up = H.z > 0.0
         versine = dr.select(up, (dr.square(H.x) + dr.square(H.y)) / (1.0 + dr.maximum(H.z, 0.0)), 1.0 - H.z)
+        return dr.select(length2 > 0.0, versine, 1.0)
+
+    def versine_world(self, d):
+        """:meth:`versine` from world-space directions: H's part across N,
+        H − (N·H)N, in place of (H.x, H.y)."""
+        h = d.wi + d.wo
+        length2 = dr.squared_norm(h)
+        H = h * dr.rsqrt(dr.select(length2 > 0.0, length2, 1.0))
+        c = dr.dot(d.n, H)
+        across = dr.squared_norm(dr.fma(-c, d.n, H))
+        versine = dr.select(c > 0.0, across / (1.0 + dr.maximum(c, 0.0)), 1.0 - c)
         return dr.select(length2 > 0.0, versine, 1.0)
 
     def energy_normalization(self, s, cos_theta_o):

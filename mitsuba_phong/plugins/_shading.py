@@ -1,16 +1,34 @@
 """Where the ``course`` integrator evaluates the model (its ``shading``
 property): at every pixel's hit (Phong shading), at the hit triangle's
 vertices with the results interpolated (Gouraud), or with the face's normal
-(flat)."""
+(flat); and a BSDF's evaluation in world space where its model offers one."""
 
 from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
 
-from ._plugin import require_variant
+from ..models.base import WorldDirections
+from ._plugin import in_lecture_view, require_variant
+from .shading_model import ShadingModelBSDF
 
 require_variant(__name__)
+
+
+def world_evaluation(bsdf):
+    """``evaluate(ctx, si, V, L, active)``: ``bsdf.eval(ctx, si, si.to_local(L))``
+    from the world-space directions V and L and the shading normal
+    ``si.sh_frame.n`` (no shading frame, no ``to_local``), not masked by
+    ``active`` (the caller masks); or None where the BSDF is not a shading
+    model whose model :meth:`~mitsuba_phong.models.base.ShadingModel.offers_world`."""
+    if not isinstance(bsdf, ShadingModelBSDF) or not bsdf.m_model.offers_world():
+        return None
+
+    def evaluate(ctx, si, V, L, active):
+        with bsdf.model_code():
+            return bsdf.m_model.value_world(WorldDirections(si.sh_frame.n, V, L), bsdf.point(si, active),
+                                            *bsdf.enabled(ctx), turned_away=in_lecture_view(ctx))
+    return evaluate
 
 
 class PixelShading:
@@ -20,9 +38,10 @@ class PixelShading:
     name = "pixel"
 
     def points(self, scene, si, ray, hit):
-        """(weight, shading point) pairs whose weighted sum is the pixel's
-        light; a weight of None is 1."""
-        return [(None, si)]
+        """(weight, shading point, V) triples whose weighted sum is the
+        pixel's light: a weight of None is 1, V the world direction to the
+        eye."""
+        return [(None, si, -ray.d)]
 
     def check(self, scene):
         """Refuse a scene this shading cannot handle (any scene, here)."""
@@ -37,7 +56,7 @@ class FlatShading(PixelShading):
         flat = mi.SurfaceInteraction3f(si)
         flat.sh_frame = mi.Frame3f(si.n)
         flat.wi = flat.to_local(-ray.d)
-        return [(None, flat)]
+        return [(None, flat, -ray.d)]
 
 
 class VertexShading(PixelShading):
@@ -74,8 +93,9 @@ class VertexShading(PixelShading):
             vertex = mi.SurfaceInteraction3f(si)  # textures are still read at the pixel's uv
             vertex.p = P[k]
             vertex.sh_frame = mi.Frame3f(dr.normalize(N[k]))
-            vertex.wi = vertex.to_local(dr.normalize(ray.o - P[k]))  # the eye, seen from the vertex
-            points.append((weights[k], vertex))
+            V = dr.normalize(ray.o - P[k])  # the eye, seen from the vertex
+            vertex.wi = vertex.to_local(V)
+            points.append((weights[k], vertex, V))
         return points
 
     def check(self, scene):

@@ -7,7 +7,7 @@ import mitsuba as mi
 
 from .. import meshes, validate
 from ._plugin import lecture_view, require_variant
-from ._shading import SHADINGS
+from ._shading import SHADINGS, world_evaluation
 
 require_variant(__name__)
 
@@ -27,7 +27,10 @@ class Surfaces:
     per-lane pointer, whose every call is a virtual function call (arguments
     and parameters through memory), which costs more than a Phong lobe.
     ``two_sided``: "all", "some" or "none" of the BSDFs have a back side
-    (``twosided``). ``no_uv``: the meshes without UVs (True: every shape)."""
+    (``twosided``). ``no_uv``: the meshes without UVs (True: every shape).
+    ``world``: the shared BSDF's world-space evaluation
+    (``_shading.world_evaluation``: no shading frame), else None (the BSDF
+    through the local frame, as Mitsuba calls it)."""
 
     def __init__(self, scene):
         shapes = meshes.scene_shapes(scene)
@@ -40,6 +43,7 @@ class Surfaces:
         self.vertex_normals = any(shape.is_mesh() and shape.has_vertex_normals() for shape in shapes)
         no_uv = [shape for shape in shapes if shape.is_mesh() and not shape.has_vertex_texcoords()]
         self.no_uv = True if no_uv and len(no_uv) == len(shapes) else no_uv
+        self.world = world_evaluation(self.shared)
 
 
 class CourseIntegrator(mi.SamplingIntegrator):
@@ -211,12 +215,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
             back = hit & ~facing & mi.has_flag(bsdf.flags(), mi.BSDFFlags.BackSide)
             front = facing | back
         terms = {}
-        for weight, point in self.shading.points(scene, si, ray, hit):
+        for weight, point, V in self.shading.points(scene, si, ray, hit):
             tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
             frame = point.sh_frame if back is None else dr.select(
                 back, mi.Frame3f(point.sh_frame.s, -point.sh_frame.t, -point.sh_frame.n), point.sh_frame)
             shaded = {"ambient": self.ambient(scene, sampler, point, frame, front, tex, hemispheres),
-                      **self.direct(scene, point, bsdf, front, points, split)}
+                      **self.direct(scene, point, bsdf, front, points, split, V, surfaces.world)}
             for name, value in shaded.items():
                 value = value if weight is None else weight * value
                 terms[name] = terms[name] + value if name in terms else value
@@ -275,10 +279,12 @@ class CourseIntegrator(mi.SamplingIntegrator):
             ambient = sum(emitter.ambient(frame.n) for emitter in hemispheres)
         return dr.select(front, tex * ambient, 0.0)
 
-    def direct(self, scene, si, bsdf, front, points, split: bool) -> dict:
+    def direct(self, scene, si, bsdf, front, points, split: bool, V, world) -> dict:
         """The point lights: π·eval·c (``falloff="none"``, the course) or
         eval·c/d² (Mitsuba's radiometry) summed over lights, as {"lights": …}
-        or, ``split``, {"diffuse": …, "specular": …} by the BSDF's components."""
+        or, ``split``, {"diffuse": …, "specular": …} by the BSDF's components.
+        eval from world-space V and L by ``world`` where it is given (see
+        :class:`Surfaces`), else ``bsdf.eval`` of ``to_local(L)``."""
         contexts = {"lights": lecture_view(mi.BSDFContext())}
         if split:
             contexts = {"diffuse": mi.BSDFContext(), "specular": mi.BSDFContext()}
@@ -301,7 +307,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
             else:
                 scale = radiance
             for name, ctx in contexts.items():
-                f = bsdf.eval(ctx, si, si.to_local(L), lit)
+                f = world(ctx, si, V, L, lit) if world is not None else bsdf.eval(ctx, si, si.to_local(L), lit)
                 terms[name] += dr.select(lit, f * scale, 0.0)
         return terms
 
