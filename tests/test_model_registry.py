@@ -262,3 +262,32 @@ def test07_entry_point_may_not_replace_a_registered_model(site):
     assert result.returncode == 1 and len(lines) == 1, result.stderr
     assert "the model entry point 'toon = lab_wrap_model:Wrap' takes a name already registered " \
            "(mitsuba_phong.models.toon.Toon)" in lines[0]
+
+
+@pytest.mark.parametrize("declaration, message", [
+    ({"parameters": {"_sources": 1.0}}, "cannot declare a parameter '_sources'"),
+    ({"parameters": {"lambda": 1.0}}, "cannot declare a parameter 'lambda'"),
+    ({"parameters": {"k": 0.5}, "nondifferentiable": ("q",)}, "nondifferentiable must name declared parameters"),
+    ({"parameters": {"k": 0.5}, "bounds": {"k": (0.0, 1.0)}, "discontinuities": {"k": (2.0,)}},
+     "discontinuities['k'] must be finite values within the bounds"),
+    ({"parameters": {"k": 0.5}, "branches": {"k": (float("nan"),)}}, "branches['k'] must be finite values"),
+    ({"parameters": {"k": 0.5}, "branches": {"q": (0.0,)}}, "branches['q'] must be"),
+], ids=["the shading point's own", "a keyword", "nondifferentiable undeclared", "jump out of bounds",
+        "NaN branch", "branch of no parameter"])
+def test08_declarations_the_harness_cannot_honour_are_refused(mi, declaration, message):
+    """Names p.<name> could not read or that shadow the shading point's own,
+    and places (jumps, branches, nondifferentiable) the harness could not
+    draw or compare, refused when registering (issue 26)."""
+    import drjit as dr
+
+    from mitsuba_phong.models import MODELS, ShadingModel, register_model
+
+    class Declared(ShadingModel):
+        def diffuse(self, wi, wo, p):
+            return p.diffuse_reflectance * dr.inv_pi * wo.z
+
+    for key, value in declaration.items():
+        setattr(Declared, key, value)
+    with pytest.raises(TypeError, match=f"register_model: 'declared': .*{message}".replace("[", "\\[").replace("]", "\\]").replace("(", "\\(")):
+        register_model("declared", Declared)
+    assert "declared" not in MODELS

@@ -398,31 +398,17 @@ class Check(Command):
     def arguments(self, parser):
         parser.add_argument("file", metavar="FILE.py", help="a Python file (or module) that registers models")
         parser.add_argument("model", nargs="?", help="the model to check (default: every one the file registers)")
-        parser.add_argument("--full", action="store_true", help="the exhaustive sweep (every option "
-                                                                "combination, more settings and samples)")
+        parser.add_argument("--full", action="store_true", help="every option combination, more settings")
 
     def run(self, args):
         init_lab(args)
-        from mitsuba_phong.models import import_models
-        from mitsuba_phong.testing import check_model
+        from mitsuba_phong.testing.harness import check_file
         from mitsuba_phong.validate import one_line
 
         try:
-            names = import_models(args.file)
-        except ImportError as error:
+            check_file(args.file, args.model, "full" if args.full else "quick", show)
+        except (AssertionError, ImportError, ValueError) as error:
             raise CLIError(one_line(str(error))) from None
-        if args.model and args.model not in names:
-            raise CLIError(f"'{args.file}' registers {', '.join(names)}, not '{args.model}'")
-        for model in [args.model] if args.model else names:
-            show(f"{model}:")
-            try:
-                report = check_model(model, "full" if args.full else "quick",
-                                     lambda check, plan, verdict: show(f"  {check}: {verdict} — {plan}"))
-            except AssertionError as error:
-                raise CLIError(one_line(str(error))) from None
-            for what in report.unchecked:
-                show(f"  not checked: {what}")
-            show(f"  all checks pass ({report.seconds:.1f} s)")
 
 
 #: The commands by name, in the order --help lists them.

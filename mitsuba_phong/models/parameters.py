@@ -168,11 +168,15 @@ def parameters_of(model: type) -> dict[str, Parameter]:
     ``parameters`` (Parameters or bare defaults) with the ``bounds`` a model
     may declare beside bare defaults, each checked (:meth:`Parameter.check`).
     TypeError names the parameter and what is wrong."""
+    import keyword
+
     declared = {}
     for key, value in model.parameters.items():
-        if key in RESERVED or not isinstance(key, str) or not key.isidentifier():
+        if key in RESERVED or not isinstance(key, str) or not key.isidentifier() or key.startswith("_") or \
+                keyword.iskeyword(key):
             raise TypeError(f"cannot declare a parameter {key!r}: a parameter's name is a Python "
-                            f"identifier other than {', '.join(RESERVED)}")
+                            f"identifier other than {', '.join(RESERVED)}, not a keyword (p.{key} must "
+                            f"read it) and not starting with '_' (the shading point's own)")
         try:
             declared[key] = Parameter.declared(value)
         except TypeError as error:

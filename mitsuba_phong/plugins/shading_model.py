@@ -9,6 +9,7 @@ from .. import validate
 from ..models import base
 from ..models.parameters import parameters_of
 from ._plugin import in_lecture_view, is_black, require_variant
+from .protocol import LabBSDF, implements, require
 
 require_variant(__name__)
 
@@ -38,6 +39,7 @@ class _PerLane:
         return self.value
 
 
+@implements(LabBSDF)
 class ShadingModelBSDF(mi.BSDF):
     r"""
     .. _bsdf-shading_model:
@@ -124,6 +126,7 @@ class ShadingModelBSDF(mi.BSDF):
         self.m_keep_highlight = False
         self.m_black = _Unfrozen()  # see _black_replaced()
         self.parameters_changed()
+        require(self)  # the lab's protocol (plugins.protocol.LabBSDF): m_gate and the methods
 
     def parameters_changed(self, keys=()):
         self.m_gate.check(self, keys)  # params.update() passes the same checks as the XML

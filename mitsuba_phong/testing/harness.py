@@ -284,3 +284,22 @@ def _check_model(name, cls, label, given, level, show):
                              f"nearby stay on one side of it)" for jump in sorted(set(one_sided))]
     report.seconds = time.perf_counter() - started
     return report
+
+
+def check_file(source: str, model: str | None = None, level: str = "quick", show=print) -> None:
+    """``mitsuba-phong check``: register the models of ``source`` (a file or
+    module, :func:`import_models`) and :func:`check_model` each (or
+    ``model``), showing each check, its budget and its verdict, and what was
+    not checked. AssertionError on the first failure; ValueError where
+    ``model`` is not one the source registers."""
+    from ..models import import_models
+
+    names = import_models(source)
+    if model and model not in names:
+        raise ValueError(f"'{source}' registers {', '.join(names)}, not '{model}'")
+    for name in [model] if model else names:
+        show(f"{name}:")
+        report = check_model(name, level, lambda check, plan, verdict: show(f"  {check}: {verdict} — {plan}"))
+        for what in report.unchecked:
+            show(f"  not checked: {what}")
+        show(f"  all checks pass ({report.seconds:.1f} s)")
