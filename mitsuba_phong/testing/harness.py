@@ -46,14 +46,6 @@ def _property(value):
     return value
 
 
-def _rgb(value):
-    """A grey colour of any magnitude (a reflectance)."""
-    from ..models.parameters import RGB
-
-    return RGB((value,) * 3).property(value)
-
-
-
 class Report(list):
     """The names of the checks run (a list, as check_model has always
     returned), with ``lines``: (check, budget, verdict) each, and
