@@ -25,24 +25,21 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-#: Lanes in each block of work drjit's CPU backend hands to a thread
-#: (drjit 1.5; the same as ``rendering.BLOCK_LANES``).
-BLOCK_LANES = 1 << 14
-
 
 def applies(scene: mi.Scene, sensor: mi.Sensor | None = None, integrator: mi.Integrator | None = None,
             spp: int | None = None) -> bool:
     """Whether :func:`render` gives ``mi.render``'s image, bit for bit: the
-    reproducibility condition (an ``llvm_`` variant, a box filter, a
-    power-of-two count up to BLOCK_LANES) and a film, sensor and integrator
-    whose render it makes as Mitsuba does."""
+    reproducibility condition (:func:`mitsuba_phong.rendering.reproducible`:
+    an ``llvm_`` variant, a box filter, a power-of-two count up to drjit's
+    block) and a film, sensor and integrator whose render it makes as
+    Mitsuba does."""
+    from .rendering import reproducible
+
     sensor = sensor or scene.sensors()[0]
     integrator = integrator or scene.integrator()
     film = sensor.film()
-    count = spp or sensor.sampler().sample_count()
-    return (mi.variant().startswith("llvm_") and mi.is_rgb
-            and film.rfilter().class_name() == "BoxFilter" and count & (count - 1) == 0 and count <= BLOCK_LANES
-            and film.class_name() == "HDRFilm" and not film.sample_border()
+    return (reproducible(scene, spp, sensor) and mi.is_rgb and film.class_name() == "HDRFilm"
+            and not film.sample_border()
             and film.base_channels_count() == 3 and not mi.has_flag(film.flags(), mi.FilmFlags.Alpha)
             and not mi.has_flag(film.flags(), mi.FilmFlags.Special) and not integrator.aov_names()
             and not sensor.needs_aperture_sample() and sensor.shutter_open_time() == 0.0

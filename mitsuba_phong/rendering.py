@@ -9,13 +9,13 @@ import math
 import threading
 import time
 import warnings
-from dataclasses import dataclass
 
 import drjit as dr
 import mitsuba as mi
 from tqdm import tqdm
 
 from . import arguments, interrupts, memory, samplers, validate
+from . import film as lean_film
 from .samplers import pass_seed  # noqa: F401  (also this module's: the seed of pass k)
 
 
@@ -89,7 +89,7 @@ FIRST_PASS_LANES = 1 << 20
 BLOCK_LANES = 1 << 14
 
 
-def reproducible(scene: mi.Scene, spp: int | None = None) -> bool:
+def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | None = None) -> bool:
     """Whether ``mi.render(scene, spp=spp)`` gives the same bits on every run
     and under any thread scheduling. It does on the CPU (an ``llvm_``
     variant) where the film has a box filter (each sample lands in one
@@ -102,7 +102,7 @@ def reproducible(scene: mi.Scene, spp: int | None = None) -> bool:
     with a Gaussian filter differed from the first on 2 busy cores, 0 of 200
     with a box filter). :func:`render` splits any count of the
     ``independent`` sampler into power-of-two passes."""
-    sensor = scene.sensors()[0]
+    sensor = sensor or scene.sensors()[0]
     count = spp or sensor.sampler().sample_count()
     return (mi.variant().startswith("llvm_") and sensor.film().rfilter().class_name() == "BoxFilter"
             and count & (count - 1) == 0 and count <= BLOCK_LANES)
@@ -274,8 +274,10 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
                     cropped = True
                 seed_k = pass_seed(seed, k)
                 whole = not banded and step.spp == total  # the render in one pass
-                if banded or whole or box:
-                    pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=step.spp, seed=seed_k)
+                if banded or whole or box:  # the lean film where it gives Mitsuba's film's bits
+                    render_pass = lean_film.render if lean_film.applies(scene, sensor, integrator, step.spp) \
+                        else mi.render
+                    pass_image = render_pass(scene, sensor=sensor, integrator=integrator, spp=step.spp, seed=seed_k)
                 if banded:  # the band's own rows of the whole image
                     channels = pass_image.shape[2]
                     if image is None:

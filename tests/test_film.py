@@ -74,9 +74,8 @@ def test02_applies_exactly_where_renders_are_reproducible(mi):
     elsewhere film.render refuses (callers use mi.render)."""
     from mitsuba_phong import film, rendering
 
-    assert film.BLOCK_LANES == rendering.BLOCK_LANES
     for rfilter, spp in [("box", 1), ("box", 8), ("box", 3), ("box", 12), ("gaussian", 4), ("tent", 1),
-                         ("box", 2 * film.BLOCK_LANES)]:
+                         ("box", 2 * rendering.BLOCK_LANES)]:
         scene = mi.load_dict(scene_dict(mi, {"type": "course"}, rfilter=rfilter, film={"pixel_format": "rgb"}))
         assert film.applies(scene, spp=spp) == rendering.reproducible(scene, spp), (rfilter, spp)
     for integrator, film_props in [({"type": "course", "aovs": "normal"}, {"pixel_format": "rgb"}),
