@@ -56,7 +56,8 @@ def scenes(mi, res):
               "wall": panel(mi, 0, 0, 3, reflectance=0.2, z=-0.5),
               "light": {"type": "constant", "radiance": {"type": "rgb", "value": 0.3}}}
     for i, (x, y, cover) in enumerate([(-0.7, 0.3, 0.10), (0.4, -0.5, 0.07), (0.9, 0.8, 0.05)]):
-        sparks[f"spark{i}"] = {"type": "sphere", "center": [x * 1.0, y, 0], "radius": pixel * math.sqrt(cover / math.pi),
+        sparks[f"spark{i}"] = {"type": "sphere", "center": [x * 1.0, y, 0],
+                               "radius": pixel * math.sqrt(cover / math.pi),
                                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 30}}}
     hdr = {"type": "scene", "integrator": {"type": "direct"}, "sensor": camera(mi, res, "gaussian"),
            "wall": panel(mi, 0, 0, 3, reflectance=0.05, z=-0.5),

@@ -33,8 +33,6 @@ Where it pays: ``benchmarks/target_error.py`` measures it."""
 
 from __future__ import annotations
 
-import math
-
 import drjit as dr
 import mitsuba as mi
 import numpy as np

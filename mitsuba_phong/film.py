@@ -3,8 +3,9 @@ samples added straight into an (H, W, 3) image inside the render kernel,
 instead of Mitsuba's image block (R, G, B and a weight per sample, then a
 develop kernel dividing by the weights).
 
-It applies where :func:`mitsuba_phong.rendering.reproducible` holds (CPU,
-box filter, a power-of-two count up to drjit's block), with an ``hdrfilm``
+Where Mitsuba's own film is reproducible bit for bit (:func:`reproducible`,
+also ``mitsuba_phong.rendering.reproducible``: CPU, a box filter, a
+power-of-two count up to drjit's block), the lean film applies with an ``hdrfilm``
 of pixel format ``rgb`` in an RGB variant, no AOVs, no film border, a
 sensor without an aperture sample or a shutter time, and a sampling
 integrator: only there is its image checked to be Mitsuba's bit for bit
@@ -25,16 +26,36 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+#: Lanes in each block of work drjit's CPU backend hands to a thread (drjit 1.5).
+BLOCK_LANES = 1 << 14
+
+
+def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | None = None) -> bool:
+    """Whether ``mi.render(scene, spp=spp)`` gives the same bits on every run
+    and under any thread scheduling. It does on the CPU (an ``llvm_``
+    variant) where the film has a box filter (each sample lands in one
+    pixel) and the count (default: the sampler's) is a power of two up to
+    BLOCK_LANES: drjit hands blocks of BLOCK_LANES lanes to its threads as
+    they come free, and a pixel's samples are consecutive lanes, so they then
+    lie in one block and one thread adds them in lane order. A wider filter
+    adds samples of neighbouring pixels, which other threads may hold, in an
+    order that varies between runs (about 1 ulp: 200 of 200 renders at 256²
+    with a Gaussian filter differed from the first on 2 busy cores, 0 of 200
+    with a box filter). :func:`mitsuba_phong.rendering.render` splits any count of the
+    ``independent`` sampler into power-of-two passes."""
+    sensor = sensor or scene.sensors()[0]
+    count = spp or sensor.sampler().sample_count()
+    return (mi.variant().startswith("llvm_") and sensor.film().rfilter().class_name() == "BoxFilter"
+            and count & (count - 1) == 0 and count <= BLOCK_LANES)
+
 
 def applies(scene: mi.Scene, sensor: mi.Sensor | None = None, integrator: mi.Integrator | None = None,
             spp: int | None = None) -> bool:
     """Whether :func:`render` gives ``mi.render``'s image, bit for bit: the
-    reproducibility condition (:func:`mitsuba_phong.rendering.reproducible`:
+    reproducibility condition (:func:`reproducible`:
     an ``llvm_`` variant, a box filter, a power-of-two count up to drjit's
     block) and a film, sensor and integrator whose render it makes as
     Mitsuba does."""
-    from .rendering import reproducible
-
     sensor = sensor or scene.sensors()[0]
     integrator = integrator or scene.integrator()
     film = sensor.film()

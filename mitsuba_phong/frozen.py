@@ -12,8 +12,9 @@ def shading_bsdfs(scene: mi.Scene) -> list:
     """The scene's shading-model BSDFs, also those inside another BSDF
     (``twosided``, ``blendbsdf``), each once: the plugins that decide in
     Python which components their kernel code has."""
-    return [node for node in mi.traverse(scene).hierarchy
-            if callable(getattr(node, "has_highlight", None))]
+    from .plugins.protocol import LabBSDF, provides
+
+    return [node for node in mi.traverse(scene).hierarchy if provides(node, LabBSDF)]
 
 
 def structure(bsdfs: list) -> tuple:

@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from . import arguments, interrupts, memory, samplers, validate
 from . import film as lean_film
+from .film import BLOCK_LANES, reproducible  # noqa: F401 (the library's names for them)
 from .samplers import pass_seed  # noqa: F401  (also this module's: the seed of pass k)
 
 
@@ -83,29 +84,6 @@ PASS_SECONDS = 0.5
 #: time below it (a busy machine's slow pass would otherwise split the
 #: next ones, and its image would differ from a quiet machine's).
 FIRST_PASS_LANES = 1 << 20
-
-
-#: Lanes in each block of work drjit's CPU backend hands to a thread (drjit 1.5).
-BLOCK_LANES = 1 << 14
-
-
-def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | None = None) -> bool:
-    """Whether ``mi.render(scene, spp=spp)`` gives the same bits on every run
-    and under any thread scheduling. It does on the CPU (an ``llvm_``
-    variant) where the film has a box filter (each sample lands in one
-    pixel) and the count (default: the sampler's) is a power of two up to
-    BLOCK_LANES: drjit hands blocks of BLOCK_LANES lanes to its threads as
-    they come free, and a pixel's samples are consecutive lanes, so they then
-    lie in one block and one thread adds them in lane order. A wider filter
-    adds samples of neighbouring pixels, which other threads may hold, in an
-    order that varies between runs (about 1 ulp: 200 of 200 renders at 256²
-    with a Gaussian filter differed from the first on 2 busy cores, 0 of 200
-    with a box filter). :func:`render` splits any count of the
-    ``independent`` sampler into power-of-two passes."""
-    sensor = sensor or scene.sensors()[0]
-    count = spp or sensor.sampler().sample_count()
-    return (mi.variant().startswith("llvm_") and sensor.film().rfilter().class_name() == "BoxFilter"
-            and count & (count - 1) == 0 and count <= BLOCK_LANES)
 
 
 class RoundedCount(UserWarning):

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 
-
 def kernels(fn):
     """Operation counts of the kernels ``fn`` launches (its second call: the
     first compiles)."""

@@ -27,11 +27,13 @@ def evaluate(mi, bsdf, wi, wo):
 
 def closed_form(wi, wo, ax, ay, tex=TEX, spec=SPEC):
     """float64 eval and Ward's exponent e: (tex/π + f_s)·cos θo with
-    f_s = spec/(π αx αy)·(h·h)/h_z⁴·exp(−e), e = (h_x²/αx² + h_y²/αy²)/h_z², h = wi + wo."""
+    f_s = spec/(π αx αy)·(h·h)/(h_z²·max(h_z, 2^-7)²)·exp(−e), e = (h_x²/αx² +
+    h_y²/αy²)/h_z², h = wi + wo (the floor of h_z is the model's: ward.py
+    bounds eval at grazing)."""
     hv = wi + wo
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         e = (np.square(hv[:, 0] / ax) + np.square(hv[:, 1] / ay)) / np.square(hv[:, 2])
-        f = np.sum(hv * hv, 1) / hv[:, 2] ** 4 * np.exp(-e) / (np.pi * ax * ay)
+        f = np.sum(hv * hv, 1) / hv[:, 2] ** 2 / np.maximum(hv[:, 2], 2.0 ** -7) ** 2 * np.exp(-e) / (np.pi * ax * ay)
         value = (np.array(tex) / np.pi + np.array(spec) * f[:, None]) * wo[:, 2:3]
     lit = (wi[:, 2] > 0) & (wo[:, 2] > 0)
     return np.where(lit[:, None], value, 0.0), np.where(lit, e, 0.0)

@@ -8,6 +8,7 @@ import mitsuba as mi
 from .. import meshes, validate
 from ._plugin import lecture_view, require_variant
 from ._shading import SHADINGS, world_evaluation
+from .protocol import LabEmitter, LabIntegrator, implements, provides
 
 require_variant(__name__)
 
@@ -46,6 +47,7 @@ class Surfaces:
         self.world = world_evaluation(self.shared)
 
 
+@implements(LabIntegrator)
 class CourseIntegrator(mi.SamplingIntegrator):
     r"""
     .. _integrator-course:
@@ -159,7 +161,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         hemispheres, points = [], []
         for emitter in scene.emitters():
             # By its ambient() method, not isinstance: each variant has its own class
-            if callable(getattr(emitter, "ambient", None)):
+            if provides(emitter, LabEmitter):
                 hemispheres.append(emitter)
             elif emitter.class_name() == "PointLight":
                 points.append(emitter)

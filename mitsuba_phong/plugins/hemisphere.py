@@ -5,6 +5,7 @@ import mitsuba as mi
 
 from .. import ambient, validate
 from ._plugin import require_variant
+from .protocol import LabEmitter, implements
 
 require_variant(__name__)
 
@@ -14,6 +15,7 @@ require_variant(__name__)
 FAR = 1e6
 
 
+@implements(LabEmitter)
 class Hemisphere(mi.Emitter):
     r"""
     .. _emitter-hemisphere:

@@ -9,6 +9,7 @@ import xml.etree.ElementTree as ElementTree
 from collections.abc import Mapping
 
 from .. import bundled, samplers
+from ..plugins.protocol import LabEmitter, LabIntegrator, provides
 from . import edits
 from .edits import text as _text
 from .limits import Budget, check_ids, not_a_file
@@ -327,7 +328,7 @@ class SceneFile:
         from ..meshes import notes as mesh_notes
 
         validate.check_scene(scene)
-        hemispheres = [e for e in scene.emitters() if callable(getattr(e, "ambient", None))]
+        hemispheres = [e for e in scene.emitters() if provides(e, LabEmitter)]
         if hemispheres and scene.integrator().class_name() == "ParticleTracerIntegrator":
             raise ValueError("hemisphere: light tracing (ptracer) is not supported: Mitsuba gives a Python "
                              "emitter no scene bounds to start rays from; render with path or direct")
@@ -341,8 +342,8 @@ class SceneFile:
                 file = re.search(r'name = "(.*)"', str(shape))
                 check_faces(params["faces"], shape.vertex_count(), file[1] if file else shape.id())
         self.repaired = repair_normals(scene)
-        integrator_notes = getattr(scene.integrator(), "notes", None)  # course's: lights for 1/d²
-        for note in [*mesh_notes(scene), *(integrator_notes(scene) if callable(integrator_notes) else [])]:
+        integrator = scene.integrator()  # course's notes: lights written for 1/d²
+        for note in [*mesh_notes(scene), *(integrator.notes(scene) if provides(integrator, LabIntegrator) else [])]:
             if note not in self.notes:
                 self.notes.append(note)
 

@@ -157,7 +157,8 @@ def _check_model(name, cls, label, given, level, show):
         properties = {"type": "shading_model", "model": name, **row, **{k: _property(v) for k, v in textured.items()}}
         for key, value in (values or {}).items():
             properties[key] = declared[key].property(value) if not isinstance(value, tuple) else \
-                {"type": "uniform", "value": value[0]} if len(set(value)) == 1 else {"type": "rgb", "value": list(value)}
+                {"type": "uniform", "value": value[0]} if len(set(value)) == 1 else \
+                {"type": "rgb", "value": list(value)}
         return mi.load_dict(properties)
 
     bsdfs = [failing("load", lambda row=row: bsdf_for(row)) for row in rows]
@@ -176,7 +177,7 @@ def _check_model(name, cls, label, given, level, show):
     alpha = budget.sidak(total)
     z = budget.normal_bound(alpha)
     outcomes = []
-    for row, bsdf, tests in plans:
+    for _, bsdf, tests in plans:
         claims = bsdf.m_model
         outcomes += failing("sampling", lambda: sampling.run(
             bsdf, tests, effort["count"], effort["cells"], alpha, z, seed=0,
@@ -204,9 +205,10 @@ def _check_model(name, cls, label, given, level, show):
     plan = budget.sampling_line(total, effort["count"], effort["cells"]) + \
         f"; {len(rows)} option rows × {len(drawn)} settings × {len(incidences)} incidences"
     verdict("sampling", plan, ("χ²", "pdf", "samples fell"))
+    claimed = any(b.m_model.energy_conserving for b in bsdfs)
     verdict("energy", f"the same {total} tests: the sampled albedo within z = {z:.2f} standard errors of the "
-            f"quadrature's (converged to 1e-4)" + (", and <= 1 (the claim)" if any(b.m_model.energy_conserving for b in bsdfs)
-                                                  else ""), ("albedo", "never reaches"))
+            f"quadrature's (converged to 1e-4)" + (", and <= 1 (the claim)" if claimed else ""),
+            ("albedo", "never reaches"))
 
     def step(check, plan, run):
         failing(check, run)

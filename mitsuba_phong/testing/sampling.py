@@ -296,8 +296,10 @@ def quadrature(bsdf, tests: list[Test], boxes: np.ndarray, count: int):
             break
         b = pieces[split]
         mid_phi, mid_v = 0.5 * (b[:, 0] + b[:, 1]), 0.5 * (b[:, 2] + b[:, 3])
-        pieces = np.concatenate([np.stack([b[:, 0], mid_phi, b[:, 2], mid_v], 1), np.stack([mid_phi, b[:, 1], b[:, 2], mid_v], 1),
-                                 np.stack([b[:, 0], mid_phi, mid_v, b[:, 3]], 1), np.stack([mid_phi, b[:, 1], mid_v, b[:, 3]], 1)])
+        pieces = np.concatenate([np.stack([b[:, 0], mid_phi, b[:, 2], mid_v], 1),
+                                 np.stack([mid_phi, b[:, 1], b[:, 2], mid_v], 1),
+                                 np.stack([b[:, 0], mid_phi, mid_v, b[:, 3]], 1),
+                                 np.stack([mid_phi, b[:, 1], mid_v, b[:, 3]], 1)])
         test_of, cell_of = np.tile(test_of[split], 4), np.tile(cell_of[split], 4)
     t, c, d_pdf, pdf, d_albedo, albedo = (np.concatenate(parts) for parts in zip(*done))
     flat = t * cells + c
@@ -393,7 +395,8 @@ def run(bsdf, tests: list[Test], count: int, cells: int, alpha: float, z: float,
         slack = ALBEDO_DRIFT * max(1.0, albedo.max()) + ROUNDING
         gap = np.abs(sampled[k] - albedo) - (z * error + slack)
         if np.any(missed > slack):
-            outcome.reasons.append(f"the sampler never reaches albedo {missed.max():.3g} of eval's (where its pdf is 0)")
+            outcome.reasons.append(f"the sampler never reaches albedo {missed.max():.3g} of eval's "
+                                   f"(where its pdf is 0)")
         elif np.any((albedo > slack) & (effective < MIN_EFFECTIVE)):
             outcome.unchecked_albedo = (f"the sampler reaches where eval is too rarely to estimate the albedo "
                                         f"({effective.min():.3g} effective samples of {count})")

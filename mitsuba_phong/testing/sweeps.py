@@ -143,7 +143,8 @@ def claims(bsdf, cls, count: int, seed: int, fixed: dict, past: bool, turned_awa
         _hold_claim(below, past, "shade past the terminator", "lights below the horizon")
     except AssertionError as error:
         k = int(np.flatnonzero(np.any(below != 0, axis=1))[0]) if not past else 0
-        raise AssertionError(f"terminator: {error}" + ("" if past else f", e.g. at {where(drawn, k, wi=eye, wo=light)}"))
+        raise AssertionError(f"terminator: {error}"
+                             + ("" if past else f", e.g. at {where(drawn, k, wi=eye, wo=light)}")) from None
     bad = ~np.all(np.isfinite(turned), axis=1) | np.any(turned < 0, axis=1)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])

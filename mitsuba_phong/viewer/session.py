@@ -21,6 +21,7 @@ import mitsuba as mi
 import numpy as np
 
 from .. import frozen, io, rendering, samplers, validate
+from ..plugins.protocol import LabBSDF, LabIntegrator, provides, require
 from .controls import KINDS, Control
 
 #: Encoded frames: JPEG is faster to encode than PNG at 512² (quality 90).
@@ -75,7 +76,7 @@ class Session:
         for shape in self.scene.shapes():
             bsdf = shape.bsdf()
             prefix = self.tree.bsdf_prefix(shape.id(), bsdf.id())
-            if callable(getattr(bsdf, "switches", None)) and prefix is not None:
+            if provides(bsdf, LabBSDF) and prefix is not None:
                 found[prefix] = bsdf
         return found
 
@@ -93,15 +94,15 @@ class Session:
         name -> (choices, the current one))."""
         offers = [(prefix, bsdf) for prefix, bsdf in self.bsdfs().items()]
         integrator = self.scene.integrator()
-        if callable(getattr(integrator, "switches", None)):
+        if provides(integrator, LabIntegrator):
             offers.append(("integrator", integrator))
         return {f"{prefix}.{option}": {"choices": list(choices), "value": value}
                 for prefix, plugin in offers for option, (choices, value) in plugin.switches().items()}
 
     def views(self) -> list[str]:
         """The colour, and the terms the integrator can show one by one."""
-        terms = getattr(self.scene.integrator(), "term_aovs", None)
-        return ["colour", *terms()] if callable(terms) else ["colour"]
+        integrator = self.scene.integrator()
+        return ["colour", *integrator.term_aovs()] if provides(integrator, LabIntegrator) else ["colour"]
 
     def state(self) -> dict:
         """What the page draws: controls with their values, switches, views."""
@@ -170,9 +171,10 @@ class Session:
         what its integrator refuses (vertex shading without meshes): a
         switch's and the split view's alike."""
         scene = tree.load()
-        check = getattr(scene.integrator(), "check", None)
-        if check is not None:
-            check(scene)
+        for plugin in [scene.integrator(), *scene.emitters(), *(shape.bsdf() for shape in scene.shapes())]:
+            require(plugin)  # one that declares a protocol and lacks a piece is told, not skipped
+        if provides(scene.integrator(), LabIntegrator):
+            scene.integrator().check(scene)
         return scene
 
     def switch(self, name: str, choice: str) -> None:
