@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from helpers import DIAGNOSTICS  # what runs, notes: lines of their own before the error
 
 SCENES = pathlib.Path(__file__).parent.parent / "scenes"

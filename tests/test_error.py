@@ -209,7 +209,7 @@ def test09_a_spark_does_not_fool_it(mi):
     widens the jackknife bound, so no run it vouches for is above 2·E (a
     miss in 4 runs has probability < 2.5%; before, 3 of these 4 seeds were
     above 2·E)."""
-    from mitsuba_phong import error, rendering, target
+    from mitsuba_phong import error, rendering
 
     scene = spark_scene(mi)
     halves = [np.array(rendering.render(scene, spp=2048, seed=s), np.float64) for s in (1001, 1002)]
