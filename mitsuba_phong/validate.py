@@ -37,7 +37,6 @@ import mitsuba as mi
 import numpy as np
 
 from .arguments import check_sample_count  # noqa: F401 (the gate of sample counts, as validate's)
-from .plugins.protocol import LabBSDF, provides
 
 #: Largest reflectance channel (constant, checkerboard colour, bitmap texel).
 MAX_REFLECTANCE = 1e6
@@ -372,7 +371,7 @@ class KeyChecks:
             parent = self._parent(params, key, owner)
             leaf = key.split(".")[-1]
             named = key.split(".")[-2] if leaf in ("value", "data") and key.count(".") >= 1 else leaf
-            if provides(owner, LabBSDF) or provides(parent, LabBSDF):  # the plugin gates its own
+            if hasattr(owner, "m_gate") or hasattr(parent, "m_gate"):  # the plugin gates its own (a lab plugin)
                 continue
             kind = next((k for k in SCENE_KEYS if isinstance(parent, getattr(mi, k))), None)
             if kind is not None and named in SCENE_KEYS[kind]:

@@ -60,6 +60,10 @@ def wrong_models():
     class UndeclaredJump(CoursePhong):  # the jump at s = 0 not declared
         discontinuities = {}
 
+    class WorldApart(CoursePhong):  # its world-space highlight (what course runs) 0.1% off its local one
+        def specular_world(self, d, p):
+            return 1.001 * super().specular_world(d, p)
+
     high_message = "sampling: the pdf integrates to 1.00[2-9]"
     return [
         (HighAwayFromDefault, {"normalization": "course", "sampling": "mixture", "lobe": "phong"},
@@ -75,14 +79,16 @@ def wrong_models():
         (UnboundedWard, {}, "stability: eval exceeds 1e\\+06"),
         (UndeclaredJump, {"normalization": "course", "lobe": "phong", "sampling": "mixture"},
          "gradient: d/d shininess .* at shininess = 0"),
+        (WorldApart, {"normalization": "course", "lobe": "phong", "sampling": "mixture"},
+         "world space: value_world is .* where eval in the local frame is"),
     ]
 
 
-@pytest.mark.parametrize("index", range(9), ids=["pdf high at s != 16", "pdf high, cosine sampling",
+@pytest.mark.parametrize("index", range(10), ids=["pdf high at s != 16", "pdf high, cosine sampling",
                                                 "pdf high, energy normalization", "ward's pdf high",
                                                 "negative in a band of eyes", "negative inside k's bounds",
                                                 "false conservation claim at s = 0", "ward unbounded at grazing",
-                                                "undeclared jump at s = 0"])
+                                                "undeclared jump at s = 0", "world space apart"])
 def test01_wrong_models_fail_naming_where(lab, index, tmp_path, monkeypatch):
     from mitsuba_phong import testing
 
@@ -100,8 +106,8 @@ def test02_report_states_budget_and_verdicts(lab):
 
     report = testing.check_model("course_phong", "quick", None, normalization="energy", lobe="phong")
     checks = dict((check, (plan, verdict)) for check, plan, verdict in report.lines)
-    assert list(checks) == list(report) == ["sampling", "energy", "reciprocity", "stability", "terminator",
-                                            "turned away", "gradient"]
+    assert list(checks) == list(report) == ["sampling", "energy", "reciprocity", "stability", "world space",
+                                            "terminator", "turned away", "gradient"]
     assert "significance 0.01 over all" in checks["sampling"][0] and "survives" in checks["sampling"][0]
     assert "e^(−65536·f)" in checks["stability"][0]
     assert "not compared at the declared discontinuities shininess = 0" in checks["gradient"][1]

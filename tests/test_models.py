@@ -167,8 +167,8 @@ def test07_check_model_passes_every_shipped_model(lab, model):
     checks = testing.check_model(model)
     reciprocal = any(lab.load_dict({"type": "shading_model", "model": model, **row}).m_model.reciprocal
                      for row in space.option_rows(MODELS[model]))
-    assert checks == ["sampling", "energy"] + (["reciprocity"] if reciprocal else []) + \
-        ["stability", "terminator", "turned away", "gradient"]
+    assert checks == ["sampling", "energy"] + (["reciprocity"] if reciprocal else []) + ["stability"] + \
+        (["world space"] if MODELS[model].offers_world() else []) + ["terminator", "turned away", "gradient"]
     assert all(u.startswith(("the sampled albedo", "the gradient of shininess = 0")) for u in checks.unchecked), \
         checks.unchecked
 

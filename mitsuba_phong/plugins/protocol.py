@@ -20,7 +20,8 @@ Call sites (today duck-typed with ``getattr``/``hasattr``; each may ask
   before tracing; ``switches``; ``term_aovs``: the views), the scene layer
   (``notes``: what a scene written for Mitsuba's lights shows here).
 - :class:`LabEmitter` — the ``course`` integrator and the scene layer
-  (``ambient``: the course's ambient term for world normals).
+  (``ambient``: the course's ambient term for world normals), and
+  ``validate.KeyChecks`` (``m_gate``, as for a BSDF).
 """
 
 from __future__ import annotations
@@ -100,6 +101,7 @@ class LabEmitter(_Protocol):
     """An emitter that gives the course's ambient term (``hemisphere``)."""
 
     METHODS = {"ambient": "the course integrator and the scene layer: the ambient for world normals N"}
+    ATTRIBUTES = {"m_gate": "validate.KeyChecks: a validate.Gate checking the plugin's exposed parameters"}
     ambient = _abstract("The course's ambient for world normals N.")
 
 

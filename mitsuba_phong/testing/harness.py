@@ -226,6 +226,11 @@ def _check_model(name, cls, label, given, level, show):
                                         "of them hard (grazing, normal, below the horizon, mirrored)"),
          lambda: [sweeps.stability(b, cls, effort["lanes"], 0, lane_fixed) for b in bsdfs])
 
+    if cls.offers_world():  # the form the course integrator runs: it must be the model's value
+        step("world space", budget.draws_line(effort["lanes"] // 4, "random settings, directions and normals per "
+                                              "option row"),
+             lambda: [sweeps.world(b, cls, effort["lanes"] // 4, 4, lane_fixed) for b in bsdfs])
+
     def claim_checks():
         for b in bsdfs:
             sweeps.claims(b, cls, effort["lanes"] // 4, 1, lane_fixed, bool(b.m_model.shades_past_terminator),

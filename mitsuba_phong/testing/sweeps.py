@@ -154,3 +154,51 @@ def claims(bsdf, cls, count: int, seed: int, fixed: dict, past: bool, turned_awa
         _hold_claim(turned, turned_away, "shade where the normal turns away from the eye", "eyes below the horizon")
     except AssertionError as error:
         raise AssertionError(f"turned away: {error}") from None
+
+
+def world(bsdf, cls, count: int, seed: int, fixed: dict) -> None:
+    """The world-space evaluation (what the ``course`` integrator runs where a
+    model offers one: ``value_world`` from N, V and L) against eval in the
+    local frame, at ``count`` lanes of random settings, directions and
+    normals. The two round differently (each direction a few float32 ulps,
+    2^-24 relative, apart): each lane may differ by twice the sum of what a
+    change of each coordinate of its directions by 2^-20 (16 ulps) changes
+    eval by, plus 2^-20 of the value."""
+    from ..plugins._shading import world_evaluation
+
+    evaluate = world_evaluation(bsdf)
+    rng = np.random.default_rng(seed)
+    values, drawn = lanes(cls, rng, count, fixed)
+    wi, wo = _pairs(count, seed)
+    normal = rng.normal(size=(count, 3))
+    frame = mi.Frame3f(mi.Vector3f((normal / np.linalg.norm(normal, axis=1, keepdims=True)).T.astype(np.float32)))
+    s, t, n = (np.array(axis, dtype=np.float64).T for axis in (frame.s, frame.t, frame.n))
+
+    def to_world(v):
+        return mi.Vector3f((v[:, :1] * s + v[:, 1:2] * t + v[:, 2:] * n).T.astype(np.float32))
+
+    def local_eval(a, b):
+        return np.array(bsdf.eval(ctx, _interaction(a), mi.Vector3f(b.T.astype(np.float32))), np.float64)
+
+    ctx = mi.BSDFContext()
+    with bsdf.lanes(values):
+        si = _interaction(wi)
+        si.sh_frame = frame
+        found = np.array(evaluate(ctx, si, to_world(wi), to_world(wo), mi.Bool(True)), np.float64)
+        expected = local_eval(wi, wo)
+        steps = [(wi, wo)] * 6
+        moved = [local_eval(*(_unit(v + 2.0 ** -20 * np.eye(3)[k % 3] * (k // 3 == j)) for j, v in enumerate(pair)))
+                 for k, pair in enumerate(steps)]
+    found, expected = found.reshape(-1, count).T, expected.reshape(-1, count).T
+    slack = 2 * np.sum([np.abs(m.reshape(-1, count).T - expected) for m in moved], axis=0) + 2.0 ** -20 * expected
+    bad = np.any(~np.isfinite(found) | (np.abs(found - expected) > slack), axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise AssertionError(f"value_world is {found[k].max():.6g} where eval in the local frame is "
+                             f"{expected[k].max():.6g}, at {int(bad.sum())} of {count} random settings and "
+                             f"directions, e.g. at {where(drawn, k, wi=wi, wo=wo)} (local frame)")
+
+
+def _unit(v):
+    """Rows of ``v`` scaled to length 1."""
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
