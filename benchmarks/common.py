@@ -13,6 +13,8 @@ import sys
 import time
 
 HERE = pathlib.Path(__file__).parent
+#: The load average when the benchmark started (written beside its table).
+LOAD_AT_START = os.getloadavg()
 sys.path.insert(0, str(HERE.parent / "tests"))  # the float64 reference lives with the tests
 
 
@@ -48,30 +50,28 @@ def kernel_seconds() -> float:
     return sum(k.get("execution_time", 0.0) for k in dr.kernel_history()) * 1e-3
 
 
-def render_alone(mi, scene_dict, spp, integrator_dict=None, render=None):
+def render_alone(mi, scene_dict, spp, integrator_dict=None):
     """One timed render of a scene that has the process to itself: loaded,
     rendered once untimed (compiles the first time, else hits the kernel
     cache), timed once, dropped. A virtual call (shape, BSDF) is traced for
     every live instance of its type, so another scene alive would add its
     shapes and BSDFs to the kernel (`direct` + `diffuse` beside a
     `course_phong` scene: 766 operations instead of 488, 15% slower,
-    measured once). ``render``: how (default ``mi.render``; e.g.
-    ``mitsuba_phong.film.render``, the lean film). Returns {"seconds" (wall), "operations" and
+    measured once). Returns {"seconds" (wall), "operations" and
     "kernel_ms" (execution) of the largest kernel, "image" (numpy)}."""
     import drjit as dr
     import numpy as np
 
     scene = mi.load_dict(scene_dict)
     integrator = mi.load_dict(integrator_dict) if integrator_dict else None
-    render = render or mi.render
-    dr.eval(render(scene, integrator=integrator, spp=spp))
+    dr.eval(mi.render(scene, integrator=integrator, spp=spp))
     dr.sync_thread()
     history = dr.flag(dr.JitFlag.KernelHistory)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
         dr.kernel_history()  # clear
         start = time.perf_counter()
-        image = render(scene, integrator=integrator, spp=spp)
+        image = mi.render(scene, integrator=integrator, spp=spp)
         dr.eval(image)
         dr.sync_thread()
         seconds = time.perf_counter() - start
@@ -112,13 +112,18 @@ def markdown_table(header, rows):
 
 
 def write_results(args, name, data, table, fig=None):
-    """Write NAME.json (data + machine), NAME.md (table + machine) and NAME.png
-    (fig) under args.out, each atomically, and print the markdown."""
+    """Write NAME.json (data + machine), NAME.md (table + machine, and the load
+    average when the script started and now: load compresses ratios towards
+    1) and NAME.png (fig) under args.out, each atomically, and print the
+    markdown."""
     from mitsuba_phong.io import write_report
 
     info = machine()
+    info["load_average"] = {"start": list(LOAD_AT_START), "end": list(os.getloadavg())}
+    shown = ", ".join(f"{v:.2f}" for v in LOAD_AT_START), ", ".join(f"{v:.2f}" for v in os.getloadavg())
     text = (f"{table}\n\nMachine: {info['cpu']}, {info['cores']} cores; mitsuba {info['mitsuba']}, "
-            f"drjit {info['drjit']}, {info['variant']}.\n")
+            f"drjit {info['drjit']}, {info['variant']}. Load average (1, 5, 15 min): {shown[0]} at the "
+            f"start, {shown[1]} at the end.\n")
     write_report(args.out, name, text, {"machine": info, "smoke": args.smoke, **data}, fig)
     print(text)
 

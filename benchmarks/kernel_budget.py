@@ -12,10 +12,12 @@ the target can be set against what is possible.
 
     .venv/bin/python benchmarks/kernel_budget.py [--smoke]
 
-The lean film (``mitsuba_phong.film``: samples added straight into the
-image, bit for bit Mitsuba's where it applies) is one row of the course
-scene; the floor stays on Mitsuba's film (its ``aov`` integrator writes
-AOVs, which the lean film refuses).
+A lean film (each sample added straight into an (H, W, 3) image inside
+the render kernel, bit for bit Mitsuba's film where it must be: atomic adds
+in lane order) had 11 fewer operations than Mitsuba's film on the course
+scene but took 1.18× its time on the AMD EPYC (84.5 against 71.5 ms at
+512², 16 spp, quiet; a block sum instead: 74 ms and no longer bit for
+bit), so the lab renders through Mitsuba's film (issue 28).
 
 Target (issue 20): course / colour floor <= 1.15 on the course scene. (The
 depth-only floor writes 2 values a sample where any colour
@@ -34,9 +36,7 @@ ENV = {"type": "hemisphere", "sky": [0.3, 0.36, 0.48], "ground": [0.12, 0.09, 0.
 
 
 def scene_dict(mi, res, integrator, light=True, env=True, specular=True, bsdf_type="course_phong",
-               highlight="exact", film=None):
-    """The course scene with the stages asked for (``film="lean"`` renders it
-    through mitsuba_phong.film in main(); it does not change the scene)."""
+               highlight="exact"):
     bsdf = {"type": bsdf_type}
     if bsdf_type == "course_phong":
         bsdf["shininess"] = 32.0
@@ -71,7 +71,6 @@ ALONE = [
     ("course scene, falloff inverse_square", dict(integrator=dict(COURSE, falloff="inverse_square"))),
     ("course scene, Mitsuba's diffuse BSDF", dict(integrator=COURSE, bsdf_type="diffuse")),
     ("course scene, highlight fast", dict(integrator=COURSE, highlight="fast")),
-    ("course scene, lean film (mitsuba_phong.film)", dict(integrator=COURSE, film="lean")),
 ]
 #: what any Python integrator pays on the course scene, no shading at all
 BOUNDS = [
@@ -87,8 +86,6 @@ def main():
     args = common.arguments(__doc__)
     mi = mitsuba_phong.init()
     lower_bound.register(mi)
-    from mitsuba_phong import film
-
     res, spp = (64, 2) if args.smoke else (512, 16)
     cases = CUMULATIVE + ALONE + BOUNDS
     # Interleaved rounds: every case is timed in each round, so slow phases of
@@ -98,8 +95,7 @@ def main():
     rounds = 3 * args.repeats  # a slow phase of the shared machine moves a 5-round median by 0.1
     for _ in range(rounds):
         for i, (_, case) in enumerate(cases):
-            run = common.render_alone(mi, scene_dict(mi, res, **case), spp,
-                                      render=film.render if case.get("film") == "lean" else None)
+            run = common.render_alone(mi, scene_dict(mi, res, **case), spp)
             ops[i] = run["operations"]
             wall[i].append(run["seconds"])
             exec_ms[i].append(run["kernel_ms"])

@@ -15,8 +15,6 @@ import mitsuba as mi
 from tqdm import tqdm
 
 from . import arguments, interrupts, memory, samplers, validate
-from . import film as lean_film
-from .film import BLOCK_LANES, reproducible  # noqa: F401 (the library's names for them)
 from .samplers import pass_seed  # noqa: F401  (also this module's: the seed of pass k)
 
 
@@ -84,6 +82,29 @@ PASS_SECONDS = 0.5
 #: time below it (a busy machine's slow pass would otherwise split the
 #: next ones, and its image would differ from a quiet machine's).
 FIRST_PASS_LANES = 1 << 20
+
+
+#: Lanes in each block of work drjit's CPU backend hands to a thread (drjit 1.5).
+BLOCK_LANES = 1 << 14
+
+
+def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | None = None) -> bool:
+    """Whether ``mi.render(scene, spp=spp)`` gives the same bits on every run
+    and under any thread scheduling. It does on the CPU (an ``llvm_``
+    variant) where the film has a box filter (each sample lands in one
+    pixel) and the count (default: the sampler's) is a power of two up to
+    BLOCK_LANES: drjit hands blocks of BLOCK_LANES lanes to its threads as
+    they come free, and a pixel's samples are consecutive lanes, so they then
+    lie in one block and one thread adds them in lane order. A wider filter
+    adds samples of neighbouring pixels, which other threads may hold, in an
+    order that varies between runs (about 1 ulp: 200 of 200 renders at 256²
+    with a Gaussian filter differed from the first on 2 busy cores, 0 of 200
+    with a box filter). :func:`render` splits any count of the
+    ``independent`` sampler into power-of-two passes."""
+    sensor = sensor or scene.sensors()[0]
+    count = spp or sensor.sampler().sample_count()
+    return (mi.variant().startswith("llvm_") and sensor.film().rfilter().class_name() == "BoxFilter"
+            and count & (count - 1) == 0 and count <= BLOCK_LANES)
 
 
 class RoundedCount(UserWarning):
@@ -252,10 +273,8 @@ def render(scene: mi.Scene, spp: int | None = None, pixel_centers: bool = False,
                     cropped = True
                 seed_k = pass_seed(seed, k)
                 whole = not banded and step.spp == total  # the render in one pass
-                if banded or whole or box:  # the lean film where it gives Mitsuba's film's bits
-                    render_pass = lean_film.render if lean_film.applies(scene, sensor, integrator, step.spp) \
-                        else mi.render
-                    pass_image = render_pass(scene, sensor=sensor, integrator=integrator, spp=step.spp, seed=seed_k)
+                if banded or whole or box:
+                    pass_image = mi.render(scene, sensor=sensor, integrator=integrator, spp=step.spp, seed=seed_k)
                 if banded:  # the band's own rows of the whole image
                     channels = pass_image.shape[2]
                     if image is None:
