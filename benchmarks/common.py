@@ -9,6 +9,7 @@ import os
 import pathlib
 import platform
 import statistics
+import subprocess
 import sys
 import time
 
@@ -144,3 +145,41 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def viewer_latencies(scene, shape, res, moves, out):
+    """The viewer's input-to-frame latencies (ms) of ``moves`` slider moves of
+    ``shape``'s shininess, one every 50 ms, on ``scene`` at ``res`` in
+    headless chromium (Playwright), or None without chromium, playwright
+    or aiohttp (said why)."""
+    from helpers import CHROMIUM, CHROMIUM_ARGS  # tests/ is on the path (above)
+
+    try:
+        import aiohttp  # noqa: F401
+        from playwright.sync_api import sync_playwright
+        if not os.path.exists(CHROMIUM):
+            raise FileNotFoundError(f"{CHROMIUM} (apt-get install chromium)")
+    except (ImportError, FileNotFoundError) as error:
+        print(f"skipped: viewer latency: {type(error).__name__}: {error}")
+        return None
+    server = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", scene, "-D", f"res={res}",
+                               "--port", "0", "--no-browser", "-o", out],
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        url = server.stdout.readline().strip()
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            page = browser.new_page()
+            page.goto(url)
+            page.wait_for_function("window.viewerStats.spp >= 16", timeout=120000)  # converged: still
+            slider = page.locator(f'input[type=range][name="{shape}.bsdf.shininess"]')
+            for k in range(moves):
+                slider.fill(str(300 + 5 * (k % 100)))
+                time.sleep(0.05)
+            page.wait_for_function(f"window.viewerStats.latencies.length >= {moves}", timeout=60000)
+            latencies = page.evaluate("window.viewerStats.latencies.map(l => l.ms)")
+            browser.close()
+    finally:
+        server.terminate()
+        server.communicate()
+    return latencies

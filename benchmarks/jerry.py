@@ -37,8 +37,6 @@ import drjit as dr
 
 import mitsuba_phong
 
-from helpers import CHROMIUM, CHROMIUM_ARGS  # tests/ is on the path (common)
-
 OBJ = common.HERE.parent.parent / "shared" / "data" / "jerry" / "bs_rest.obj"
 #: label -> (the bundled scene, and the shape whose shininess the viewer
 #: moves; None: not in the viewer). "jerry, gold" is Jerry without his colour
@@ -128,40 +126,6 @@ def rounds(measure, repeats):
             for label, v in runs.items()}
 
 
-def viewer_latencies(scene, shape, res, moves, out):
-    """The viewer's input-to-frame latencies (ms) of ``moves`` slider moves,
-    or None without chromium and playwright (say why)."""
-    try:
-        import aiohttp  # noqa: F401
-        from playwright.sync_api import sync_playwright
-        if not os.path.exists(CHROMIUM):
-            raise FileNotFoundError(f"{CHROMIUM} (apt-get install chromium)")
-    except (ImportError, FileNotFoundError) as error:
-        print(f"viewer latency skipped: {type(error).__name__}: {error}")
-        return None
-    server = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", scene, "-D", f"res={res}",
-                               "--port", "0", "--no-browser", "-o", out],
-                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    try:
-        url = server.stdout.readline().strip()
-        with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            page = browser.new_page()
-            page.goto(url)
-            page.wait_for_function("window.viewerStats.spp >= 16", timeout=120000)  # converged: still
-            slider = page.locator(f'input[type=range][name="{shape}.bsdf.shininess"]')
-            for k in range(moves):
-                slider.fill(str(300 + 5 * (k % 100)))
-                time.sleep(0.05)
-            page.wait_for_function(f"window.viewerStats.latencies.length >= {moves}", timeout=60000)
-            latencies = page.evaluate("window.viewerStats.latencies.map(l => l.ms)")
-            browser.close()
-    finally:
-        server.terminate()
-        server.communicate()
-    return latencies
-
-
 def main():
     args = common.arguments(__doc__.splitlines()[0])
     mi = mitsuba_phong.init()
@@ -185,7 +149,7 @@ def main():
         r["triangles"] = sum(s.face_count() for s in load(label, 8).shapes() if s.is_mesh())
         gc.collect()
         # one viewer (a server and a browser) at a time: not in rounds
-        latencies = viewer_latencies(name, shape, res, moves, args.out) if shape else None
+        latencies = common.viewer_latencies(name, shape, res, moves, args.out) if shape else None
         r["viewer_ms"] = sorted(latencies) if latencies else None
     load_after = os.getloadavg()
 

@@ -308,11 +308,14 @@ def test09_aovs_are_layers_of_one_exr(tmp_path):
 
 
 def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
-    """Every figure, the lecture's and a row of every shipped shading model."""
+    """Every figure, the lecture's and a row of every shipped shading model,
+    into an output folder that does not exist yet (created with its parents)."""
     from mitsuba_phong.gallery import figures
 
-    result = run("gallery", tmp_path, "--res", "16", "--spp", "1")
+    folder = tmp_path / "g" / "h"
+    result = run("gallery", folder, "--res", "16", "--spp", "1")
     assert result.returncode == 0, result.stderr
+    tmp_path = folder
     exrs = sorted(p.name for p in tmp_path.glob("*.exr"))
     assert exrs == sorted(f"{stem}.exr" for _, stem, _ in figures(16))
     assert {"shading_vertex.exr", "ellipsoid_wrong.exr", "gold_metal.exr"} <= set(exrs)
@@ -322,16 +325,14 @@ def test10_gallery_writes_every_figure_and_a_contact_sheet(tmp_path):
 
 
 def test10b_missing_output_folders_are_created_after_the_checks(tmp_path):
-    """render -o, sweep -o and gallery create their output folder (and its
-    parents) — once the scene is loaded: a failing command creates none."""
+    """render -o and sweep -o create their output folder (and its parents;
+    gallery: test10) — once the scene is loaded: a failing command creates none."""
     scene = str(SCENES / "sphere.xml")
     assert run("render", scene, "-D", "res=8", "--spp", 1, "-o", tmp_path / "a" / "b" / "x.exr").returncode == 0
     assert (tmp_path / "a" / "b" / "x.exr").is_file() and (tmp_path / "a" / "b" / "x.png").is_file()
     result = run("sweep", scene, "-D", "res=8", "--spp", 1, "--param", "shininess", "--values", "4,8",
                  "-o", tmp_path / "s" / "t")
     assert result.returncode == 0 and len(list((tmp_path / "s" / "t").glob("*.exr"))) == 2
-    assert run("gallery", tmp_path / "g" / "h", "--res", 4, "--spp", 1).returncode == 0
-    assert (tmp_path / "g" / "h" / "gallery.png").is_file()
     result = run("render", scene, "-D", "nonsense=1", "-o", tmp_path / "never" / "x.exr")
     assert result.returncode == 1 and not (tmp_path / "never").exists()
 

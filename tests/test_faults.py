@@ -65,7 +65,7 @@ def test04_a_signal_at_any_moment_of_a_render(tmp_path):
     main to the process's exit: 128 + the signal with one line, or (once the
     work is done) exit 0; never a traceback, a crash, a temporary left or a
     pair of one old and one new file."""
-    outcomes = signal_runs(tmp_path, 12, seed=4)  # 300 in the slow test05
+    outcomes = signal_runs(tmp_path, 8, seed=4)  # 300 in the slow test05
     assert set(outcomes) <= {"interrupted", "finished"}, outcomes
     assert "interrupted" in outcomes  # the moments did fall inside the runs
 

@@ -182,6 +182,7 @@ def low_descriptor_table():
     resource.setrlimit(resource.RLIMIT_NOFILE, (1024, resource.getrlimit(resource.RLIMIT_NOFILE)[1]))
 
 
+@pytest.mark.slow  # 1,100 connections for seconds; test01-03 hold the gate's rules in the default run
 def test04_the_page_loads_during_a_slowloris_and_stderr_stays_quiet(tmp_path):
     """1,100 connections without the token that each send a header line a
     second, against the viewer with a descriptor table of 1,024: the page
