@@ -39,7 +39,7 @@ import numpy as np
 
 from . import interrupts, io, memory, samplers, target
 
-__all__ = ["Adaptive", "FLOOR", "MAX_GROWTH", "render_to_error"]
+__all__ = ["Adaptive", "FLOOR", "MAX_GROWTH"]
 
 #: A pixel's count is at most this many times the samples known there (the
 #: reach of a prediction from them).
@@ -48,12 +48,6 @@ MAX_GROWTH = 16
 FLOOR = 0.25
 #: Most lanes of one launch (a batch's pixel samples).
 MAX_LANES = 1 << 22
-
-
-def render_to_error(scene: mi.Scene, target_error: float, seed: int = 0, progress: bool = False,
-                    integrator: mi.Integrator | None = None, **limits) -> target.Estimate:
-    """:func:`mitsuba_phong.target.render_to_error` with this strategy."""
-    return target.render_to_error(scene, target_error, seed, progress, integrator, strategy=Adaptive, **limits)
 
 
 class Adaptive:

@@ -20,10 +20,10 @@ def small_scene(mi, sampler="independent", spp=1, width=8, height=8, integrator=
 
 
 def entry_points():
-    from mitsuba_phong import adaptive, rendering
+    from mitsuba_phong import rendering
 
     return {"render": rendering.render, "render_to_error": lambda s, **k: rendering.render_to_error(s, 0.5, **k),
-            "adaptive": lambda s, **k: adaptive.render_to_error(s, 0.5, **k),
+            "adaptive": lambda s, **k: rendering.render_to_error(s, 0.5, adaptive=True, **k),
             "pixel centres": lambda s, **k: rendering.render(s, pixel_centers=True, **k)}
 
 

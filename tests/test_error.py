@@ -149,7 +149,7 @@ def test07_adaptive_samples_go_where_the_error_is(mi):
     its first count (issue 27 §2: it kept 1 sample a half): the prior and
     the floor give it at least FLOOR times the mean count, which grows with
     the rounds. Films it cannot serve are refused by name."""
-    from mitsuba_phong import adaptive
+    from mitsuba_phong import adaptive, rendering
 
     known = np.full((RES, RES), 32)
     variance = np.zeros((RES, RES))
@@ -161,8 +161,8 @@ def test07_adaptive_samples_go_where_the_error_is(mi):
     assert counts.min() >= adaptive.FLOOR * counts.mean() / 2  # a power of two at or above the floor
     assert counts[0, 0] > before[0, 0]  # zero variance, yet more samples than before
     with pytest.raises(ValueError, match="adaptive sampling needs a box filter"):
-        adaptive.render_to_error(mi.load_dict({"type": "scene", "integrator": {"type": "path"}, "sensor": {
-            "type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4}}}), 0.01)
+        rendering.render_to_error(mi.load_dict({"type": "scene", "integrator": {"type": "path"}, "sensor": {
+            "type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 4}}}), 0.01, adaptive=True)
 
 
 @pytest.mark.parametrize("target", [1e-156, 1e-300, 5e-324, 1e-13])
@@ -170,13 +170,13 @@ def test08_targets_below_the_lower_bound_are_refused_where_they_enter(mi, target
     """A target below MIN_TARGET (1e-12) is refused in one line, by both
     renders to an error (they overflowed, or warned then failed in numpy);
     numpy numbers are numbers."""
-    from mitsuba_phong import adaptive, error, rendering
+    from mitsuba_phong import error, rendering
 
     scene = mi.load_file(str(h.SCENES / "sphere.xml"), res="8")
-    for render_to_error in (rendering.render_to_error, adaptive.render_to_error):
+    for adaptive in (False, True):
         for value in (target, np.float64(target)):
             with pytest.raises(ValueError, match=None) as refused:
-                render_to_error(scene, value)
+                rendering.render_to_error(scene, value, adaptive=adaptive)
             assert str(refused.value) == (f"target_error must be a positive finite number (an RMS error in the "
                                           f"image's units, e.g. 0.01) of at least 1e-12, got {value!r}")
     assert error.check_target(np.float32(0.01)) == pytest.approx(0.01) and error.MIN_TARGET == 1e-12
