@@ -1,6 +1,6 @@
 """The adaptive strategy of a render to a target error
-(:func:`mitsuba_phong.target.render_to_error` with ``adaptive=True``, the
-loop and the rule that vouches): the samples are spent per pixel where the
+(:func:`mitsuba_phong.rendering.render_to_error` with ``adaptive=True``; the
+loop and the rule that vouches are :mod:`mitsuba_phong.target`): the samples are spent per pixel where the
 error is, as Cycles' noise threshold and Arnold's adaptive antialiasing do
 (neither Mitsuba nor pbrt-v4 has it).
 
