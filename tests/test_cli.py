@@ -746,3 +746,8 @@ def test25_samplers_and_target_errors(mi, tmp_path):
     assert re.search(r"\(target 0.02\) with the adaptive multijitter sampler, [\d.]+ samples per pixel",
                      result.stderr), result.stderr
     assert np.array(mi.Bitmap(str(out))).shape == (16, 16, 3)
+    # a target no sample count reaches (the smallest allowed): the image is
+    # written, the line says the lab cannot vouch and why, exit status 3
+    result = run("render", "sphere", "-o", out, "-D", "res=4", "--target-error", "1e-12")
+    assert result.returncode == 3, result.stderr
+    assert "cannot vouch for RMS error 1e-12" in result.stderr and out.exists()

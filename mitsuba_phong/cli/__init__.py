@@ -186,7 +186,7 @@ def _warning(message, category, filename, lineno, file=None, line=None) -> None:
 def _command(argv) -> int:
     try:
         args = parser().parse_args(argv)
-        COMMANDS[args.command].run(args)
+        status = COMMANDS[args.command].run(args) or 0  # 3: a render to an error the lab cannot vouch for
         interrupts.check()  # a signal during the last steps: the line says what was written
     except KeyboardInterrupt:
         if not interrupts.requested():  # the handlers only record signals: code raised it
@@ -211,7 +211,7 @@ def _command(argv) -> int:
         if interrupts.requested():
             return _interrupted()
         return exit.code if isinstance(exit.code, int) else 2
-    return 0
+    return status
 
 
 def _standard_streams() -> None:

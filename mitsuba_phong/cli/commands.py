@@ -105,7 +105,8 @@ class Command:
     def arguments(self, parser: argparse.ArgumentParser) -> None:
         """Add the command's own arguments."""
 
-    def run(self, args) -> None:
+    def run(self, args) -> int | None:
+        """Do the command; its exit status where it is not 0 (None: 0)."""
         raise NotImplementedError
 
 
@@ -171,7 +172,8 @@ class Render(Command):
         aovs = [] if args.pixel_centers else loaded.integrator().aov_names()
         outputs.write_render(image, output, aovs, pixel_format, display=args.display)
         if estimate is not None and not estimate.vouched:
-            raise SystemExit(self.CANNOT_VOUCH)  # the image is written; the line above said why
+            return self.CANNOT_VOUCH  # the image is written; the line above said why
+        return 0
 
 
 class Sweep(Command):
