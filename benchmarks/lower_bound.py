@@ -15,6 +15,11 @@ stage of the course integrator's work and no more:
   points that face away from the light, 4 % of the hits on the sphere on
   a plane).
 
+``coherent``: how the primary rays go to Embree: ``"auto"`` (default) as
+the course integrator sends them (one by one in a scene of
+``course.ONE_BY_ONE`` shapes alone, else as coherent packets), ``"true"``
+as coherent packets, ``"false"`` one by one (``traversal.py``).
+
 Bounds for integrators that shade through Mitsuba's BSDF interface and
 trace with Mitsuba. The images are meaningless; only the time counts.
 Benchmarks only: not part of the package.
@@ -23,10 +28,12 @@ Benchmarks only: not part of the package.
 import drjit as dr
 
 STAGES = ("hit", "inputs", "rays")
+COHERENT = ("auto", "true", "false")
 
 
 def register(mi):
     """Register ``lower_bound`` for the variant in force."""
+    from mitsuba_phong.plugins.course import ONE_BY_ONE
 
     class LowerBound(mi.SamplingIntegrator):
         def __init__(self, props):
@@ -35,10 +42,17 @@ def register(mi):
             if self.stage not in STAGES:
                 raise ValueError(f"lower_bound: 'stage' must be one of {', '.join(STAGES)}, "
                                  f"got \"{self.stage}\"")
+            self.coherent = props.get("coherent", "auto")
+            if self.coherent not in COHERENT:
+                raise ValueError(f"lower_bound: 'coherent' must be one of {', '.join(COHERENT)}, "
+                                 f"got \"{self.coherent}\"")
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             flags = mi.RayFlags.ShadingFrame if self.stage == "inputs" else mi.RayFlags.Minimal
-            si = scene.ray_intersect(mi.Ray3f(ray), ray_flags=flags, coherent=True, active=active)
+            # "auto": as the course integrator traces its primary rays
+            coherent = {"true": True, "false": False}.get(self.coherent) if self.coherent != "auto" else \
+                not all(shape.class_name() in ONE_BY_ONE for shape in scene.shapes())
+            si = scene.ray_intersect(mi.Ray3f(ray), ray_flags=flags, coherent=coherent, active=active)
             hit = active & si.is_valid()
             colour = mi.Color3f(0.5)
             if self.stage != "hit":  # the lights' positions, read once per trace
@@ -58,6 +72,6 @@ def register(mi):
             return []
 
         def to_string(self):
-            return f"LowerBound[stage = \"{self.stage}\"]"
+            return f"LowerBound[stage = \"{self.stage}\", coherent = \"{self.coherent}\"]"
 
     mi.register_integrator("lower_bound", lambda props: LowerBound(props))

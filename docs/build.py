@@ -26,7 +26,7 @@ REPO = HERE.parent
 PLUGINS = [("course_phong", "CoursePhong"), ("shading_model", "ShadingModelBSDF"),
            ("hemisphere", "Hemisphere"), ("course", "CourseIntegrator")]
 #: The benchmarks, in the order of the page.
-BENCHMARKS = ["effects", "kernel_budget", "throughput", "sweeps", "scaling", "shininess", "accuracy",
+BENCHMARKS = ["effects", "kernel_budget", "throughput", "traversal", "sweeps", "scaling", "shininess", "accuracy",
               "target_error", "opengl", "viewer_latency", "startup", "memory", "jerry"]
 #: RST substitutions of Mitsuba's plugin docstrings, in words.
 WORDS = {"spectrum": "spectrum", "texture": "texture", "float": "float", "string": "string", "bool": "boolean",

@@ -11,7 +11,7 @@ import pytest
 
 BENCHMARKS = pathlib.Path(__file__).parent.parent / "benchmarks"
 SCRIPTS = ["effects", "kernel_budget", "throughput", "shininess", "accuracy", "target_error", "startup", "memory",
-           "opengl", "viewer_latency", "sweeps", "scaling", "jerry"]
+           "opengl", "viewer_latency", "sweeps", "scaling", "jerry", "traversal"]
 
 
 @pytest.mark.slow  # about a minute in all: in CI's slow run (.ci/run), not the default one
@@ -33,6 +33,9 @@ def test01_smoke(tmp_path, name):
             for parity in mesh.values():
                 assert parity["outliers_above_1e-4"] <= 0.01 * parity["covered_pixels"], parity
                 assert parity["covered_by_one"] <= 0.01 * parity["covered_pixels"], parity
+    if name == "traversal":  # the course integrator's choice of traversal changes no hit
+        data = json.loads((tmp_path / "traversal.json").read_text())
+        assert all(r["same_bits"] for r in data["results"]), data["results"]
     assert "|---|" in result.stdout  # it printed its markdown table
     data = json.loads((tmp_path / f"{name}.json").read_text())
     assert data["smoke"] is True and data["machine"]["cores"] >= 1

@@ -597,3 +597,134 @@ def test21_no_covered_pixel_of_the_ambient_scene_is_black(mi):
     assert 103_000 < hit.sum() < 105_000 and int((hit & (image.max(axis=-1) <= 0)).sum()) == 0
     text = (h.SCENES.parent / "docs" / "reliability.md").read_text()
     assert "0 of the about 104,000 hit pixels of `scenes/ambient.xml` at 512²" in text
+
+
+def branch_scenes(mi, tmp_path):
+    """Scenes in the styles users write, for the branch over packets: the
+    course scene, textures with shadows and every AOV, Gouraud shading on a
+    mesh, a two-sided plane under a one-sided sphere, two BSDFs (per-lane
+    calls), Mitsuba's own BSDF, no environment."""
+    mesh = tmp_path / "bumpy.obj"
+    mesh.write_bytes((h.SCENES / "meshes" / "bumpy_sphere.obj").read_bytes())
+    plane = mi.ScalarTransform4f().translate([0, -1, 0]).rotate([1, 0, 0], -80).scale(3)
+    course = bsdf_dict(mi, "plastic", "phong", False)
+    return {
+        "course scene": h.scene(mi, [{"type": "sphere", "bsdf": course}], width=48, height=48),
+        "texture, shadows, every AOV": h.scene(
+            mi, [{"type": "sphere", "bsdf": bsdf_dict(mi, "metal", "blinn_phong", True)},
+                 {"type": "rectangle", "to_world": plane, "bsdf": course}],
+            integrator={"type": "course", "shadows": True, "aovs": "all"}, width=48, height=48),
+        "vertex shading": h.scene(mi, [{"type": "obj", "filename": str(mesh), "bsdf": course}],
+                                  integrator={"type": "course", "shading": "vertex"}, width=48, height=48),
+        "two-sided plane, one-sided sphere": h.scene(
+            mi, [{"type": "sphere", "radius": 0.5, "bsdf": {"type": "diffuse"}},
+                 {"type": "rectangle", "to_world": plane, "bsdf": {"type": "twosided", "bsdf": course}}],
+            integrator={"type": "course", "falloff": "inverse_square"}, width=48, height=48),
+        "Mitsuba's BSDF": h.scene(mi, [{"type": "sphere", "bsdf": {"type": "roughplastic"}}],
+                                  ambient=False, width=48, height=48),
+    }
+
+
+def rendered_with_kernels(mi, scene, spp):
+    """The image of ``scene`` and the IR of every kernel its render launched."""
+    import drjit as dr
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        image = mi.render(scene, spp=spp)
+        dr.eval(image)
+        return np.array(image), kernel_irs()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+def kernel_irs():
+    """The LLVM IR of the kernels in drjit's history since it was last read."""
+    import drjit as dr
+
+    return [k["ir"].getvalue() if hasattr(k["ir"], "getvalue") else str(k["ir"])
+            for k in dr.kernel_history() if k.get("ir") is not None]
+
+
+#: drjit's symbolic branch in the LLVM IR: the block that asks whether any
+#: lane of the packet takes the first side (drjit 1.5's labels)
+BRANCH = re.compile(r"^l_\d+_start:", re.M)
+
+
+def test22_packets_without_a_surface_skip_its_code_and_change_no_pixel(mi, tmp_path, monkeypatch):
+    """The surface's code runs in a branch that a packet without a
+    front-facing lane jumps over (and the environment's in the other): the
+    render kernel has the branch, unlike one where every lane runs both (as
+    where the scene is differentiated), and the pixels are the same, bit for
+    bit (a box filter and 16 spp: reproducible, and each lane's operations
+    are the same ones)."""
+    from mitsuba_phong.plugins import course
+
+    spp = 16
+    for name, scene_dict in branch_scenes(mi, tmp_path).items():
+        scene = mi.load_dict(scene_dict)
+        image, irs = rendered_with_kernels(mi, scene, spp)
+        assert any(BRANCH.search(ir) for ir in irs), name
+        with monkeypatch.context() as patch:
+            patch.setattr(course, "differentiated", lambda *args: True)
+            plain, irs = rendered_with_kernels(mi, scene, spp)
+        assert not any(BRANCH.search(ir) for ir in irs), name
+        h.assert_same_pixels(scene, spp, image, plain)
+
+
+def test23_differentiated_scenes_take_no_branch(mi):
+    """Where a scene parameter has gradients enabled, every lane of the
+    derivative's kernel runs the surface's code (drjit documents derivatives
+    through a branch only along its declared arguments); the primal kernel,
+    run with gradients suspended (mi.render), has the branch, and its image
+    is the undifferentiated one, bit for bit."""
+    import drjit as dr
+
+    from mitsuba_phong.plugins import course
+
+    scene_dict = h.scene(mi, [{"type": "sphere", "bsdf": bsdf_dict(mi, "plastic", "phong", False)}],
+                         width=32, height=32)
+    scene = mi.load_dict(scene_dict)
+    params = mi.traverse(scene)
+    assert not course.differentiated(scene)
+    key = "shape0.bsdf.shininess"
+    dr.enable_grad(params[key])
+    params.update()
+    assert course.differentiated(scene)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        image = mi.render(scene, params, spp=16)
+        dr.eval(image)
+        primal = kernel_irs()
+        dr.forward(params[key])
+        gradient = np.array(dr.grad(image))
+        derivative = kernel_irs()
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert any(BRANCH.search(ir) for ir in primal) and derivative and not any(BRANCH.search(ir) for ir in derivative)
+    assert np.abs(gradient).max() > 0
+    h.assert_same_pixels(scene, 16, np.array(image), h.render(mi, scene_dict, spp=16))
+
+
+def test24_spheres_disks_cylinders_go_to_embree_one_by_one(mi, monkeypatch):
+    """A scene of Mitsuba's analytic sphere, disk and cylinder alone sends its
+    primary rays one by one (faster there: benchmarks/traversal.py), any other
+    shape as coherent packets; the hits are the same, bit for bit."""
+    from mitsuba_phong.plugins import course
+
+    analytic = [{"type": "sphere", "radius": 0.5, "center": [-0.6, 0, 0], "bsdf": {"type": "course_phong"}},
+                {"type": "disk", "to_world": mi.ScalarTransform4f().translate([0, 0, -1]).scale(2),
+                 "bsdf": {"type": "course_phong"}},
+                {"type": "cylinder", "p0": [0.6, -0.5, 0], "p1": [0.6, 0.5, 0], "radius": 0.3,
+                 "bsdf": {"type": "course_phong"}}]
+    scene_dict = h.scene(mi, analytic, integrator={"type": "course", "shadows": True}, width=48, height=48)
+    scene = mi.load_dict(scene_dict)
+    assert not course.Surfaces(scene).coherent
+    with_rectangle = h.scene(mi, analytic + [{"type": "rectangle"}])
+    assert course.Surfaces(mi.load_dict(with_rectangle)).coherent
+    one_by_one = np.array(mi.render(scene, spp=16))
+    monkeypatch.setattr(course, "ONE_BY_ONE", ())
+    assert course.Surfaces(scene).coherent
+    h.assert_same_pixels(scene, 16, one_by_one, np.array(mi.render(scene, spp=16)))

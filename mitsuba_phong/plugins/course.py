@@ -21,6 +21,21 @@ TERMS = ("ambient", "diffuse", "specular", "normal")
 NEAR = 2.0 ** -20
 
 
+def differentiated(scene: mi.Scene, *values) -> bool:
+    """Whether a parameter of ``scene`` (``mi.traverse``) or one of ``values``
+    (drjit arrays, structs) has gradients enabled, decided in Python when the
+    kernel is traced."""
+    params = mi.traverse(scene)
+    return any(dr.grad_enabled(params[key]) for key in params.keys()) or dr.grad_enabled(*values)
+
+
+#: Mitsuba's analytic shapes whose primary rays Embree traces faster one by
+#: one than as coherent packets: 0.81–0.92× the time for a sphere, 0.88 a
+#: disk, 0.89 a cylinder, at 512², 16 spp (a rectangle: 1.12–1.14×, triangle
+#: meshes 1.12–1.25×, a cube's 12 triangles 0.6×: benchmarks/traversal.py)
+ONE_BY_ONE = ("Sphere", "Disk", "Cylinder")
+
+
 class Surfaces:
     """What a scene's surfaces ask of the kernel, decided in Python once per
     trace (``meshes.scene_shapes``: instances looked through). ``shared``: the
@@ -31,7 +46,10 @@ class Surfaces:
     (``twosided``). ``no_uv``: the meshes without UVs (True: every shape).
     ``world``: the shared BSDF's world-space evaluation
     (``_shading.world_evaluation``: no shading frame), else None (the BSDF
-    through the local frame, as Mitsuba calls it)."""
+    through the local frame, as Mitsuba calls it). ``coherent``: whether
+    the primary rays go to Embree as coherent packets, which is faster for
+    every scene but those of :data:`ONE_BY_ONE` shapes alone (the same hits
+    either way: benchmarks/traversal.py)."""
 
     def __init__(self, scene):
         shapes = meshes.scene_shapes(scene)
@@ -45,6 +63,7 @@ class Surfaces:
         no_uv = [shape for shape in shapes if shape.is_mesh() and not shape.has_vertex_texcoords()]
         self.no_uv = True if no_uv and len(no_uv) == len(shapes) else no_uv
         self.world = world_evaluation(self.shared)
+        self.coherent = not all(shape.class_name() in ONE_BY_ONE for shape in scene.shapes())
 
 
 @implements(LabIntegrator)
@@ -216,19 +235,47 @@ class CourseIntegrator(mi.SamplingIntegrator):
         elif surfaces.two_sided == "some":
             back = hit & ~facing & mi.has_flag(bsdf.flags(), mi.BSDFFlags.BackSide)
             front = facing | back
-        terms = {}
-        for weight, point, V in self.shading.points(scene, si, ray, hit):
-            tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
-            frame = point.sh_frame if back is None else dr.select(
-                back, mi.Frame3f(point.sh_frame.s, -point.sh_frame.t, -point.sh_frame.n), point.sh_frame)
-            shaded = {"ambient": self.ambient(scene, sampler, point, frame, front, tex, hemispheres),
-                      **self.direct(scene, point, bsdf, front, points, split, V, surfaces.world)}
-            for name, value in shaded.items():
-                value = value if weight is None else weight * value
-                terms[name] = terms[name] + value if name in terms else value
-        for emitter in hemispheres:  # the background, where the ray goes
-            terms["ambient"] += dr.select(active & ~hit, emitter.radiance(ray.d), 0.0)
-        colour = terms["ambient"] + sum(v for k, v in terms.items() if k != "ambient")
+        # A packet of lanes none of which shows a front-facing surface runs
+        # only the environment's code, one of front-facing surfaces only the
+        # surface's (``skip``: a symbolic branch), where nothing in the scene
+        # is differentiated (drjit documents derivatives through a branch
+        # only along its declared arguments) and the sampler is not drawn
+        # from (Monte Carlo ambient: a branch must not change what it does
+        # not return). Elsewhere every lane runs both, and the terms add up
+        # (the surface's are 0 off the surfaces, the environment's 0 on them)
+        skip = not self.ambient_samples and not differentiated(scene, ray)
+        # The lights' colours are read now (each a small kernel of its own)
+        lights = [(emitter, self.colour(emitter, dr.pi) if self.falloff == "none" else None)
+                  for emitter in points]
+        # what leaves the surface's code: the terms an AOV shows, else their sum
+        names = ["ambient"] + (["diffuse", "specular"] if split else ["lights"])
+        separate = bool(set(self.aovs) & set(names))
+
+        def surface():
+            terms = {}
+            for weight, point, V in self.shading.points(scene, si, ray, hit):
+                tex = bsdf.eval_diffuse_reflectance(point, front) if hemispheres else None
+                frame = point.sh_frame if back is None else dr.select(
+                    back, mi.Frame3f(point.sh_frame.s, -point.sh_frame.t, -point.sh_frame.n), point.sh_frame)
+                shaded = {"ambient": self.ambient(scene, sampler, point, frame, front, tex, hemispheres),
+                          **self.direct(scene, point, bsdf, front, lights, split, V, surfaces.world, skip)}
+                for name, value in shaded.items():
+                    value = value if weight is None else weight * value
+                    terms[name] = terms[name] + value if name in terms else value
+            return terms if separate else {"colour": terms["ambient"] + sum(terms[name] for name in names[1:])}
+
+        zero = dr.zeros(mi.Spectrum, dr.width(hit))  # (made out here: one variable for both sides)
+
+        def environment():  # what the other lanes see: the background, where the ray goes
+            seen = [dr.select(active & ~hit, emitter.radiance(ray.d), 0.0) for emitter in hemispheres]
+            seen = sum(seen[1:], seen[0]) if seen else zero
+            return {name: seen if name == "ambient" else zero for name in names} if separate else {"colour": seen}
+
+        if skip:
+            terms = dr.if_stmt(args=(), cond=front, true_fn=surface, false_fn=environment)
+        else:
+            terms = {name: value + seen for (name, value), seen in zip(surface().items(), environment().values())}
+        colour = terms["ambient"] + sum(terms[name] for name in names[1:]) if separate else terms["colour"]
 
         # ------------------------------- AOVs: only those asked for are computed
         channels = {**terms, "normal": lambda: dr.select(hit, si.sh_frame.n, 0.0),
@@ -249,7 +296,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         flags = mi.RayFlags.UV | mi.RayFlags.ShadingFrame
         if surfaces.anisotropic:
             flags |= mi.RayFlags.dPdUV  # the tangent frame follows dp/du, not just N
-        si = scene.ray_intersect(ray, ray_flags=flags, coherent=True, active=active)
+        si = scene.ray_intersect(ray, ray_flags=flags, coherent=surfaces.coherent, active=active)
         hit = active & si.is_valid()
         if surfaces.vertex_normals:
             # Zero or NaN vertex normals leave a mesh point without a shading
@@ -281,12 +328,14 @@ class CourseIntegrator(mi.SamplingIntegrator):
             ambient = sum(emitter.ambient(frame.n) for emitter in hemispheres)
         return dr.select(front, tex * ambient, 0.0)
 
-    def direct(self, scene, si, bsdf, front, points, split: bool, V, world) -> dict:
-        """The point lights: π·eval·c (``falloff="none"``, the course) or
-        eval·c/d² (Mitsuba's radiometry) summed over lights, as {"lights": …}
-        or, ``split``, {"diffuse": …, "specular": …} by the BSDF's components.
+    def direct(self, scene, si, bsdf, front, lights, split: bool, V, world, skip: bool) -> dict:
+        """The point lights, ``lights``: (emitter, π·c or None) pairs: π·eval·c
+        (``falloff="none"``, the course) or eval·c/d² (Mitsuba's radiometry,
+        where the colour is None) summed over lights, as {"lights": …} or,
+        ``split``, {"diffuse": …, "specular": …} by the BSDF's components.
         eval from world-space V and L by ``world`` where it is given (see
-        :class:`Surfaces`), else ``bsdf.eval`` of ``to_local(L)``."""
+        :class:`Surfaces`), else ``bsdf.eval`` of ``to_local(L)``. ``skip``:
+        the code runs inside a branch, where nothing is differentiated."""
         contexts = {"lights": lecture_view(mi.BSDFContext())}
         if split:
             contexts = {"diffuse": mi.BSDFContext(), "specular": mi.BSDFContext()}
@@ -294,7 +343,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
             contexts["specular"].type_mask = +mi.BSDFFlags.Glossy
             contexts = {name: lecture_view(ctx) for name, ctx in contexts.items()}
         terms = {name: dr.zeros(mi.Spectrum) for name in contexts}
-        for emitter in points:
+        for emitter, scale in lights:
             ds, radiance = emitter.sample_direction(si, mi.Point2f(0.5), front)  # c/d²
             # A light within a few float32 ulps of the point (2^-20·(1 + |p|))
             # has no meaningful direction, and c/d² and its derivative head
@@ -303,19 +352,18 @@ class CourseIntegrator(mi.SamplingIntegrator):
             lit = front & (ds.pdf > 0.0) & ~near
             if self.shadows:
                 lit &= ~scene.ray_test(si.spawn_ray_to(ds.p), lit)
-            L = dr.select(lit, ds.d, si.n)
-            if self.falloff == "none":
-                scale = dr.pi * self.colour(emitter)
-            else:
-                scale = radiance
+            # An unlit lane's L is never used, but under AD a NaN there would
+            # reach the derivatives through the selects
+            L = ds.d if skip else dr.select(lit, ds.d, si.n)
+            scale = radiance if scale is None else scale
             for name, ctx in contexts.items():
                 f = world(ctx, si, V, L, lit) if world is not None else bsdf.eval(ctx, si, si.to_local(L), lit)
                 terms[name] += dr.select(lit, f * scale, 0.0)
         return terms
 
     @staticmethod
-    def colour(emitter):
-        """A point light's colour c: its radiance seen from one unit away (not
+    def colour(emitter, factor=1.0):
+        """``factor`` times a point light's colour c: its radiance seen from one unit away (not
         (c/d²)·d², whose derivative overflows near the light), or from |l|/16
         for a far light (a unit step from |l| = 4e9 rounds to nothing in
         float32). Mitsuba's point light shines alike in all directions: c is
@@ -327,7 +375,7 @@ class CourseIntegrator(mi.SamplingIntegrator):
         unit = dr.zeros(mi.Interaction3f)
         unit.p = l - mi.Vector3f(far, 0.0, 0.0)
         _, c = emitter.sample_direction(unit, mi.Point2f(0.5))
-        c = c * dr.square(far)
+        c = factor * (c * dr.square(far))
         dr.eval(c)
         return c
 
