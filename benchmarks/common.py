@@ -147,11 +147,37 @@ def pyplot():
     return plt
 
 
-def viewer_latencies(scene, shape, res, moves, out):
-    """The viewer's input-to-frame latencies (ms) of ``moves`` slider moves of
+#: A viewer whose every move is answered with the frame it showed first, at
+#: once (no update, no render, no encoding): what the socket, the JPEG decode
+#: and the drawing cost in the browser on the same cores.
+FRAMES_ONLY = """
+import sys
+import mitsuba_phong
+mitsuba_phong.init()
+from mitsuba_phong.viewer import session
+advance, first = session.Session.advance, []
+def answer(self):
+    if not first:
+        first.append(advance(self))
+        return first[0]
+    if self.samples >= self.target_spp:
+        return None
+    self.samples = self.target_spp if self.samples else 1
+    return first[0]
+session.Session.advance, session.Session.set = answer, lambda self, values: []
+from mitsuba_phong.cli import run
+sys.argv[0] = "mitsuba-phong"
+run()
+"""
+
+
+def viewer_latencies(scene, shape, res, moves, out, frames_only=False):
+    """The viewer's input-to-frame latencies of ``moves`` slider moves of
     ``shape``'s shininess, one every 50 ms, on ``scene`` at ``res`` in
-    headless chromium (Playwright), or None without chromium, playwright
-    or aiohttp (said why)."""
+    headless chromium (Playwright): a list of {"ms": to the frame drawn,
+    "received": to its message}, or None without chromium, playwright or
+    aiohttp (said why). ``frames_only``: the server answers each move with
+    its first frame (:data:`FRAMES_ONLY`)."""
     from helpers import CHROMIUM, CHROMIUM_ARGS  # tests/ is on the path (above)
 
     try:
@@ -162,7 +188,8 @@ def viewer_latencies(scene, shape, res, moves, out):
     except (ImportError, FileNotFoundError) as error:
         print(f"skipped: viewer latency: {type(error).__name__}: {error}")
         return None
-    server = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", scene, "-D", f"res={res}",
+    command = ["-c", FRAMES_ONLY] if frames_only else ["-m", "mitsuba_phong"]
+    server = subprocess.Popen([sys.executable, *command, "view", scene, "-D", f"res={res}",
                                "--port", "0", "--no-browser", "-o", out],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
@@ -177,7 +204,7 @@ def viewer_latencies(scene, shape, res, moves, out):
                 slider.fill(str(300 + 5 * (k % 100)))
                 time.sleep(0.05)
             page.wait_for_function(f"window.viewerStats.latencies.length >= {moves}", timeout=60000)
-            latencies = page.evaluate("window.viewerStats.latencies.map(l => l.ms)")
+            latencies = page.evaluate("window.viewerStats.latencies.map(l => ({ms: l.ms, received: l.received}))")
             browser.close()
     finally:
         server.terminate()

@@ -150,7 +150,7 @@ def main():
         gc.collect()
         # one viewer (a server and a browser) at a time: not in rounds
         latencies = common.viewer_latencies(name, shape, res, moves, args.out) if shape else None
-        r["viewer_ms"] = sorted(latencies) if latencies else None
+        r["viewer_ms"] = sorted(l["ms"] for l in latencies) if latencies else None
     load_after = os.getloadavg()
 
     def ms(x):

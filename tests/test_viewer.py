@@ -342,17 +342,20 @@ def pixels(page):
     return np.asarray(Image.open(io.BytesIO(page.locator("#frame").screenshot())).convert("RGB"), dtype=float)
 
 
-def settle(page, frames):
-    page.wait_for_function(f"window.viewerStats.frames > {frames} && window.viewerStats.spp >= 4", timeout=30000)
+def settle(page):
+    """Wait for a frame that includes every message the page sent, of 4 or
+    more samples (the state may come before or after it: once the moves stop)."""
+    page.wait_for_function("window.viewerStats.seq === window.viewerStats.sent && window.viewerStats.spp >= 4",
+                           timeout=30000)
 
 
 def test08_browser_shininess_moves_highlight(page):
     slider = page.locator(f'input[type=range][name="{SHININESS}"]')
     slider.fill("0")  # shininess 1: a broad highlight
-    settle(page, page.evaluate("window.viewerStats.frames"))
+    settle(page)
     broad = pixels(page)
     slider.fill("1000")  # 4096: a pin-point one
-    settle(page, page.evaluate("window.viewerStats.frames"))
+    settle(page)
     sharp = pixels(page)
     assert page.locator(f'input[type=number][name="{SHININESS}"]').input_value() == "4096"
     # the broad lobe brightens much of the sphere: many pixels change by more
@@ -390,7 +393,7 @@ def test09_browser_orbit(page):
 def test10_browser_term_view_split_and_switch(page):
     page.locator('input[name="view"][value="normal"]').check()
     page.wait_for_function("window.viewerStats.state.view === 'normal'", timeout=20000)
-    settle(page, page.evaluate("window.viewerStats.frames"))
+    settle(page)
     normal = pixels(page)
     h, w, _ = normal.shape
     # the normal view shows 0.5·(N + 1): the sphere's centre faces the camera (blue-ish)
@@ -398,7 +401,7 @@ def test10_browser_term_view_split_and_switch(page):
     page.locator('input[name="view"][value="colour"]').check()
     page.locator("#split").select_option(label="sphere.bsdf.specular_mode = metal")
     page.wait_for_function("window.viewerStats.state.split !== null", timeout=20000)
-    settle(page, page.evaluate("window.viewerStats.frames"))
+    settle(page)
     split = pixels(page)
     # the white dividing line (765 summed; JPEG blurs it a little), brighter
     # than anything else in the frame (the sky sums to ~500)

@@ -82,6 +82,7 @@ class Viewer:
         self.last = None  # the latest frame: (spp, JPEG bytes)
         self.moved = 0.0  # when the latest message came (the event loop's clock)
         self.still = None  # the timer that resumes accumulating
+        self.state_due = False  # values changed since the tabs last got the state
 
     # ---------------------------------------------------------------- HTTP
 
@@ -251,7 +252,7 @@ class Viewer:
     async def render_loop(self) -> None:
         """Wait for updates; apply all that came (coalesced), render the next
         pass and send it to every tab; once nothing has moved for ``STILL``
-        seconds, keep accumulating towards the scene's spp."""
+        seconds, send the state and keep accumulating towards the scene's spp."""
         loop = asyncio.get_running_loop()
         while True:
             await self.wake.wait()
@@ -273,6 +274,7 @@ class Viewer:
             for ws, seq in senders.items():
                 if ws in self.tabs:
                     self.tabs[ws].seq = seq
+            self.state_due = self.state_due or bool(pending)
             if saving is not None:
                 try:
                     files = await self.run(self.session.save)
@@ -280,6 +282,13 @@ class Viewer:
                 except Exception as error:  # the server keeps serving, whatever failed
                     self.broadcast({"type": "error", "message": f"save failed: {one_line(str(error))}"},
                                    only=saving)
+            # The state (the values as taken, switches, views) once the moves
+            # pause, before the first pass after STILL: while a control
+            # moves, its tab shows its own value, and a state each frame
+            # would take its time in the browser from the next frame
+            if self.state_due and not pending and loop.time() >= self.moved + STILL:
+                self.state_due = False
+                self.broadcast({"type": "state", **await self.run(self.session.state)})
             try:
                 frame = await self.run(self.session.advance)
             except Exception as error:
@@ -291,13 +300,11 @@ class Viewer:
                 self.send_frame(self.last)
             elif senders:  # messages that changed nothing: their seq still gets a frame
                 self.send_frame(self.last)
-            if pending:  # after the frame: it is what the latency waits for
-                self.broadcast({"type": "state", **await self.run(self.session.state)})
             if rebuild:
                 self.broadcast({"type": "busy", "on": False})
             if self.saves:  # the next save, after this frame
                 self.wake.set()
-            if frame is not None and not self.pending:  # accumulate once still
+            if (frame is not None or self.state_due) and not self.pending:  # accumulate (and say) once still
                 if self.still is not None:
                     self.still.cancel()
                 self.still = loop.call_at(max(loop.time(), self.moved + STILL), self.wake.set)

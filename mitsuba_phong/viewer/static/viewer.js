@@ -1,13 +1,17 @@
 // The viewer's page: controls from the server's state, frames from its
-// WebSocket (4 bytes seq, 4 bytes spp, then a JPEG). No build step.
+// WebSocket (4 bytes seq, 4 bytes spp, then a JPEG), decoded off the main
+// thread (createImageBitmap) and drawn into the #frame canvas. No build step.
 "use strict";
 
 const token = new URLSearchParams(location.search).get("token");
 const ws = new WebSocket(`ws://${location.host}/ws?token=${encodeURIComponent(token)}`);
 ws.binaryType = "arraybuffer";
 const frame = document.getElementById("frame");
+const canvas = frame.getContext("2d");
+let drawn = Promise.resolve();  // frames decode as they come and are drawn in that order
 const status = document.getElementById("status");
-// what tests and the benchmark read: latency = input to frame shown, per seq
+// what tests and the benchmark read: latency = input to the frame drawn (and to
+// its message received), per seq
 const stats = window.viewerStats = { latencies: [], frames: 0, seq: 0, sent: 0, spp: 0, state: null, errors: [], saved: null };
 let seq = 0;
 const sentAt = new Map();
@@ -177,18 +181,23 @@ frame.addEventListener("pointermove", (event) => {
 // ------------------------------------------------------------ messages
 ws.addEventListener("message", (event) => {
   if (typeof event.data !== "string") {
+    const receivedAt = performance.now();
     const header = new DataView(event.data, 0, 8);
     const frameSeq = header.getUint32(0, true), spp = header.getUint32(4, true);
-    const url = URL.createObjectURL(new Blob([event.data.slice(8)], { type: "image/jpeg" }));
-    if (frame.src.startsWith("blob:")) URL.revokeObjectURL(frame.src);  // a frame not yet shown
-    frame.onload = () => {
-      URL.revokeObjectURL(url);
+    const decoded = createImageBitmap(new Blob([event.data.slice(8)], { type: "image/jpeg" }));
+    drawn = drawn.then(() => decoded).then((bitmap) => {
+      if (frame.width !== bitmap.width || frame.height !== bitmap.height) {
+        frame.width = bitmap.width;
+        frame.height = bitmap.height;
+      }
+      canvas.drawImage(bitmap, 0, 0);
+      bitmap.close();
       // every message this frame includes: the server merges those that come
       // while it renders, and the frame echoes only the last one's seq
       const now = performance.now();
       for (const [seq, at] of sentAt) {
         if (seq <= frameSeq) {
-          stats.latencies.push({ seq, ms: now - at });
+          stats.latencies.push({ seq, ms: now - at, received: receivedAt - at });
           sentAt.delete(seq);
         }
       }
@@ -196,8 +205,10 @@ ws.addEventListener("message", (event) => {
       stats.seq = frameSeq;
       stats.spp = spp;
       if (!status.classList.contains("error")) show(`${spp} spp`);
-    };
-    frame.src = url;
+    }, (error) => {
+      stats.errors.push(`a frame did not decode: ${error}`);
+      show(`a frame did not decode: ${error}`, true);
+    });
     return;
   }
   const message = JSON.parse(event.data);
