@@ -26,7 +26,6 @@ of the machine slow every figure, the ratios less.
 
 import gc
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -130,7 +129,6 @@ def main():
     args = common.arguments(__doc__.splitlines()[0])
     mi = mitsuba_phong.init()
     res, frames, moves = (64, 8, 10) if args.smoke else (512, 32, 100)
-    load_before = os.getloadavg()
     results = {label: {} for label in SCENES}
 
     mesh = {"PLY (bundled)": {"type": "ply", "filename": str(common.HERE.parent / "scenes" / "meshes" / "jerry.ply")}}
@@ -151,7 +149,6 @@ def main():
         # one viewer (a server and a browser) at a time: not in rounds
         latencies = common.viewer_latencies(name, shape, res, moves, args.out) if shape else None
         r["viewer_ms"] = sorted(l["ms"] for l in latencies) if latencies else None
-    load_after = os.getloadavg()
 
     def ms(x):
         return f"{x:.1f}"
@@ -177,8 +174,7 @@ def main():
             rows.append(row(f"viewer, input to frame shown, {label} ms ({moves} moves)", viewer(pick)))
     mesh_rows = [[f"mesh load: {label}", "", ms(seconds * 1e3), "", "", ""] for label, seconds in mesh_load.items()]
     table = (f"The bundled sphere (analytic) against Jerry ({results['jerry']['triangles']:,} triangles) "
-             f"with his colour map and in gold at {res}², medians of {args.repeats} after a warm-up; "
-             f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after (1 min)\n\n"
+             f"with his colour map and in gold at {res}², medians of {args.repeats} after a warm-up\n\n"
              + common.markdown_table(["", *SCENES, "jerry / sphere", "jerry, gold / sphere"], mesh_rows + rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(6, 3))
@@ -193,7 +189,7 @@ def main():
     ax.set_xlabel("jerry / sphere")
     fig.tight_layout()
     common.write_results(args, "jerry", {"resolution": res, "frames": frames, "mesh_load_s": mesh_load,
-                                         "load_average": [load_before, load_after], "results": results},
+                                         "results": results},
                          table, fig)
 
 

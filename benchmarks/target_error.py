@@ -14,14 +14,12 @@ small panel, path traced, tent), and edges under mitchell and catmullrom
 exceeds E and 1.2·E among the runs the lab vouched for, the largest
 true/E among them, how often it said it could not vouch, and over all
 runs how often the true error exceeded 2·E without a word. A time cap
-(``max_spp``) keeps each run short; the load average is written beside the
-table.
+(``max_spp``) keeps each run short.
 
     .venv/bin/python benchmarks/target_error.py [--smoke]
 """
 
 import math
-import os
 import time
 
 import common
@@ -95,7 +93,6 @@ def main():
 
     res, seeds, reference_spp = (16, 2, 1024) if args.smoke else (RES, 10, 16384)
     max_spp = 1024 if args.smoke else 8192
-    load_before = os.getloadavg()
     runs, rows = [], []
     chosen = list(scenes(mi, res).items())
     for name, (description, targets, adaptive_too) in chosen[:2] if args.smoke else chosen:
@@ -122,7 +119,6 @@ def main():
         mine = [r for r in runs if r["scene"] == name]
         for method in sorted({r["method"] for r in mine}, reverse=True):
             rows.append(row(name, method, [r for r in mine if r["method"] == method], noise))
-    load_after = os.getloadavg()
     vouched = [r for r in runs if r["vouched"]]
     ratios = np.array([r["true"] / r["target"] for r in vouched]) if vouched else np.zeros(1)
     words = (f"{len(runs)} runs, {len(vouched)} vouched for: true > E in {np.mean(ratios > 1):.0%}, "
@@ -135,9 +131,7 @@ def main():
              f"runs it said it could not vouch for, and over all runs true > 2·E with no word. {words}.\n\n"
              + common.markdown_table(["scene", "method", "runs", "vouched", "true > E", "true > 1.2·E",
                                       "max true/E", "cannot vouch", "> 2·E silent", "median spp", "median ms",
-                                      "reference error"], rows)
-             + f"\n\nLoad average (1, 5, 15 min) before: {', '.join(f'{v:.2f}' for v in load_before)}; "
-               f"after: {', '.join(f'{v:.2f}' for v in load_after)}.")
+                                      "reference error"], rows))
     plt = common.pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     for name in dict(chosen):
@@ -152,9 +146,7 @@ def main():
     ax.set_ylabel("samples per pixel")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
     fig.tight_layout()
-    common.write_results(args, "target_error", {"resolution": res, "max_spp": max_spp, "runs": runs,
-                                                "load_average": {"before": load_before, "after": load_after}},
-                         table, fig)
+    common.write_results(args, "target_error", {"resolution": res, "max_spp": max_spp, "runs": runs}, table, fig)
 
 
 def row(name, method, runs, noise):

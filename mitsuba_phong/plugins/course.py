@@ -30,9 +30,12 @@ def differentiated(scene: mi.Scene, *values) -> bool:
 
 
 #: Mitsuba's analytic shapes whose primary rays Embree traces faster one by
-#: one than as coherent packets: 0.81–0.92× the time for a sphere, 0.88 a
-#: disk, 0.89 a cylinder, at 512², 16 spp (a rectangle: 1.12–1.14×, triangle
-#: meshes 1.12–1.25×, a cube's 12 triangles 0.6×: benchmarks/traversal.py)
+#: one than as coherent packets, the same hits either way (the time one by
+#: one / coherent at 512², 16 spp, on an AMD EPYC: a sphere 0.88, two 0.85, a
+#: disk 0.86, a cylinder 0.89; but a rectangle 1.14, a sphere on one 1.00,
+#: Jerry's 40k triangles 1.13, the bumpy sphere's mesh 1.22, and only a
+#: cube's 12 triangles 0.62: benchmarks/traversal.py). Any other shape in a
+#: scene makes its primary rays coherent.
 ONE_BY_ONE = ("Sphere", "Disk", "Cylinder")
 
 
