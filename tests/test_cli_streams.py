@@ -111,3 +111,22 @@ def test05_keyboardinterrupt_from_model_code_is_no_signal(tmp_path):
     assert result.returncode == 1, result.stderr
     assert lines == ["mitsuba-phong: error: KeyboardInterrupt raised by a plugin's or model's code, "
                      "not by a signal"], result.stderr
+
+
+def test06_an_error_in_model_code_during_a_render_is_one_line_naming_the_model(tmp_path):
+    """A model whose code fails inside the render kernel's trace (inside
+    the course integrator's branch over packets, which drjit wraps in an
+    error of its own): one line that names the model and the error, not
+    drjit's "(see above)", exit 1."""
+    script = tmp_path / "broken.py"
+    script.write_text("from mitsuba_phong.models import ShadingModel, register_model\n"
+                      "class Broken(ShadingModel):\n"
+                      "    def diffuse(self, wi, wo, p):\n"
+                      "        return {}['k']\n"
+                      "register_model('broken', Broken)\n")
+    result = run_with_stdout(subprocess.PIPE, "render", "sphere", "-D", "res=8", "--spp", "1", "--models", script,
+                             "--model", "broken", "-o", tmp_path / "out.exr")
+    lines = [line for line in result.stderr.splitlines() if line.startswith("mitsuba-phong")]
+    assert result.returncode == 1, result.stderr
+    assert len(lines) == 1 and "broken" in lines[0] and "KeyError: 'k'" in lines[0], result.stderr
+    assert "see above" not in lines[0]

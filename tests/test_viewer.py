@@ -630,3 +630,33 @@ def test17_addresses_for_every_family_and_port(monkeypatch):
     result = subprocess.run([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "--no-browser", "--host", ""],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1 and "--host must be an address or a name" in result.stderr
+
+
+def test18_a_models_error_in_a_frame_is_one_line_naming_it(tmp_path):
+    """A model whose code fails while the frame's kernel is traced (inside
+    the course integrator's branch over packets, which drjit wraps in an
+    error of its own): the tab gets one line that names the model's error,
+    not drjit's "(see above)", and the server keeps serving."""
+    script = tmp_path / "broken.py"
+    script.write_text("from mitsuba_phong.models import ShadingModel, register_model\n"
+                      "class Broken(ShadingModel):\n"
+                      "    def diffuse(self, wi, wo, p):\n"
+                      "        return {}['k']\n"
+                      "register_model('broken', Broken)\n")
+    process = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "-D", "res=16",
+                                "--models", str(script), "--model", "broken", "--port", "0", "--no-browser",
+                                "-o", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        url = process.stdout.readline().strip()
+        assert url, process.stderr.read()
+
+        async def errors():
+            async with Tab(url) as tab:
+                return [m for m in await tab.until(lambda m: m.get("type") == "error") if m.get("type") == "error"]
+
+        message = run(errors())[-1]["message"]
+        assert message.startswith("render failed: ") and "KeyError: 'k'" in message and "see above" not in message
+        assert process.poll() is None
+    finally:
+        process.terminate()
+        process.communicate(timeout=30)

@@ -24,9 +24,9 @@ def plugin_errors():
     try:
         yield
     except (RuntimeError, ValueError) as error:
-        from mitsuba_phong.validate import one_line
+        from mitsuba_phong.validate import one_line, raised_in_render
 
-        cause = error.__cause__ or error  # errors raised inside a plugin during the render
+        cause = raised_in_render(error)  # errors raised inside a plugin during the render
         if isinstance(cause, KeyboardInterrupt):  # Ctrl-C while Mitsuba ran a Python plugin
             raise cause from None
         # Mitsuba's and the gate's errors say what they are; others (a model's own

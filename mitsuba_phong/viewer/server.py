@@ -40,7 +40,7 @@ import socket
 from aiohttp import WSMsgType, web
 
 from .. import interrupts
-from ..validate import one_line
+from ..validate import one_line, raised_in_render
 from .browser import open_browser, remove_opened  # noqa: F401 (the command line's)
 from .gate import Gate, listen
 from .tabs import Tab
@@ -293,7 +293,7 @@ class Viewer:
                 frame = await self.run(self.session.advance)
             except Exception as error:
                 frame = None
-                cause = error.__cause__ or error  # mi.render reports a plugin's error as the cause
+                cause = raised_in_render(error)  # mi.render reports a plugin's error as the cause
                 self.broadcast({"type": "error", "message": f"render failed: {one_line(str(cause))}"})
             if frame is not None:
                 self.last = (self.session.samples, frame)
