@@ -107,6 +107,17 @@ def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | No
             and count & (count - 1) == 0 and count <= BLOCK_LANES)
 
 
+def raised_in_render(error: BaseException) -> BaseException:
+    """The error a plugin's or a model's code raised during a render, out of
+    the errors drjit wraps it in ("drjit.custom(…): error while performing a
+    custom differentiable operation. (see above)", "dr.if_stmt():
+    encountered an exception (see above)"), each of which names the one
+    before as its cause; ``error`` itself where it is not such a wrapper."""
+    while error.__cause__ is not None and "(see above)" in str(error):
+        error = error.__cause__
+    return error
+
+
 class RoundedCount(UserWarning):
     """A sample count the scene's sampler cannot take, rounded up to one it
     can (:meth:`mitsuba_phong.samplers.Sampler.note`)."""

@@ -153,17 +153,6 @@ def one_line(message: str) -> str:
     return "; ".join(line for line in lines if line).replace(":;", ":")
 
 
-def raised_in_render(error: BaseException) -> BaseException:
-    """The error a plugin's or a model's code raised during a render, out of
-    the errors drjit wraps it in ("drjit.custom(…): error while performing a
-    custom differentiable operation. (see above)", "dr.if_stmt():
-    encountered an exception (see above)"), each of which names the one
-    before as its cause; ``error`` itself where it is not such a wrapper."""
-    while error.__cause__ is not None and "(see above)" in str(error):
-        error = error.__cause__
-    return error
-
-
 # ---------------------------------------------------------------- properties
 
 def choice(plugin: str, props: mi.Properties, key: str, choices: tuple[str, ...]) -> str:

@@ -24,7 +24,8 @@ def plugin_errors():
     try:
         yield
     except (RuntimeError, ValueError) as error:
-        from mitsuba_phong.validate import one_line, raised_in_render
+        from mitsuba_phong.rendering import raised_in_render
+        from mitsuba_phong.validate import one_line
 
         cause = raised_in_render(error)  # errors raised inside a plugin during the render
         if isinstance(cause, KeyboardInterrupt):  # Ctrl-C while Mitsuba ran a Python plugin

@@ -40,7 +40,8 @@ import socket
 from aiohttp import WSMsgType, web
 
 from .. import interrupts
-from ..validate import one_line, raised_in_render
+from ..rendering import raised_in_render
+from ..validate import one_line
 from .browser import open_browser, remove_opened  # noqa: F401 (the command line's)
 from .gate import Gate, listen
 from .tabs import Tab
