@@ -148,3 +148,16 @@ def said(stderr: str) -> list[str]:
     """The lines of a command's stderr that are not diagnostics: its errors,
     warnings and closing line (and anything unforeseen, a traceback's too)."""
     return [line for line in stderr.strip().splitlines() if not line.startswith(DIAGNOSTICS)]
+
+
+def model_file(folder, name: str, diffuse: str):
+    """A models file (``--models``) registering the model ``name``, whose
+    ``diffuse`` runs the Python statement ``diffuse``: a user's model that
+    fails in its own code."""
+    path = pathlib.Path(folder) / f"{name}.py"
+    path.write_text("from mitsuba_phong.models import ShadingModel, register_model\n"
+                    "class Model(ShadingModel):\n"
+                    "    def diffuse(self, wi, wo, p):\n"
+                    f"        {diffuse}\n"
+                    f"register_model({name!r}, Model)\n")
+    return path

@@ -10,6 +10,8 @@ import sys
 
 import pytest
 
+import helpers as h
+
 COMMAND = [sys.executable, "-m", "mitsuba_phong"]
 
 
@@ -96,21 +98,23 @@ def test04_stdout_carries_the_files_stderr_the_diagnostics(tmp_path):
     assert "rendering " in result.stderr and "note: sampler 'stratified'" in result.stderr
 
 
+def render_with_failing_model(tmp_path, name, diffuse):
+    """``render sphere`` with the model ``name`` (helpers.model_file):
+    its exit status and the lines it printed of its own, and its stderr."""
+    script = h.model_file(tmp_path, name, diffuse)
+    result = run_with_stdout(subprocess.PIPE, "render", "sphere", "-D", "res=8", "--spp", "1", "--models", script,
+                             "--model", name, "-o", tmp_path / "out.exr")
+    return result.returncode, [line for line in result.stderr.splitlines() if line.startswith("mitsuba-phong")], \
+        result.stderr
+
+
 def test05_keyboardinterrupt_from_model_code_is_no_signal(tmp_path):
     """A model whose code raises KeyboardInterrupt, with no signal sent
     (before: 'interrupted', 130): one error line, exit 1."""
-    script = tmp_path / "ctrl_c.py"
-    script.write_text("from mitsuba_phong.models import ShadingModel, register_model\n"
-                      "class CtrlC(ShadingModel):\n"
-                      "    def diffuse(self, wi, wo, p):\n"
-                      "        raise KeyboardInterrupt\n"
-                      "register_model('ctrl_c', CtrlC)\n")
-    result = run_with_stdout(subprocess.PIPE, "render", "sphere", "-D", "res=8", "--spp", "1", "--models", script,
-                             "--model", "ctrl_c", "-o", tmp_path / "out.exr")
-    lines = [line for line in result.stderr.splitlines() if line.startswith("mitsuba-phong")]
-    assert result.returncode == 1, result.stderr
+    status, lines, stderr = render_with_failing_model(tmp_path, "ctrl_c", "raise KeyboardInterrupt")
+    assert status == 1, stderr
     assert lines == ["mitsuba-phong: error: KeyboardInterrupt raised by a plugin's or model's code, "
-                     "not by a signal"], result.stderr
+                     "not by a signal"], stderr
 
 
 def test06_an_error_in_model_code_during_a_render_is_one_line_naming_the_model(tmp_path):
@@ -118,15 +122,7 @@ def test06_an_error_in_model_code_during_a_render_is_one_line_naming_the_model(t
     the course integrator's branch over packets, which drjit wraps in an
     error of its own): one line that names the model and the error, not
     drjit's "(see above)", exit 1."""
-    script = tmp_path / "broken.py"
-    script.write_text("from mitsuba_phong.models import ShadingModel, register_model\n"
-                      "class Broken(ShadingModel):\n"
-                      "    def diffuse(self, wi, wo, p):\n"
-                      "        return {}['k']\n"
-                      "register_model('broken', Broken)\n")
-    result = run_with_stdout(subprocess.PIPE, "render", "sphere", "-D", "res=8", "--spp", "1", "--models", script,
-                             "--model", "broken", "-o", tmp_path / "out.exr")
-    lines = [line for line in result.stderr.splitlines() if line.startswith("mitsuba-phong")]
-    assert result.returncode == 1, result.stderr
-    assert len(lines) == 1 and "broken" in lines[0] and "KeyError: 'k'" in lines[0], result.stderr
+    status, lines, stderr = render_with_failing_model(tmp_path, "broken", "return {}['k']")
+    assert status == 1, stderr
+    assert len(lines) == 1 and "broken" in lines[0] and "KeyError: 'k'" in lines[0], stderr
     assert "see above" not in lines[0]

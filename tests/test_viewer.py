@@ -20,6 +20,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import helpers as h
 from helpers import CHROMIUM, CHROMIUM_ARGS
 
 aiohttp = pytest.importorskip("aiohttp", reason="the viewer needs aiohttp (pip install 'mitsuba-phong[view]')")
@@ -637,12 +638,7 @@ def test18_a_models_error_in_a_frame_is_one_line_naming_it(tmp_path):
     the course integrator's branch over packets, which drjit wraps in an
     error of its own): the tab gets one line that names the model's error,
     not drjit's "(see above)", and the server keeps serving."""
-    script = tmp_path / "broken.py"
-    script.write_text("from mitsuba_phong.models import ShadingModel, register_model\n"
-                      "class Broken(ShadingModel):\n"
-                      "    def diffuse(self, wi, wo, p):\n"
-                      "        return {}['k']\n"
-                      "register_model('broken', Broken)\n")
+    script = h.model_file(tmp_path, "broken", "return {}['k']")
     process = subprocess.Popen([sys.executable, "-m", "mitsuba_phong", "view", "sphere", "-D", "res=16",
                                 "--models", str(script), "--model", "broken", "--port", "0", "--no-browser",
                                 "-o", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
