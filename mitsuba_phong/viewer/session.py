@@ -148,7 +148,7 @@ class Session:
     def key_checks(self, key: str) -> validate.KeyChecks:
         """The checks of ``key`` in the shown scene, made once per loaded
         scene (its plugins are fixed; the checks read the values as they are
-        when they run): 0.6 ms a move less."""
+        when they run): 0.2 ms a move less, measured in one process."""
         if self._key_checks[0] is not self.scene:
             self._key_checks = (self.scene, {})
         checks = self._key_checks[1]
