@@ -17,7 +17,8 @@ stage of the course integrator's work and no more:
 
 ``coherent``: how the primary rays go to Embree: ``"auto"`` (default) as
 the course integrator sends them (one by one in a scene of
-``course.ONE_BY_ONE`` shapes alone, else as coherent packets), ``"true"``
+``course.ONE_BY_ONE`` shapes alone, else as coherent packets:
+``course.coherent_primary_rays``), ``"true"``
 as coherent packets, ``"false"`` one by one (``traversal.py``).
 
 Bounds for integrators that shade through Mitsuba's BSDF interface and
@@ -33,7 +34,7 @@ COHERENT = ("auto", "true", "false")
 
 def register(mi):
     """Register ``lower_bound`` for the variant in force."""
-    from mitsuba_phong.plugins.course import ONE_BY_ONE
+    from mitsuba_phong.plugins.course import coherent_primary_rays
 
     class LowerBound(mi.SamplingIntegrator):
         def __init__(self, props):
@@ -50,8 +51,7 @@ def register(mi):
         def sample(self, scene, sampler, ray, medium=None, active=True):
             flags = mi.RayFlags.ShadingFrame if self.stage == "inputs" else mi.RayFlags.Minimal
             # "auto": as the course integrator traces its primary rays
-            coherent = {"true": True, "false": False}.get(self.coherent) if self.coherent != "auto" else \
-                not all(shape.class_name() in ONE_BY_ONE for shape in scene.shapes())
+            coherent = coherent_primary_rays(scene) if self.coherent == "auto" else self.coherent == "true"
             si = scene.ray_intersect(mi.Ray3f(ray), ray_flags=flags, coherent=coherent, active=active)
             hit = active & si.is_valid()
             colour = mi.Color3f(0.5)

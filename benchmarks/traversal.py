@@ -55,7 +55,7 @@ def main():
     args = common.arguments(__doc__)
     mi = mitsuba_phong.init()
     lower_bound.register(mi)
-    from mitsuba_phong.plugins.course import ONE_BY_ONE
+    from mitsuba_phong.plugins.course import coherent_primary_rays
 
     res, spp = (64, 2) if args.smoke else (512, 16)
     cases = shapes(mi)
@@ -79,7 +79,7 @@ def main():
                         "one_by_one_ms": statistics.median(times[(name, "false")]) * 1e3,
                         "ratio": statistics.median(ratios), "ratio_range": [min(ratios), max(ratios)],
                         "same_bits": same[name],
-                        "course_one_by_one": all(s.class_name() in ONE_BY_ONE for s in loaded.shapes())})
+                        "course_one_by_one": not coherent_primary_rays(loaded)})
         del loaded
     rows = [[r["scene"], f"{r['coherent_ms']:.1f}", f"{r['one_by_one_ms']:.1f}",
              f"**{r['ratio']:.2f}** ({r['ratio_range'][0]:.2f}–{r['ratio_range'][1]:.2f})",

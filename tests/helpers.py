@@ -1,5 +1,6 @@
 """Scene dictionaries shared by the tests (pixel-centre cameras, lights)."""
 
+import contextlib
 import pathlib
 
 import numpy as np
@@ -113,22 +114,17 @@ def kernels_over(mi, scene, key, values):
     """(render kernel hashes, images) of a render after each of ``values`` is
     given to the traverse ``key``: one hash for all of them when the parameter
     is a kernel input rather than a literal baked into the code."""
-    import drjit as dr
-
     params = mi.traverse(scene)
     hashes, images = [], []
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
+    with kernel_history() as launched:
         for value in values:
             params[key] = value
             params.update()
-            dr.kernel_history()  # clear
+            launched()  # the update's kernels are not the render's
             images.append(render(mi, scene))
             # the render kernel: the largest one launched
-            kernels = [k for k in dr.kernel_history() if "operation_count" in k]
+            kernels = [k for k in launched() if "operation_count" in k]
             hashes.append(max(kernels, key=lambda k: k["operation_count"])["hash"])
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
     return hashes, images
 
 
@@ -161,3 +157,25 @@ def model_file(folder, name: str, diffuse: str):
                     f"        {diffuse}\n"
                     f"register_model({name!r}, Model)\n")
     return path
+
+
+@contextlib.contextmanager
+def kernel_history():
+    """drjit's kernel history on (and cleared) for the block, which gets
+    ``launched()``: the kernels launched since the last call, as drjit's
+    dicts, their LLVM IR under "ir" as text."""
+    import drjit as dr
+
+    def launched():
+        kernels = dr.kernel_history()
+        for k in kernels:
+            if hasattr(k.get("ir"), "getvalue"):
+                k["ir"] = k["ir"].getvalue()
+        return kernels
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear
+        yield launched
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)

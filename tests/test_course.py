@@ -210,16 +210,10 @@ def test08_bad_parameters(mi):
 
 def render_kernel_ops(mi, scene_dict):
     """Operation count of the largest kernel a 16×16 render launches."""
-    import drjit as dr
-
     scene = mi.load_dict(scene_dict)
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        dr.kernel_history()  # clear
+    with h.kernel_history() as launched:
         h.render(mi, scene)
-        return max(k["operation_count"] for k in dr.kernel_history() if "operation_count" in k)
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
+        return max(k["operation_count"] for k in launched() if "operation_count" in k)
 
 
 def test09_terms_a_scene_lacks_are_not_in_the_kernel(mi):
@@ -629,22 +623,10 @@ def rendered_with_kernels(mi, scene, spp):
     """The image of ``scene`` and the IR of every kernel its render launched."""
     import drjit as dr
 
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        dr.kernel_history()  # clear
+    with h.kernel_history() as launched:
         image = mi.render(scene, spp=spp)
         dr.eval(image)
-        return np.array(image), kernel_irs()
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
-
-
-def kernel_irs():
-    """The LLVM IR of the kernels in drjit's history since it was last read."""
-    import drjit as dr
-
-    return [k["ir"].getvalue() if hasattr(k["ir"], "getvalue") else str(k["ir"])
-            for k in dr.kernel_history() if k.get("ir") is not None]
+        return np.array(image), [k["ir"] for k in launched() if k.get("ir")]
 
 
 #: drjit's symbolic branch in the LLVM IR: the block that asks whether any
@@ -692,17 +674,13 @@ def test23_differentiated_scenes_take_no_branch(mi):
     dr.enable_grad(params[key])
     params.update()
     assert course.differentiated(scene)
-    dr.set_flag(dr.JitFlag.KernelHistory, True)
-    try:
-        dr.kernel_history()  # clear
+    with h.kernel_history() as launched:
         image = mi.render(scene, params, spp=16)
         dr.eval(image)
-        primal = kernel_irs()
+        primal = [k["ir"] for k in launched() if k.get("ir")]
         dr.forward(params[key])
         gradient = np.array(dr.grad(image))
-        derivative = kernel_irs()
-    finally:
-        dr.set_flag(dr.JitFlag.KernelHistory, False)
+        derivative = [k["ir"] for k in launched() if k.get("ir")]
     assert any(BRANCH.search(ir) for ir in primal) and derivative and not any(BRANCH.search(ir) for ir in derivative)
     assert np.abs(gradient).max() > 0
     h.assert_same_pixels(scene, 16, np.array(image), h.render(mi, scene_dict, spp=16))

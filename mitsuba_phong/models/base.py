@@ -91,9 +91,9 @@ class ShadingModel:
     - ``nondifferentiable``: the parameters eval is piecewise constant in (or
       jumps with), whose gradients check_model does not compare.
     - ``discontinuities``: name -> the values of a parameter at which eval
-      jumps (course_phong's s = 0): check_model draws them, and compares the
-      gradient there one-sided (from above where the bounds allow), with no
-      difference stencil across one.
+      jumps (course_phong's s = 0): check_model draws them, and compares no
+      gradient at a setting on a jump (it says so in its report); elsewhere
+      no difference stencil reaches across one.
     - ``branches``: name -> values where the model's code branches (a
       ``dr.select`` on the parameter): check_model draws them too.
 

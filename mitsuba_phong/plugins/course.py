@@ -39,6 +39,12 @@ def differentiated(scene: mi.Scene, *values) -> bool:
 ONE_BY_ONE = ("Sphere", "Disk", "Cylinder")
 
 
+def coherent_primary_rays(scene: mi.Scene) -> bool:
+    """Whether the primary rays of ``scene`` go to Embree as coherent packets:
+    unless every shape is one of :data:`ONE_BY_ONE`."""
+    return not all(shape.class_name() in ONE_BY_ONE for shape in scene.shapes())
+
+
 class Surfaces:
     """What a scene's surfaces ask of the kernel, decided in Python once per
     trace (``meshes.scene_shapes``: instances looked through). ``shared``: the
@@ -49,10 +55,8 @@ class Surfaces:
     (``twosided``). ``no_uv``: the meshes without UVs (True: every shape).
     ``world``: the shared BSDF's world-space evaluation
     (``_shading.world_evaluation``: no shading frame), else None (the BSDF
-    through the local frame, as Mitsuba calls it). ``coherent``: whether
-    the primary rays go to Embree as coherent packets, which is faster for
-    every scene but those of :data:`ONE_BY_ONE` shapes alone (the same hits
-    either way: benchmarks/traversal.py)."""
+    through the local frame, as Mitsuba calls it). ``coherent``:
+    :func:`coherent_primary_rays`."""
 
     def __init__(self, scene):
         shapes = meshes.scene_shapes(scene)
@@ -66,7 +70,7 @@ class Surfaces:
         no_uv = [shape for shape in shapes if shape.is_mesh() and not shape.has_vertex_texcoords()]
         self.no_uv = True if no_uv and len(no_uv) == len(shapes) else no_uv
         self.world = world_evaluation(self.shared)
-        self.coherent = not all(shape.class_name() in ONE_BY_ONE for shape in scene.shapes())
+        self.coherent = coherent_primary_rays(scene)
 
 
 @implements(LabIntegrator)

@@ -8,8 +8,8 @@ and who needs it.
 
 Importable without a Mitsuba variant: the protocols are plain Python.
 
-Call sites (today duck-typed with ``getattr``/``hasattr``; each may ask
-:func:`provides` instead):
+Call sites (each asks :func:`provides`, but ``validate.KeyChecks``, which
+looks for ``m_gate`` on any plugin, Mitsuba's own among them):
 
 - :class:`LabBSDF` — ``validate.KeyChecks`` (``m_gate``: the plugin checks
   its own parameters), ``frozen`` (``has_highlight``, ``keep_highlight``:

@@ -68,10 +68,7 @@ def _lab():
 
     if mi.variant() is None:
         return mitsuba_phong.init()
-    try:
-        mi.load_dict({"type": "shading_model", "model": "course_phong"})
-    except Exception:  # a variant set by the user, the lab not registered for it
-        mitsuba_phong.register()
+    mitsuba_phong.register()  # a variant set by the user (once registered, a no-op)
     return mi
 
 

@@ -37,8 +37,14 @@ class Setting:
     options: dict
     values: dict
     kind: str = "defaults"
-    #: Parameters at a declared discontinuity in this setting (name -> value).
-    at_jump: dict = field(default_factory=dict)
+    #: The declared discontinuities as the parameters' float32 values (name -> values).
+    jumps: dict = field(default_factory=dict)
+
+    @property
+    def at_jump(self) -> dict:
+        """Parameters at a declared discontinuity (name -> value), by the
+        values as they are now (a value the caller pinned included)."""
+        return {k: v for k, v in self.values.items() if isinstance(v, float) and v in self.jumps.get(k, ())}
 
     def label(self) -> str:
         """``shininess = 1e+06, lobe = blinn_phong`` (the values, then the options that are not the default)."""
@@ -151,9 +157,8 @@ def settings(cls, level: str = "quick", seed: int = 0) -> list[Setting]:
         key = tuple(sorted((k, str(v)) for k, v in setting.values.items()))
         if key not in seen:
             seen.add(key)
-            jumps = getattr(cls, "discontinuities", {})
-            setting.at_jump = {k: v for k, v in setting.values.items() if isinstance(v, float) and
-                               any(float32_within(d, *declared[k].bounds) == v for d in jumps.get(k, ()))}
+            setting.jumps = {k: tuple(float32_within(d, *declared[k].bounds) for d in values)
+                             for k, values in getattr(cls, "discontinuities", {}).items() if k in declared}
             unique.append(setting)
     return unique
 
