@@ -120,8 +120,9 @@ def write_results(args, name, data, table, fig=None):
     from mitsuba_phong.io import write_report
 
     info = machine()
-    info["load_average"] = {"start": list(LOAD_AT_START), "end": list(os.getloadavg())}
-    shown = ", ".join(f"{v:.2f}" for v in LOAD_AT_START), ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    end = os.getloadavg()
+    info["load_average"] = {"start": list(LOAD_AT_START), "end": list(end)}
+    shown = ", ".join(f"{v:.2f}" for v in LOAD_AT_START), ", ".join(f"{v:.2f}" for v in end)
     text = (f"{table}\n\nMachine: {info['cpu']}, {info['cores']} cores; mitsuba {info['mitsuba']}, "
             f"drjit {info['drjit']}, {info['variant']}. Load average (1, 5, 15 min): {shown[0]} at the "
             f"start, {shown[1]} at the end.\n")

@@ -155,7 +155,7 @@ def main():
 
     def row(label, key):
         """label, each scene's value, and each Jerry's / the sphere's."""
-        values = [key(r) if key(r) is not None else None for r in results.values()]
+        values = [key(r) for r in results.values()]
         cells = [ms(v) if v is not None else "–" for v in values]
         ratios = [f"{v / values[0]:.2f}" if v is not None else "–" for v in values[1:]]
         return [label, *cells, *ratios]

@@ -15,7 +15,7 @@ import mitsuba as mi
 from tqdm import tqdm
 
 from . import arguments, interrupts, memory, samplers, validate
-from .samplers import pass_seed  # noqa: F401  (also this module's: the seed of pass k)
+from .samplers import pass_seed
 
 
 def pixel_center_rays(sensor: mi.Sensor):
@@ -88,7 +88,7 @@ FIRST_PASS_LANES = 1 << 20
 BLOCK_LANES = 1 << 14
 
 
-def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | None = None) -> bool:
+def reproducible(scene: mi.Scene, spp: int | None = None) -> bool:
     """Whether ``mi.render(scene, spp=spp)`` gives the same bits on every run
     and under any thread scheduling. It does on the CPU (an ``llvm_``
     variant) where the film has a box filter (each sample lands in one
@@ -101,7 +101,7 @@ def reproducible(scene: mi.Scene, spp: int | None = None, sensor: mi.Sensor | No
     with a Gaussian filter differed from the first on 2 busy cores, 0 of 200
     with a box filter). :func:`render` splits any count of the
     ``independent`` sampler into power-of-two passes."""
-    sensor = sensor or scene.sensors()[0]
+    sensor = scene.sensors()[0]
     count = spp or sensor.sampler().sample_count()
     return (mi.variant().startswith("llvm_") and sensor.film().rfilter().class_name() == "BoxFilter"
             and count & (count - 1) == 0 and count <= BLOCK_LANES)

@@ -85,7 +85,7 @@ def test04_stratified_renders_split_by_rows(mi):
     with pass_seed(seed, k), bit for bit (a box filter and 16 samples:
     rendering.reproducible), so band 0 is the unsplit render's rows; the
     crop window is put back."""
-    from mitsuba_phong import rendering
+    from mitsuba_phong import rendering, samplers
 
     scene = mi.load_file(str(h.SCENES / "sphere.xml"), res="32", spp="16", sampler="multijitter")
     sensor = scene.sensors()[0]
@@ -97,7 +97,7 @@ def test04_stratified_renders_split_by_rows(mi):
     for k in range(4):
         params["film.crop_offset"], params["film.crop_size"] = mi.ScalarPoint2u(0, 8 * k), mi.ScalarVector2u(32, 8)
         params.update()
-        bands.append(np.array(mi.render(scene, spp=16, seed=rendering.pass_seed(3, k))))
+        bands.append(np.array(mi.render(scene, spp=16, seed=samplers.pass_seed(3, k))))
     params["film.crop_offset"], params["film.crop_size"] = mi.ScalarPoint2u(0, 0), mi.ScalarVector2u(32, 32)
     params.update()
     h.assert_same_pixels(scene, 16, split, np.concatenate(bands))

@@ -497,7 +497,7 @@ def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
 
     import drjit as dr
 
-    from mitsuba_phong import rendering
+    from mitsuba_phong import rendering, samplers
 
     path = pathlib.Path(__file__).parent.parent / "scenes" / "sphere_on_plane.xml"
     scene = mi.load_file(str(path), integrator="course", res="32", spp="12", sampler="independent")
@@ -505,7 +505,7 @@ def test13_time_split_passes_are_powers_of_two_summed_in_order(mi, monkeypatch):
     def by_hand(parts, seed=5):
         image = None
         for k, part in enumerate(parts):
-            weighted = mi.render(scene, spp=part, seed=rendering.pass_seed(seed, k)) * (part / 12)
+            weighted = mi.render(scene, spp=part, seed=samplers.pass_seed(seed, k)) * (part / 12)
             image = weighted if image is None else image + weighted
             dr.eval(image)
         scene.sensors()[0].sampler().set_sample_count(12)  # mi.render(spp=n) leaves n

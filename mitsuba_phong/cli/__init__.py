@@ -4,8 +4,9 @@
 ``mitsuba-phong accuracy SCENE -o DIR`` (render time against RMS error for
 the knobs the scene calls for),
 ``mitsuba-phong scenes`` (the bundled scenes), ``mitsuba-phong models`` (the
-registered shading models, with what they declare), ``mitsuba-phong llvm``
-(the libLLVM drjit will use). SCENE is a scene file or, where no such file
+registered shading models, with what they declare), ``mitsuba-phong check
+FILE.py`` (a file's shading models held to their claims), ``mitsuba-phong
+llvm`` (the libLLVM drjit will use). SCENE is a scene file or, where no such file
 exists, a bundled scene's name; it loads through
 :class:`mitsuba_phong.scene.SceneFile` (``-D name=value`` substitutes
 ``$name`` in the XML, ``--model`` puts a shading model on every BSDF,
@@ -14,15 +15,17 @@ exists, a bundled scene's name; it loads through
 Follows the ``mitsuba`` command's conventions (the image is written beside
 the scene file). Output folders that do not exist are created. Every error
 is one line on stderr and exit status 1; a usage error (an unknown option)
-is exit status 2. Ctrl-C, SIGTERM and SIGHUP, at any moment from the start of
-``main`` (so while mitsuba and drjit load too), remove temporary files and
-end with one line saying what was written, exit status 128 + the signal's
-number (130 for Ctrl-C). stdout carries the output (the files written, a
-listing, a URL), stderr the diagnostics (what renders, notes, warnings as
-one line each). A reader of stdout that goes away (``| head -1``) ends the
-command there, quietly, as SIGPIPE ends a Unix tool: the files written so
-far kept, exit status 141 (128 + SIGPIPE); a stdout that is closed or full
-ends it with one line and status 1.
+is exit status 2; a ``--target-error`` render the lab cannot vouch for is
+exit status 3 (the image written, the line before saying why). Ctrl-C,
+SIGTERM and SIGHUP, at any moment from the start of ``main`` (so while
+mitsuba and drjit load too), remove temporary files and end with one line
+saying what was written, exit status 128 + the signal's number (130 for
+Ctrl-C). stdout carries the output (the files written, a listing, a URL),
+stderr the diagnostics (what renders, notes, warnings as one line each). A
+reader of stdout that goes away (``| head -1``) ends the command there,
+quietly, as SIGPIPE ends a Unix tool: the files written so far kept, exit
+status 141 (128 + SIGPIPE); a stdout that is closed or full ends it with one
+line and status 1.
 
 The package: this module (entry, signals, errors), :mod:`.commands` (one
 class a command, :data:`~.commands.COMMANDS`), :mod:`.options` (the option
@@ -43,7 +46,7 @@ import warnings
 
 from mitsuba_phong import interrupts
 
-from .commands import COMMANDS
+from .commands import COMMANDS, Render
 from .errors import CLIError, StdoutLost
 from .outputs import RUN
 
@@ -67,8 +70,9 @@ def parser() -> argparse.ArgumentParser:
         description="The classic course lighting model (two-tone ambient, Lambert, Phong) as "
                     "Mitsuba 3 plugins: render scenes, sweep a parameter, draw the lecture's "
                     "figures, view a scene live, list the bundled scenes and the shading models.",
-        epilog="exit status: 0 success, 1 error, 2 usage, 3 a --target-error render the lab cannot vouch "
-               "for (the image written), 130 interrupted (128 + the signal), 141 the reader of stdout went away")
+        epilog=f"exit status: 0 success, 1 error, 2 usage, {Render.CANNOT_VOUCH} a --target-error render the "
+               "lab cannot vouch for (the image written), 130 interrupted (128 + the signal), 141 the reader of "
+               "stdout went away")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = p.add_subparsers(dest="command", required=True)
     for command in COMMANDS.values():
@@ -186,7 +190,7 @@ def _warning(message, category, filename, lineno, file=None, line=None) -> None:
 def _command(argv) -> int:
     try:
         args = parser().parse_args(argv)
-        status = COMMANDS[args.command].run(args) or 0  # 3: a render to an error the lab cannot vouch for
+        status = COMMANDS[args.command].run(args) or 0  # Render.CANNOT_VOUCH: the lab cannot vouch for the error
         interrupts.check()  # a signal during the last steps: the line says what was written
     except KeyboardInterrupt:
         if not interrupts.requested():  # the handlers only record signals: code raised it

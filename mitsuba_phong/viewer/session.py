@@ -269,7 +269,7 @@ class Session:
             return None
         spp = min(max(self.samples, 1), self.target_spp - self.samples)
         spp = samplers.of(self.scene.sensors()[0].sampler()).rounded(spp)  # as Mitsuba would, unwarned
-        seed = rendering.pass_seed(0, self.samples)
+        seed = samplers.pass_seed(0, self.samples)
         image = self.render_pass(self.scene, spp, seed)
         columns = dr.arange(mi.UInt32, image.shape[1])
         if self.split_scene is not None:
