@@ -237,8 +237,7 @@ def pareto(points: list[Point]) -> list[Point]:
 
 def cheapest(points: list[Point], target: float) -> Point | None:
     """The fastest measured point whose error is at most ``target`` (the
-    table marks the :func:`pareto` front; the summary predicts from
-    :func:`fit` instead)."""
+    table marks the :func:`pareto` front, the summary predicts by :func:`fit`)."""
     meeting = [p for p in points if p.error <= target]
     return min(meeting, key=lambda p: p.seconds) if meeting else None
 
